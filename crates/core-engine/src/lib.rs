@@ -1,0 +1,28 @@
+//! # reflex-core: the engine of Reflex
+//!
+//! Everything a host needs to turn depth frames into "the robot is about to hit something":
+//! no I/O except reading model files, no global state, no threads of its own. Hosts (the
+//! application crate, the C ABI) own time, scenarios and configuration.
+//!
+//! | module | owns |
+//! | --- | --- |
+//! | [`robot`] | URDF loading (package roots, STL/OBJ/DAE meshes), the kinematic tree, forward kinematics, collision shapes and per-link OBBs |
+//! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
+//! | [`math`] | the [`math::Pose`] type of the core's surface and the one seam to parry's glam types |
+//! | [`error`] | [`CoreError`], the crate's one error type |
+//!
+//! Coming with later work, each in its own module: `filtering` (robot and static-environment
+//! filters), `collision` (robot against dynamic points, scene shapes and itself), and
+//! `planning` (collision-free paths).
+//!
+//! Conventions: SI units, right-handed frames, world Z up. Poses are nalgebra `Isometry3<f64>`;
+//! point clouds are flat `[f32; 3]` arrays. Inputs from users are checked and turned into
+//! [`CoreError`]s; nothing here panics on bad input.
+
+pub mod error;
+pub mod math;
+pub mod robot;
+pub mod sensing;
+
+pub use error::{CoreError, Result};
+pub use math::Pose;

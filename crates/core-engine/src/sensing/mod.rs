@@ -1,0 +1,16 @@
+//! Sensing: camera models and depth frames to world-frame point clouds.
+//!
+//! - [`camera`]: [`CameraModel`] (FOV or explicit intrinsics, radial or planar depth, the
+//!   report's camera frame or the optical frame) with exact `f64` pixel/point conversions.
+//! - [`projector`]: [`DepthProjector`], a camera at a pose with its precomputed ray table,
+//!   turning `f32` metre or `u16` millimetre frames into a reused [`PointCloud`].
+//!
+//! A depth frame is row-major, pixel `(u, v)` at `v * width + u`. Values that are zero,
+//! negative, NaN, infinite or outside the camera's range produce no point; such pixels are
+//! never evidence of free space.
+
+pub mod camera;
+pub mod projector;
+
+pub use camera::{CameraModel, DepthKind, FovAxis, FrameConvention, Intrinsics};
+pub use projector::{DepthProjector, PointCloud, ProjectionStats};

@@ -1,0 +1,345 @@
+//! Depth frames to world-frame point clouds, through a per-camera table of pixel rays.
+//!
+//! For a fixed camera every pixel's ray in the world is fixed, so [`DepthProjector`] computes
+//! `R * ray(u, v)` once; a frame then costs one multiply-add per coordinate per pixel:
+//! `P_world = origin + d * ray_world`. Output goes into a reused [`PointCloud`] (flat
+//! `[f32; 3]` points plus the pixel index each came from): nothing is allocated per frame once
+//! the cloud has grown to the image size.
+
+use nalgebra::{Point3, Vector3};
+
+use crate::error::{CoreError, Result};
+use crate::math::Pose;
+
+use super::camera::CameraModel;
+
+/// A point cloud as flat arrays: `points[i]` (metres, world frame) came from pixel
+/// `pixels[i]` (`v * width + u`). Points keep the image's row-major order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    /// Point positions.
+    pub points: Vec<[f32; 3]>,
+    /// Source pixel of each point (row-major index), same length as `points`.
+    pub pixels: Vec<u32>,
+}
+
+impl PointCloud {
+    /// An empty cloud with room for `capacity` points.
+    pub fn with_capacity(capacity: usize) -> Self {
+        Self {
+            points: Vec::with_capacity(capacity),
+            pixels: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether the cloud holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Removes every point, keeping the memory.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        self.pixels.clear();
+    }
+
+    /// Appends a point.
+    #[inline]
+    pub fn push(&mut self, point: [f32; 3], pixel: u32) {
+        self.points.push(point);
+        self.pixels.push(pixel);
+    }
+}
+
+/// How many pixels of a frame gave points, and why the others did not.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ProjectionStats {
+    /// Pixels in the frame.
+    pub pixels: usize,
+    /// Points written.
+    pub valid: usize,
+    /// Zero, negative, NaN or infinite values.
+    pub invalid: usize,
+    /// Finite positive values outside the camera's range.
+    pub out_of_range: usize,
+}
+
+/// A camera at a pose in the world, with its ray table: turns depth frames into world points.
+#[derive(Debug, Clone)]
+pub struct DepthProjector {
+    model: CameraModel,
+    camera_to_world: Pose,
+    origin: [f32; 3],
+    rays: Vec<[f32; 3]>,
+}
+
+impl DepthProjector {
+    /// Builds the ray table for a camera at `camera_to_world` (`P_world = T * P_camera`).
+    pub fn new(model: CameraModel, camera_to_world: Pose) -> Self {
+        let mut this = Self {
+            model,
+            camera_to_world,
+            origin: [0.0; 3],
+            rays: Vec::with_capacity(model.pixel_count()),
+        };
+        this.set_pose(camera_to_world);
+        this
+    }
+
+    /// Moves the camera (recomputes the ray table, reusing its memory).
+    pub fn set_pose(&mut self, camera_to_world: Pose) {
+        self.camera_to_world = camera_to_world;
+        let t = camera_to_world.translation.vector;
+        self.origin = [t.x as f32, t.y as f32, t.z as f32];
+        self.rays.clear();
+        let rotation = camera_to_world.rotation;
+        for v in 0..self.model.height() {
+            for u in 0..self.model.width() {
+                let r = rotation * self.model.pixel_ray(u as f64, v as f64);
+                self.rays.push([r.x as f32, r.y as f32, r.z as f32]);
+            }
+        }
+    }
+
+    /// The camera model.
+    pub fn model(&self) -> &CameraModel {
+        &self.model
+    }
+
+    /// The camera's pose in the world.
+    pub fn camera_to_world(&self) -> &Pose {
+        &self.camera_to_world
+    }
+
+    /// The world-frame vector of pixel `index` (row-major): its point is `origin + d * ray`.
+    pub fn world_ray(&self, index: usize) -> [f32; 3] {
+        self.rays[index]
+    }
+
+    /// The camera's optical centre in the world.
+    pub fn origin(&self) -> [f32; 3] {
+        self.origin
+    }
+
+    fn check_len(&self, len: usize) -> Result<()> {
+        if len != self.model.pixel_count() {
+            return Err(CoreError::WrongLength {
+                what: "depth frame (width x height pixels)",
+                expected: self.model.pixel_count(),
+                actual: len,
+            });
+        }
+        Ok(())
+    }
+
+    /// Back-projects a frame of depth values in metres (row-major, `v * width + u`) into `out`
+    /// (cleared first). Invalid values produce no point.
+    pub fn project(&self, depth: &[f32], out: &mut PointCloud) -> Result<ProjectionStats> {
+        self.check_len(depth.len())?;
+        Ok(self.project_with(depth.iter().copied(), out))
+    }
+
+    /// Back-projects a 16-bit frame (ROS `16UC1`, RealSense): `metres = raw * scale`
+    /// (`scale = 0.001` for millimetres). Raw 0 means no measurement.
+    pub fn project_u16(
+        &self,
+        depth: &[u16],
+        scale: f32,
+        out: &mut PointCloud,
+    ) -> Result<ProjectionStats> {
+        self.check_len(depth.len())?;
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(CoreError::Parameter {
+                name: "depth scale",
+                value: scale as f64,
+                message: "must be a positive number of metres per unit (0.001 for millimetres)"
+                    .into(),
+            });
+        }
+        Ok(self.project_with(depth.iter().map(|&raw| raw as f32 * scale), out))
+    }
+
+    #[inline]
+    fn project_with(
+        &self,
+        depth: impl Iterator<Item = f32>,
+        out: &mut PointCloud,
+    ) -> ProjectionStats {
+        out.clear();
+        let (min, max) = self.model.range();
+        let (min, max) = (min as f32, max as f32);
+        let mut stats = ProjectionStats {
+            pixels: self.rays.len(),
+            ..Default::default()
+        };
+        let [ox, oy, oz] = self.origin;
+        for (index, (d, ray)) in depth.zip(&self.rays).enumerate() {
+            // `d > 0.0` is false for NaN as well; infinity fails the range test below.
+            if !(d > 0.0 && d.is_finite()) {
+                stats.invalid += 1;
+                continue;
+            }
+            if d < min || d > max {
+                stats.out_of_range += 1;
+                continue;
+            }
+            out.push(
+                [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]],
+                index as u32,
+            );
+        }
+        stats.valid = out.len();
+        stats
+    }
+
+    /// The exact (`f64`) world point of pixel `(u, v)` at `depth`, for checks and tools.
+    pub fn pixel_to_world(&self, u: f64, v: f64, depth: f64) -> Point3<f64> {
+        self.camera_to_world * self.model.pixel_to_point(u, v, depth)
+    }
+
+    /// Where a world point appears: `(u, v, depth)`, or `None` behind the camera.
+    pub fn world_to_pixel(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        self.model
+            .point_to_pixel(&self.camera_to_world.inverse_transform_point(p))
+    }
+
+    /// The viewing direction (camera Z axis) in the world.
+    pub fn forward(&self) -> Vector3<f64> {
+        self.camera_to_world.rotation * Vector3::z()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{look_at, pose_from_xyz_rpy};
+    use crate::sensing::{DepthKind, FovAxis, Intrinsics};
+
+    fn camera_pose() -> Pose {
+        look_at(
+            Vector3::new(2.0, 0.5, 1.8),
+            Vector3::new(0.0, 0.0, 0.4),
+            Vector3::z(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn table_projection_matches_the_exact_formula() {
+        let cam = CameraModel::kinect_v2();
+        let projector = DepthProjector::new(cam, camera_pose());
+        let (w, h) = (cam.width() as usize, cam.height() as usize);
+        let depth: Vec<f32> = (0..w * h)
+            .map(|i| 0.6 + (i % 997) as f32 * 0.0035)
+            .collect();
+        let mut cloud = PointCloud::default();
+        let stats = projector.project(&depth, &mut cloud).unwrap();
+        assert_eq!(stats.valid, w * h);
+        assert_eq!(cloud.len(), w * h);
+        for i in (0..w * h).step_by(1013) {
+            let (u, v) = ((i % w) as f64, (i / w) as f64);
+            let exact = projector.pixel_to_world(u, v, depth[i] as f64);
+            let p = cloud.points[i];
+            let err = (Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - exact.coords).norm();
+            assert!(err < 1e-5, "pixel {i}: error {err}");
+            assert_eq!(cloud.pixels[i], i as u32);
+        }
+    }
+
+    #[test]
+    fn world_round_trip_for_both_depth_kinds() {
+        for kind in [DepthKind::Radial, DepthKind::Planar] {
+            let cam = CameraModel::from_fov(64, 48, 1.2, FovAxis::Horizontal, kind).unwrap();
+            let projector =
+                DepthProjector::new(cam, pose_from_xyz_rpy([0.3, -0.2, 2.0], [3.0, 0.1, -0.4]));
+            for &(u, v, d) in &[
+                (0.0, 0.0, 1.0),
+                (63.0, 47.0, 3.5),
+                (31.5, 23.5, 2.0),
+                (12.0, 40.0, 0.7),
+            ] {
+                let p = projector.pixel_to_world(u, v, d);
+                let (u2, v2, d2) = projector.world_to_pixel(&p).unwrap();
+                assert!((u - u2).abs() < 1e-9 && (v - v2).abs() < 1e-9 && (d - d2).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_values_give_no_point_and_are_counted() {
+        let cam = CameraModel::from_intrinsics(
+            4,
+            2,
+            Intrinsics {
+                fx: 2.0,
+                fy: 2.0,
+                cx: 1.5,
+                cy: 0.5,
+            },
+            DepthKind::Planar,
+        )
+        .unwrap()
+        .with_range(0.5, 4.0)
+        .unwrap();
+        let projector = DepthProjector::new(cam, Pose::identity());
+        let depth = [0.0, -1.0, f32::NAN, f32::INFINITY, 1.0, 0.4, 4.5, 2.0];
+        let mut cloud = PointCloud::default();
+        let stats = projector.project(&depth, &mut cloud).unwrap();
+        assert_eq!(cloud.pixels, vec![4, 7]);
+        assert_eq!(
+            stats,
+            ProjectionStats {
+                pixels: 8,
+                valid: 2,
+                invalid: 4,
+                out_of_range: 2
+            }
+        );
+        // Pixel 7 is (u = 3, v = 1): planar depth 2 -> Z = 2.
+        assert!((cloud.points[1][2] - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sixteen_bit_millimetres() {
+        let cam = CameraModel::from_fov(3, 1, 1.0, FovAxis::Horizontal, DepthKind::Planar).unwrap();
+        let projector = DepthProjector::new(cam, Pose::identity());
+        let mut cloud = PointCloud::default();
+        let stats = projector
+            .project_u16(&[0, 1500, 65535], 0.001, &mut cloud)
+            .unwrap();
+        assert_eq!(stats.valid, 2);
+        assert!((cloud.points[0][2] - 1.5).abs() < 1e-6);
+        assert!((cloud.points[1][2] - 65.535).abs() < 1e-3);
+        assert!(projector.project_u16(&[0, 0, 0], 0.0, &mut cloud).is_err());
+    }
+
+    #[test]
+    fn wrong_length_is_an_error_and_leaves_the_cloud_alone() {
+        let projector = DepthProjector::new(CameraModel::kinect_v2(), Pose::identity());
+        let mut cloud = PointCloud::default();
+        cloud.push([1.0, 2.0, 3.0], 0);
+        let err = projector.project(&[1.0; 100], &mut cloud).unwrap_err();
+        assert!(
+            err.to_string().contains("expected 217088 values, got 100"),
+            "{err}"
+        );
+        assert_eq!(cloud.len(), 1);
+    }
+
+    #[test]
+    fn reusing_the_cloud_does_not_reallocate() {
+        let cam = CameraModel::kinect_v2();
+        let projector = DepthProjector::new(cam, camera_pose());
+        let depth = vec![2.0f32; cam.pixel_count()];
+        let mut cloud = PointCloud::with_capacity(cam.pixel_count());
+        let before = cloud.points.as_ptr();
+        projector.project(&depth, &mut cloud).unwrap();
+        projector.project(&depth, &mut cloud).unwrap();
+        assert_eq!(before, cloud.points.as_ptr());
+    }
+}

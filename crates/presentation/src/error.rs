@@ -1,0 +1,25 @@
+//! The one error type of the command-line tool.
+
+/// What can make a `reflex` command fail.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// The user's input is wrong: exit code 2.
+    #[error("{0}")]
+    Input(String),
+    /// The engine refused the input (bad model, unknown joint, ...): exit code 2.
+    #[error(transparent)]
+    Core(#[from] reflex_core::CoreError),
+    /// Writing the output failed: exit code 1.
+    #[error("cannot write output: {0}")]
+    Output(#[from] std::io::Error),
+}
+
+impl CliError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Input(_) | CliError::Core(_) => 2,
+            CliError::Output(_) => 1,
+        }
+    }
+}

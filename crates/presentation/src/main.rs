@@ -1,0 +1,44 @@
+//! `reflex`: the command-line front end of Reflex.
+//!
+//! This crate owns presentation only: argument parsing, tables, JSON, progress and (later)
+//! reports and the viewer. Every computation it shows comes from `reflex-core` or
+//! `reflex-app`, so a host linking the libraries gets the same answers.
+//!
+//! Exit codes: 0 success, 2 bad input (missing file, bad model, unknown joint, ...), 1 any
+//! other failure.
+
+mod cli;
+mod commands;
+mod error;
+
+use clap::Parser;
+
+fn main() {
+    let cli = cli::Cli::parse();
+    init_tracing();
+    let result = match cli.command {
+        cli::Command::Inspect(args) => commands::inspect::run(&args),
+    };
+    if let Err(err) = result {
+        // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.
+        if let error::CliError::Output(io) = &err
+            && io.kind() == std::io::ErrorKind::BrokenPipe
+        {
+            return;
+        }
+        eprintln!("error: {err}");
+        std::process::exit(err.exit_code());
+    }
+}
+
+/// Logs go to stderr, filtered by `RUST_LOG` (default: warnings).
+fn init_tracing() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_target(false)
+        .init();
+}
