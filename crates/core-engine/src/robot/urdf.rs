@@ -453,3 +453,198 @@ fn warn_missing_visuals(link: &urdf_rs::Link, base_dir: Option<&Path>, options: 
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn load(text: &str) -> Result<RobotModel> {
+        RobotModel::from_urdf_str(text, None, &LoadOptions::default())
+    }
+
+    fn robot(body: &str) -> String {
+        format!(r#"<?xml version="1.0"?><robot name="t">{body}</robot>"#)
+    }
+
+    const CHAIN: &str = r#"
+        <link name="base"/>
+        <link name="slider"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+        <link name="wheel"/>
+        <link name="follower"/>
+        <link name="follower2"/>
+        <joint name="slide" type="prismatic">
+          <parent link="base"/><child link="slider"/><axis xyz="0 0 2"/>
+          <limit lower="-0.5" upper="0.5" velocity="1" effort="10"/>
+        </joint>
+        <joint name="spin" type="continuous">
+          <origin xyz="1 0 0" rpy="0 0 1.5707963267948966"/>
+          <parent link="slider"/><child link="wheel"/><axis xyz="0 0 1"/>
+          <limit velocity="2" effort="1"/>
+        </joint>
+        <joint name="copy" type="prismatic">
+          <parent link="base"/><child link="follower"/><axis xyz="1 0 0"/>
+          <limit lower="-2" upper="2" velocity="1" effort="1"/>
+          <mimic joint="slide" multiplier="2" offset="0.1"/>
+        </joint>
+        <joint name="copy_of_copy" type="prismatic">
+          <parent link="base"/><child link="follower2"/><axis xyz="0 1 0"/>
+          <limit lower="-5" upper="5" velocity="1" effort="1"/>
+          <mimic joint="copy" multiplier="-1"/>
+        </joint>"#;
+
+    #[test]
+    fn prismatic_continuous_and_mimic_chains() {
+        let model = load(&robot(CHAIN)).unwrap();
+        assert_eq!(model.dof(), 2, "slide and spin; the mimics follow");
+        let copy2 = &model.joints()[model.joint_index("copy_of_copy").unwrap()];
+        let m = copy2.mimic.unwrap();
+        assert_eq!(model.joints()[m.leader].name, "slide");
+        assert_eq!((m.multiplier, m.offset), (-2.0, -0.1));
+        let spin = &model.joints()[model.joint_index("spin").unwrap()];
+        assert!(spin.limits.lower.is_infinite() && spin.limits.velocity == 2.0);
+
+        let q = model
+            .positions_from_named(&[("slide".into(), 0.25), ("spin".into(), 10.0)])
+            .unwrap();
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(&q, &mut poses).unwrap();
+        let at = |name: &str| poses[model.link_index(name).unwrap()];
+        // The axis is normalised: 0.25 along (0, 0, 2) is 0.25 m up.
+        assert!((at("slider").translation.vector - Vector3::new(0.0, 0.0, 0.25)).norm() < 1e-12);
+        assert!((at("follower").translation.vector - Vector3::new(0.6, 0.0, 0.0)).norm() < 1e-12);
+        assert!((at("follower2").translation.vector - Vector3::new(0.0, -0.6, 0.0)).norm() < 1e-12);
+        // The wheel turns about its own Z by pi/2 (origin) + 10 rad.
+        let (_, _, yaw) = at("wheel").rotation.euler_angles();
+        let expected = (std::f64::consts::FRAC_PI_2 + 10.0)
+            .sin()
+            .atan2((std::f64::consts::FRAC_PI_2 + 10.0).cos());
+        assert!((yaw - expected).abs() < 1e-12);
+        assert_eq!(
+            model.all_joint_values(&q).unwrap(),
+            vec![0.25, 10.0, 0.6, -0.6]
+        );
+    }
+
+    #[test]
+    fn named_values_are_checked() {
+        let model = load(&robot(CHAIN)).unwrap();
+        let err = model
+            .positions_from_named(&[("nope".into(), 0.0)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("unknown joint 'nope'") && err.contains("slide, spin"),
+            "{err}"
+        );
+        let err = model
+            .positions_from_named(&[("slide".into(), 0.7)])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("outside its limits [-0.5, 0.5]"), "{err}");
+        let err = model
+            .positions_from_named(&[("slide".into(), f64::NAN)])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("not a finite number"), "{err}");
+        // A mimic joint may be named when it agrees with its leader.
+        assert!(
+            model
+                .positions_from_named(&[("slide".into(), 0.2), ("copy".into(), 0.5)])
+                .is_ok()
+        );
+        let err = model
+            .positions_from_named(&[("slide".into(), 0.2), ("copy".into(), 0.4)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("mimics 'slide'") && err.contains("set 'slide' instead"),
+            "{err}"
+        );
+        assert!(model.check_positions(&[0.0]).is_err());
+        assert!(model.check_positions(&[0.6, 0.0]).is_err());
+        assert!(
+            model.check_positions(&[0.4, 100.0]).is_ok(),
+            "continuous joints have no limits"
+        );
+        let mut short = vec![reflex_pose(); 2];
+        assert!(model.forward_kinematics(&[0.0, 0.0], &mut short).is_err());
+    }
+
+    fn reflex_pose() -> crate::math::Pose {
+        crate::math::Pose::identity()
+    }
+
+    #[test]
+    fn structural_errors_name_the_culprit() {
+        let cases: &[(&str, &str)] = &[
+            (
+                r#"<link name="a"/><link name="a"/>"#,
+                "link 'a' is defined twice",
+            ),
+            (
+                r#"<link name="a"/><joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint>"#,
+                "child link 'b', which does not exist",
+            ),
+            (r#"<link name="a"/><link name="b"/>"#, "2 root links (a, b)"),
+            (
+                r#"<link name="a"/><link name="b"/>
+                   <joint name="j" type="floating"><parent link="a"/><child link="b"/></joint>"#,
+                "does not model",
+            ),
+            (
+                r#"<link name="a"/><link name="b"/>
+                   <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/>
+                   <limit lower="0" upper="1" velocity="1" effort="1"/></joint>"#,
+                "zero or non-finite <axis>",
+            ),
+            (
+                r#"<link name="a"/><link name="b"/>
+                   <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+                   <limit lower="1" upper="0" velocity="1" effort="1"/></joint>"#,
+                "lower must not exceed upper",
+            ),
+            (
+                r#"<link name="a"/><link name="b"/>
+                   <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+                   <limit lower="0" upper="1" velocity="1" effort="1"/><mimic joint="ghost"/></joint>"#,
+                "mimics 'ghost', which does not exist",
+            ),
+            (
+                r#"<link name="a"><collision><geometry><sphere radius="-1"/></geometry></collision></link>"#,
+                "sphere radius must be a positive number",
+            ),
+            (r#""#, "no <link>"),
+        ];
+        for (body, expected) in cases {
+            let err = load(&robot(body)).unwrap_err().to_string();
+            assert!(err.contains(expected), "expected '{expected}' in: {err}");
+        }
+        let err = load("<robot name='x'><link name='a'>")
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("invalid URDF <string>"), "{err}");
+    }
+
+    #[test]
+    fn missing_mesh_lists_every_place_searched() {
+        let text = robot(
+            r#"<link name="a"><collision><geometry><mesh filename="package://pkg/m.stl"/></geometry></collision></link>"#,
+        );
+        let options = LoadOptions {
+            package_roots: PackageRoots::new(["/no/such/root", "/another/root"]),
+            ..Default::default()
+        };
+        let err = RobotModel::from_urdf_str(&text, None, &options)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("mesh 'package://pkg/m.stl' of link 'a' not found"),
+            "{err}"
+        );
+        assert!(
+            err.contains("/no/such/root/pkg/m.stl, /another/root/pkg/m.stl"),
+            "{err}"
+        );
+    }
+}
