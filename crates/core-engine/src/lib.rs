@@ -8,17 +8,17 @@
 //! | --- | --- |
 //! | [`robot`] | URDF loading (package roots, STL/OBJ/DAE meshes), the kinematic tree, forward kinematics, collision shapes and per-link OBBs |
 //! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
+//! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
 //! | [`math`] | the [`math::Pose`] type of the core's surface and the one seam to parry's glam types |
 //! | [`error`] | [`CoreError`], the crate's one error type |
 //!
-//! Coming with later work, each in its own module: `filtering` (robot and static-environment
-//! filters), `collision` (robot against dynamic points, scene shapes and itself), and
-//! `planning` (collision-free paths).
+//! Coming with later work, in its own module: `planning` (collision-free paths).
 //!
 //! Conventions: SI units, right-handed frames, world Z up. Poses are nalgebra `Isometry3<f64>`;
 //! point clouds are flat `[f32; 3]` arrays. Inputs from users are checked and turned into
 //! [`CoreError`]s; nothing here panics on bad input.
 
+pub mod collision;
 pub mod error;
 pub mod math;
 pub mod robot;
