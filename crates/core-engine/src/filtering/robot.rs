@@ -1,0 +1,514 @@
+//! Filter 1: the robot's own points.
+//!
+//! A depth camera sees the robot; those points are not obstacles. The filter drops every point
+//! inside the robot's padded geometry at its current joint state. Two modes:
+//!
+//! - [`RobotFilterMode::Obb`], the report's method: a point inside any link's padded oriented
+//!   bounding box is the robot's.
+//! - [`RobotFilterMode::Exact`]: a point within the padding of a link's collision shapes
+//!   (convex hulls, primitives) is the robot's, so the arm's silhouette, not its boxes, is
+//!   removed. The padded OBB stays as the fast pass before the exact test.
+//!
+//! Padding may grow with range, as depth noise does: `padding(p) = padding + padding_per_m2 *
+//! |p - camera|^2`. Attached objects (a part in the gripper) are part of the robot.
+//!
+//! Cost follows the points near the robot: one box test against the whole robot's padded
+//! bounds rejects the rest, then per-link bounds before any OBB or shape test.
+
+use nalgebra::{Point3, Vector3};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+
+use crate::error::{CoreError, Result};
+use crate::math::Pose;
+use crate::math::parry_seam::array_to_parry;
+use crate::robot::{CollisionShape, Obb, RobotModel};
+use crate::sensing::PointCloud;
+
+const SQRT_3: f32 = 1.732_050_8;
+
+/// How points are matched against the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RobotFilterMode {
+    /// Padded oriented bounding boxes per link (the report's method).
+    Obb,
+    /// Padded collision shapes, after the OBB pass.
+    #[default]
+    Exact,
+}
+
+/// Parameters of the robot filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotFilterParams {
+    /// Padding around the robot's geometry, metres (default 0.03).
+    pub padding: f64,
+    /// Extra padding per square metre of range from the camera (default 0: constant).
+    pub padding_per_m2: f64,
+    /// OBBs or exact shapes.
+    pub mode: RobotFilterMode,
+}
+
+impl Default for RobotFilterParams {
+    fn default() -> Self {
+        Self {
+            padding: 0.03,
+            padding_per_m2: 0.0,
+            mode: RobotFilterMode::Exact,
+        }
+    }
+}
+
+/// An object held by the robot, moving with a link.
+#[derive(Debug, Clone)]
+pub struct AttachedObject {
+    /// The link it is fixed to.
+    pub link: usize,
+    /// Its shape, posed in that link's frame.
+    pub shape: CollisionShape,
+}
+
+/// One box in the world, ready for the point test.
+#[derive(Debug, Clone, Copy)]
+struct WorldBox {
+    centre: [f32; 3],
+    /// Rows are the box axes in the world.
+    axes: [[f32; 3]; 3],
+    half: [f32; 3],
+}
+
+impl WorldBox {
+    fn new(obb: &Obb) -> Self {
+        let r = obb.pose.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        let c = obb.pose.translation.vector;
+        let axis = |k: usize| [m[(0, k)] as f32, m[(1, k)] as f32, m[(2, k)] as f32];
+        Self {
+            centre: [c.x as f32, c.y as f32, c.z as f32],
+            axes: [axis(0), axis(1), axis(2)],
+            half: [
+                obb.half_extents.x as f32,
+                obb.half_extents.y as f32,
+                obb.half_extents.z as f32,
+            ],
+        }
+    }
+
+    fn corners(&self) -> impl Iterator<Item = [f32; 3]> + '_ {
+        (0..8).map(move |i| {
+            let mut c = self.centre;
+            for (k, axis) in self.axes.iter().enumerate() {
+                let s = if i & (1 << k) == 0 {
+                    -self.half[k]
+                } else {
+                    self.half[k]
+                };
+                for (j, cj) in c.iter_mut().enumerate() {
+                    *cj += s * axis[j];
+                }
+            }
+            c
+        })
+    }
+
+    #[inline]
+    fn contains(&self, p: &[f32; 3], pad: f32) -> bool {
+        let d = [
+            p[0] - self.centre[0],
+            p[1] - self.centre[1],
+            p[2] - self.centre[2],
+        ];
+        self.axes
+            .iter()
+            .zip(&self.half)
+            .all(|(a, h)| (a[0] * d[0] + a[1] * d[1] + a[2] * d[2]).abs() <= h + pad)
+    }
+}
+
+/// A shape at the current joint state.
+#[derive(Debug, Clone)]
+struct PlacedShape {
+    pose: parry3d::math::Pose,
+    shape: parry3d::shape::SharedShape,
+}
+
+/// Per link: its unpadded bounds and its boxes and shapes (attached objects included).
+#[derive(Debug, Clone)]
+struct LinkState {
+    aabb: Aabb,
+    boxes: std::ops::Range<usize>,
+    shapes: std::ops::Range<usize>,
+}
+
+/// The robot filter. [`RobotFilter::update`] when the robot moves, [`RobotFilter::filter`]
+/// per frame; nothing is allocated per frame once buffers have grown.
+#[derive(Debug, Clone)]
+pub struct RobotFilter {
+    params: RobotFilterParams,
+    attached: Vec<AttachedObject>,
+    links: Vec<LinkState>,
+    boxes: Vec<WorldBox>,
+    shapes: Vec<PlacedShape>,
+    robot: Aabb,
+}
+
+impl RobotFilter {
+    /// A filter with checked parameters.
+    pub fn new(params: RobotFilterParams) -> Result<Self> {
+        for (name, value) in [
+            ("padding", params.padding),
+            ("padding_per_m2", params.padding_per_m2),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(CoreError::Parameter {
+                    name: if name == "padding" {
+                        "padding"
+                    } else {
+                        "padding_per_m2"
+                    },
+                    value,
+                    message:
+                        "must be a finite number >= 0 (metres, or metres per square metre of range)"
+                            .into(),
+                });
+            }
+        }
+        Ok(Self {
+            params,
+            attached: Vec::new(),
+            links: Vec::new(),
+            boxes: Vec::new(),
+            shapes: Vec::new(),
+            robot: Aabb::new_invalid(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &RobotFilterParams {
+        &self.params
+    }
+
+    /// Attaches an object to link `link` of `model` (takes effect at the next update).
+    pub fn attach(&mut self, model: &RobotModel, link: usize, shape: CollisionShape) -> Result<()> {
+        if link >= model.links().len() {
+            return Err(CoreError::Parameter {
+                name: "attached object link",
+                value: link as f64,
+                message: format!("the robot has {} links", model.links().len()),
+            });
+        }
+        self.attached.push(AttachedObject { link, shape });
+        Ok(())
+    }
+
+    /// Removes every attached object (takes effect at the next update).
+    pub fn detach_all(&mut self) {
+        self.attached.clear();
+    }
+
+    /// The attached objects.
+    pub fn attached(&self) -> &[AttachedObject] {
+        &self.attached
+    }
+
+    /// Places the robot's geometry at its link poses (world frame).
+    pub fn update(&mut self, model: &RobotModel, poses: &[Pose]) -> Result<()> {
+        if poses.len() != model.links().len() {
+            return Err(CoreError::WrongLength {
+                what: "link poses",
+                expected: model.links().len(),
+                actual: poses.len(),
+            });
+        }
+        self.links.clear();
+        self.boxes.clear();
+        self.shapes.clear();
+        self.robot = Aabb::new_invalid();
+        for (index, (link, pose)) in model.links().iter().zip(poses).enumerate() {
+            let attached = self.attached.iter().filter(|a| a.link == index);
+            let (boxes_start, shapes_start) = (self.boxes.len(), self.shapes.len());
+            let mut aabb = Aabb::new_invalid();
+            if let Some(obb) = link.obb {
+                self.boxes.push(WorldBox::new(&obb.transformed(pose)));
+            }
+            for object in attached.clone() {
+                if let Some(obb) = Obb::enclosing(std::slice::from_ref(&object.shape)) {
+                    self.boxes.push(WorldBox::new(&obb.transformed(pose)));
+                }
+            }
+            for shape in link.shapes.iter().chain(attached.map(|a| &a.shape)) {
+                let placed = PlacedShape {
+                    pose: shape.parry_pose(pose),
+                    shape: shape.shape.clone(),
+                };
+                aabb.merge(&placed.shape.compute_aabb(&placed.pose));
+                self.shapes.push(placed);
+            }
+            if self.shapes.len() == shapes_start {
+                continue;
+            }
+            // A box turned against the world axes reaches past its shapes' world AABB.
+            for b in &self.boxes[boxes_start..] {
+                for corner in b.corners() {
+                    aabb.take_point(array_to_parry(corner));
+                }
+            }
+            self.robot.merge(&aabb);
+            self.links.push(LinkState {
+                aabb,
+                boxes: boxes_start..self.boxes.len(),
+                shapes: shapes_start..self.shapes.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The padding that applies at point `p` seen from `camera`.
+    #[inline]
+    fn padding_at(&self, p: &[f32; 3], camera: &[f32; 3]) -> f32 {
+        let d2 =
+            (p[0] - camera[0]).powi(2) + (p[1] - camera[1]).powi(2) + (p[2] - camera[2]).powi(2);
+        (self.params.padding + self.params.padding_per_m2 * d2 as f64) as f32
+    }
+
+    /// Whether `p` (seen from `camera`) belongs to the robot.
+    #[inline]
+    pub fn is_robot(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
+        let q = array_to_parry(*p);
+        // A padded box turned against the world axes reaches up to sqrt(3) * pad past the
+        // corners of the unpadded one along an axis.
+        if !self
+            .robot
+            .loosened(max_pad * SQRT_3)
+            .contains_local_point(q)
+        {
+            return false;
+        }
+        let pad = self.padding_at(p, camera);
+        for link in &self.links {
+            if !link.aabb.loosened(pad * SQRT_3).contains_local_point(q) {
+                continue;
+            }
+            let in_box = self.boxes[link.boxes.clone()]
+                .iter()
+                .any(|b| b.contains(p, pad));
+            match self.params.mode {
+                RobotFilterMode::Obb if in_box => return true,
+                RobotFilterMode::Exact if in_box => {
+                    if self.shapes[link.shapes.clone()]
+                        .iter()
+                        .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad)
+                    {
+                        return true;
+                    }
+                }
+                _ => {}
+            }
+        }
+        false
+    }
+
+    /// Copies the points of `input` that are not the robot's into `out` (order kept). `camera`
+    /// is the optical centre the points were seen from (for range-dependent padding). Returns
+    /// the number of points removed.
+    pub fn filter(&self, input: &PointCloud, camera: [f32; 3], out: &mut PointCloud) -> usize {
+        out.clear();
+        let max_pad = self.max_padding(&camera);
+        for (p, &pixel) in input.points.iter().zip(&input.pixels) {
+            if !self.is_robot(p, &camera, max_pad) {
+                out.push(*p, pixel);
+            }
+        }
+        input.len() - out.len()
+    }
+
+    /// The largest padding anywhere on the robot seen from `camera` (its farthest corner).
+    fn max_padding(&self, camera: &[f32; 3]) -> f32 {
+        if self.params.padding_per_m2 == 0.0 || self.links.is_empty() {
+            return self.params.padding as f32;
+        }
+        let (lo, hi) = (self.robot.mins, self.robot.maxs);
+        let far = Vector3::new(
+            (camera[0] - lo.x).abs().max((camera[0] - hi.x).abs()),
+            (camera[1] - lo.y).abs().max((camera[1] - hi.y).abs()),
+            (camera[2] - lo.z).abs().max((camera[2] - hi.z).abs()),
+        );
+        // The farthest robot point is at most the farthest corner, grown by the padding itself
+        // (solve conservatively with one extra iteration).
+        let base = self.params.padding as f32;
+        let k = self.params.padding_per_m2 as f32;
+        let r = far.norm();
+        let pad = base + k * r * r;
+        base + k * (r + pad) * (r + pad)
+    }
+
+    /// The robot's padded geometry bounds (world), for tools and tests.
+    pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        let (lo, hi) = (self.robot.mins, self.robot.maxs);
+        (
+            Point3::new(lo.x as f64, lo.y as f64, lo.z as f64),
+            Point3::new(hi.x as f64, hi.y as f64, hi.z as f64),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::pose_from_xyz_rpy;
+    use crate::robot::LoadOptions;
+    use proptest::prelude::*;
+
+    fn arm() -> RobotModel {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/robots/reflex_arm6.urdf");
+        RobotModel::from_urdf_file(&path, &LoadOptions::default()).unwrap()
+    }
+
+    fn cloud(points: &[[f32; 3]]) -> PointCloud {
+        let mut c = PointCloud::default();
+        for (i, p) in points.iter().enumerate() {
+            c.push(*p, i as u32);
+        }
+        c
+    }
+
+    fn random_points(seed: u64, count: usize) -> Vec<[f32; 3]> {
+        let mut state = seed | 1;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (0..count)
+            .map(|_| [next() * 2.0 - 1.0, next() * 2.0 - 1.0, next() * 1.4])
+            .collect()
+    }
+
+    /// The brute-force rules, link by link and shape by shape.
+    fn oracle(
+        model: &RobotModel,
+        poses: &[Pose],
+        p: &[f32; 3],
+        pad: f64,
+        mode: RobotFilterMode,
+    ) -> bool {
+        let point = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        model.links().iter().zip(poses).any(|(link, pose)| {
+            let Some(obb) = link.obb else { return false };
+            let in_box = obb.transformed(pose).padded(pad + 1e-6).contains(&point);
+            match mode {
+                RobotFilterMode::Obb => in_box,
+                RobotFilterMode::Exact => link.shapes.iter().any(|s| {
+                    s.shape
+                        .distance_to_point(&s.parry_pose(pose), array_to_parry(*p), true)
+                        as f64
+                        <= pad
+                }),
+            }
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn both_modes_match_the_brute_force_rules(
+            q in proptest::collection::vec(-1.5f64..1.5, 6),
+            seed in any::<u64>(),
+        ) {
+            let model = arm();
+            let mut poses = model.pose_buffer();
+            model.forward_kinematics(&q, &mut poses).unwrap();
+            let points = random_points(seed, 3000);
+            for mode in [RobotFilterMode::Obb, RobotFilterMode::Exact] {
+                let mut filter = RobotFilter::new(RobotFilterParams { padding: 0.03, padding_per_m2: 0.0, mode }).unwrap();
+                filter.update(&model, &poses).unwrap();
+                let mut out = PointCloud::default();
+                filter.filter(&cloud(&points), [3.0, 0.0, 2.0], &mut out);
+                let kept: std::collections::BTreeSet<u32> = out.pixels.iter().copied().collect();
+                for (i, p) in points.iter().enumerate() {
+                    let robot = oracle(&model, &poses, p, 0.03, mode);
+                    // Points within a micrometre of a boundary may fall either way in f32.
+                    let robot_tight = oracle(&model, &poses, p, 0.03 - 1e-5, mode);
+                    let robot_loose = oracle(&model, &poses, p, 0.03 + 1e-5, mode);
+                    if robot_tight == robot_loose {
+                        prop_assert_eq!(!kept.contains(&(i as u32)), robot, "{:?} point {} {:?}", mode, i, p);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exact_mode_removes_the_silhouette_not_the_box() {
+        let model = arm();
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(&[0.0; 6], &mut poses).unwrap();
+        let wrist = poses[model.link_index("link_5").unwrap()];
+        // The wrist is a sphere (r 0.05) centred 0.02 m along X; its OBB is a cube. A point in
+        // the cube's corner but outside the padded sphere is an obstacle for the exact filter.
+        let corner = wrist * Point3::new(0.02 + 0.05, 0.05, 0.05);
+        let near_surface = wrist * Point3::new(0.02, 0.0, 0.05 + 0.02);
+        let as_f32 = |p: Point3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+        let input = cloud(&[as_f32(corner), as_f32(near_surface), [2.0, 2.0, 2.0]]);
+        let mut out = PointCloud::default();
+        let mut obb = RobotFilter::new(RobotFilterParams {
+            mode: RobotFilterMode::Obb,
+            ..Default::default()
+        })
+        .unwrap();
+        obb.update(&model, &poses).unwrap();
+        assert_eq!(obb.filter(&input, [2.0, 0.0, 2.0], &mut out), 2);
+        let mut exact = RobotFilter::new(RobotFilterParams::default()).unwrap();
+        exact.update(&model, &poses).unwrap();
+        assert_eq!(exact.filter(&input, [2.0, 0.0, 2.0], &mut out), 1);
+        assert_eq!(out.pixels, vec![0, 2]);
+    }
+
+    #[test]
+    fn padding_grows_with_range_and_attached_objects_count() {
+        let model = arm();
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(&[0.0; 6], &mut poses).unwrap();
+        let tool = model.link_index("tool0").unwrap();
+        let tip = poses[tool] * Point3::new(0.0, 0.0, 0.0);
+        // 6 cm beyond the flange along +X: outside the default padding of link_6's disc.
+        let p = poses[tool] * Point3::new(0.06, 0.0, 0.0);
+        let input = cloud(&[[p.x as f32, p.y as f32, p.z as f32]]);
+        let mut out = PointCloud::default();
+        let camera_far = [(tip.x + 3.0) as f32, tip.y as f32, tip.z as f32];
+        let mut filter = RobotFilter::new(RobotFilterParams::default()).unwrap();
+        filter.update(&model, &poses).unwrap();
+        assert_eq!(filter.filter(&input, camera_far, &mut out), 0);
+        // 0.005 m per m^2 at about 3 m adds 4.5 cm of padding.
+        let mut growing = RobotFilter::new(RobotFilterParams {
+            padding_per_m2: 0.005,
+            ..Default::default()
+        })
+        .unwrap();
+        growing.update(&model, &poses).unwrap();
+        assert_eq!(growing.filter(&input, camera_far, &mut out), 1);
+        // A part held at the flange: a 10 cm cube centred 5 cm beyond tool0.
+        let part = CollisionShape::cuboid(
+            pose_from_xyz_rpy([0.07, 0.0, 0.0], [0.0; 3]),
+            [0.1, 0.1, 0.1],
+        );
+        filter.attach(&model, tool, part).unwrap();
+        filter.update(&model, &poses).unwrap();
+        assert_eq!(filter.filter(&input, camera_far, &mut out), 1);
+        filter.detach_all();
+        filter.update(&model, &poses).unwrap();
+        assert_eq!(filter.filter(&input, camera_far, &mut out), 0);
+        assert!(
+            filter
+                .attach(&model, 99, CollisionShape::sphere(Pose::identity(), 0.1))
+                .is_err()
+        );
+        assert!(
+            RobotFilter::new(RobotFilterParams {
+                padding: -1.0,
+                ..Default::default()
+            })
+            .is_err()
+        );
+    }
+}
