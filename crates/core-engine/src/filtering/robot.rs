@@ -271,7 +271,7 @@ impl RobotFilter {
 
     /// Whether `p` (seen from `camera`) belongs to the robot.
     #[inline]
-    pub fn is_robot(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
+    fn is_robot(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
         let q = array_to_parry(*p);
         // A padded box turned against the world axes reaches up to sqrt(3) * pad past the
         // corners of the unpadded one along an axis.
@@ -318,6 +318,21 @@ impl RobotFilter {
             }
         }
         input.len() - out.len()
+    }
+
+    /// Calls `on_robot` with the pixel of every point of `input` that is the robot's.
+    pub fn for_each_robot_point(
+        &self,
+        input: &PointCloud,
+        camera: [f32; 3],
+        mut on_robot: impl FnMut(u32),
+    ) {
+        let max_pad = self.max_padding(&camera);
+        for (p, &pixel) in input.points.iter().zip(&input.pixels) {
+            if self.is_robot(p, &camera, max_pad) {
+                on_robot(pixel);
+            }
+        }
     }
 
     /// The largest padding anywhere on the robot seen from `camera` (its farthest corner).

@@ -1,0 +1,353 @@
+//! The perception pipeline, frame by frame: generate, filter the robot, filter the static
+//! environment, drop noise clusters, detect.
+//!
+//! [`Pipeline`] owns the robot model, its joint state, the cameras (each with its ray table
+//! and its static baseline) and every reused buffer, so a frame allocates nothing once the
+//! buffers have grown. Hosts (the simulator, the C ABI, the CLI) feed it joint states and
+//! depth frames; it answers with a [`FrameReport`].
+//!
+//! Baselines are captured with the robot masked out: robot pixels of a baseline frame (at the
+//! joint state of that moment) count as "not seen", so the space the robot occupied then is
+//! not declared static. Several frames at several robot poses fill each other's gaps
+//! ([`Pipeline::add_baseline_frame`]).
+
+use std::time::Instant;
+
+pub mod bench_scene;
+
+#[cfg(test)]
+mod tests;
+
+use crate::collision::{ClusterFilter, ClusterParams, Detection, DetectionParams, PointDetector};
+use crate::error::{CoreError, Result};
+use crate::filtering::{
+    RobotFilter, RobotFilterParams, StaticFilter, StaticFilterConfig, StaticMethod,
+};
+use crate::math::Pose;
+use crate::robot::RobotModel;
+use crate::sensing::{CameraModel, DepthProjector, PointCloud};
+
+/// Every parameter of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PipelineConfig {
+    /// Filter 1.
+    pub robot_filter: RobotFilterParams,
+    /// Filter 2: method.
+    pub static_method: StaticMethod,
+    /// Filter 2: parameters (radius, noise model, ...).
+    pub static_filter: StaticFilterConfig,
+    /// Noise clusters.
+    pub clusters: ClusterParams,
+    /// Detection.
+    pub detection: DetectionParams,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            robot_filter: RobotFilterParams::default(),
+            static_method: StaticMethod::Voxel,
+            static_filter: StaticFilterConfig::default(),
+            clusters: ClusterParams::default(),
+            detection: DetectionParams::default(),
+        }
+    }
+}
+
+/// Seconds spent in each stage of one frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub generate: f64,
+    pub robot_filter: f64,
+    pub static_filter: f64,
+    pub clusters: f64,
+    pub detect: f64,
+}
+
+impl StageTimes {
+    /// All stages together.
+    pub fn total(&self) -> f64 {
+        self.generate + self.robot_filter + self.static_filter + self.clusters + self.detect
+    }
+}
+
+/// What one frame gave.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameReport {
+    /// Points back-projected from valid pixels.
+    pub points_generated: usize,
+    /// Points left after the robot filter.
+    pub after_robot_filter: usize,
+    /// Points left after the static filter.
+    pub after_static_filter: usize,
+    /// Points left after dropping noise clusters: the obstacle points.
+    pub obstacle_points: usize,
+    /// Obstacle clusters.
+    pub clusters: usize,
+    /// The detection result.
+    pub detection: Detection,
+    /// Time per stage.
+    pub times: StageTimes,
+}
+
+struct CameraSlot {
+    projector: DepthProjector,
+    static_filter: StaticFilter,
+    has_baseline: bool,
+    /// Masked baseline frames (robot pixels NaN), for K-frame baselines.
+    baseline_frames: Vec<Vec<f32>>,
+}
+
+/// The perception pipeline (see the module docs).
+pub struct Pipeline {
+    model: RobotModel,
+    config: PipelineConfig,
+    base: Pose,
+    joints: Vec<f64>,
+    poses: Vec<Pose>,
+    cameras: Vec<CameraSlot>,
+    robot_filter: RobotFilter,
+    clusters: ClusterFilter,
+    detector: PointDetector,
+    // Reused buffers, one per stage.
+    generated: PointCloud,
+    after_robot: PointCloud,
+    after_static: PointCloud,
+    obstacles: PointCloud,
+    last: Detection,
+}
+
+impl Pipeline {
+    /// A pipeline for `model` mounted at `base` (world frame), joints at zero.
+    pub fn new(model: RobotModel, base: Pose, config: PipelineConfig) -> Result<Self> {
+        // Build every stage once to check the parameters before anything else happens.
+        StaticFilter::new(config.static_method, config.static_filter)?;
+        let mut this = Self {
+            joints: model.zero_positions(),
+            poses: model.pose_buffer(),
+            robot_filter: RobotFilter::new(config.robot_filter)?,
+            clusters: ClusterFilter::new(config.clusters)?,
+            detector: PointDetector::new(config.detection)?,
+            model,
+            config,
+            base,
+            cameras: Vec::new(),
+            generated: PointCloud::default(),
+            after_robot: PointCloud::default(),
+            after_static: PointCloud::default(),
+            obstacles: PointCloud::default(),
+            last: Detection::default(),
+        };
+        let zero = this.joints.clone();
+        this.set_joint_positions(&zero)?;
+        Ok(this)
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// The current joint vector.
+    pub fn joint_positions(&self) -> &[f64] {
+        &self.joints
+    }
+
+    /// World poses of every link at the current joint state.
+    pub fn link_poses(&self) -> &[Pose] {
+        &self.poses
+    }
+
+    /// Sets the joint state (checked: length, finite, limits) and places the robot.
+    pub fn set_joint_positions(&mut self, q: &[f64]) -> Result<()> {
+        self.model.check_positions(q)?;
+        self.model
+            .forward_kinematics_from(&self.base, q, &mut self.poses)?;
+        self.joints.clear();
+        self.joints.extend_from_slice(q);
+        self.robot_filter.update(&self.model, &self.poses)?;
+        self.detector.update(&self.model, &self.poses)?;
+        Ok(())
+    }
+
+    /// The robot filter (to attach held objects; call [`Pipeline::set_joint_positions`] after).
+    pub fn robot_filter_mut(&mut self) -> &mut RobotFilter {
+        &mut self.robot_filter
+    }
+
+    /// Adds a camera at `camera_to_world`; returns its id (0, 1, ...).
+    pub fn add_camera(&mut self, model: CameraModel, camera_to_world: Pose) -> Result<usize> {
+        self.cameras.push(CameraSlot {
+            projector: DepthProjector::new(model, camera_to_world),
+            static_filter: StaticFilter::new(self.config.static_method, self.config.static_filter)?,
+            has_baseline: false,
+            baseline_frames: Vec::new(),
+        });
+        Ok(self.cameras.len() - 1)
+    }
+
+    /// Number of cameras.
+    pub fn camera_count(&self) -> usize {
+        self.cameras.len()
+    }
+
+    /// The projector (model and pose) of a camera.
+    pub fn projector(&self, camera: usize) -> Result<&DepthProjector> {
+        Ok(&self.slot(camera)?.projector)
+    }
+
+    fn slot(&self, camera: usize) -> Result<&CameraSlot> {
+        self.cameras
+            .get(camera)
+            .ok_or_else(|| unknown_camera(camera, self.cameras.len()))
+    }
+
+    /// Replaces the camera's baseline with these frames, all taken at the current joint state
+    /// with no intruder in view.
+    pub fn capture_baseline(&mut self, camera: usize, frames: &[&[f32]]) -> Result<()> {
+        let count = self.cameras.len();
+        let slot = self
+            .cameras
+            .get_mut(camera)
+            .ok_or_else(|| unknown_camera(camera, count))?;
+        if frames.is_empty() {
+            return Err(CoreError::StaticFilter("no baseline frame given".into()));
+        }
+        let mut masked = Vec::with_capacity(frames.len());
+        for frame in frames {
+            masked.push(mask_robot(
+                &slot.projector,
+                &self.robot_filter,
+                frame,
+                &mut self.generated,
+            )?);
+        }
+        rebuild_baseline(slot, masked)
+    }
+
+    /// Adds one frame (at the current joint state, no intruder) to the camera's baseline.
+    pub fn add_baseline_frame(&mut self, camera: usize, frame: &[f32]) -> Result<()> {
+        let count = self.cameras.len();
+        let slot = self
+            .cameras
+            .get_mut(camera)
+            .ok_or_else(|| unknown_camera(camera, count))?;
+        let masked = mask_robot(
+            &slot.projector,
+            &self.robot_filter,
+            frame,
+            &mut self.generated,
+        )?;
+        let mut frames = std::mem::take(&mut slot.baseline_frames);
+        frames.push(masked);
+        rebuild_baseline(slot, frames)
+    }
+
+    /// Runs one depth frame (metres, row-major) of a camera through every stage.
+    pub fn process(&mut self, camera: usize, depth: &[f32]) -> Result<FrameReport> {
+        let count = self.cameras.len();
+        let slot = self
+            .cameras
+            .get(camera)
+            .ok_or_else(|| unknown_camera(camera, count))?;
+        if !slot.has_baseline {
+            return Err(CoreError::StaticFilter(format!(
+                "camera {camera} has no static baseline yet: capture one (with no intruder in view) first"
+            )));
+        }
+        let mut times = StageTimes::default();
+
+        let t = Instant::now();
+        let stats = slot.projector.project(depth, &mut self.generated)?;
+        times.generate = t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        self.robot_filter.filter(
+            &self.generated,
+            slot.projector.origin(),
+            &mut self.after_robot,
+        );
+        times.robot_filter = t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        slot.static_filter
+            .filter_frame(depth, &self.after_robot, &mut self.after_static)?;
+        times.static_filter = t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        self.clusters
+            .filter(&self.after_static, &mut self.obstacles);
+        times.clusters = t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        self.detector
+            .detect(&self.model, &self.obstacles.points, &mut self.last);
+        times.detect = t.elapsed().as_secs_f64();
+
+        Ok(FrameReport {
+            points_generated: stats.valid,
+            after_robot_filter: self.after_robot.len(),
+            after_static_filter: self.after_static.len(),
+            obstacle_points: self.obstacles.len(),
+            clusters: self.clusters.clusters().len(),
+            detection: self.last.clone(),
+            times,
+        })
+    }
+
+    /// The obstacle points of the last frame (world frame, with their pixels).
+    pub fn obstacle_points(&self) -> &PointCloud {
+        &self.obstacles
+    }
+
+    /// The obstacle clusters of the last frame.
+    pub fn obstacle_clusters(&self) -> &[crate::collision::Cluster] {
+        self.clusters.clusters()
+    }
+
+    /// The points of each stage of the last frame: generated, after the robot filter, after
+    /// the static filter.
+    pub fn stage_clouds(&self) -> [&PointCloud; 3] {
+        [&self.generated, &self.after_robot, &self.after_static]
+    }
+}
+
+fn unknown_camera(camera: usize, count: usize) -> CoreError {
+    CoreError::Parameter {
+        name: "camera",
+        value: camera as f64,
+        message: format!(
+            "no such camera; {count} camera(s) added (ids 0 to {})",
+            count.max(1) - 1
+        ),
+    }
+}
+
+/// A copy of `frame` with the robot's pixels set to NaN (not seen).
+fn mask_robot(
+    projector: &DepthProjector,
+    robot: &RobotFilter,
+    frame: &[f32],
+    scratch: &mut PointCloud,
+) -> Result<Vec<f32>> {
+    projector.project(frame, scratch)?;
+    let mut masked = frame.to_vec();
+    robot.for_each_robot_point(scratch, projector.origin(), |pixel| {
+        masked[pixel as usize] = f32::NAN
+    });
+    Ok(masked)
+}
+
+fn rebuild_baseline(slot: &mut CameraSlot, frames: Vec<Vec<f32>>) -> Result<()> {
+    let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+    slot.static_filter
+        .capture_baseline(&refs, &slot.projector)?;
+    slot.baseline_frames = frames;
+    slot.has_baseline = true;
+    Ok(())
+}

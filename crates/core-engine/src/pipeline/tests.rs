@@ -1,0 +1,152 @@
+//! The pipeline end to end on the synthetic bin-picking cell, scored with the renderer's
+//! labels (ground truth) and the brute-force detection oracle.
+
+use super::bench_scene::{ARM_JOINTS, BinPickingScene, INTRUDER_LABEL};
+use super::*;
+use crate::collision::{Verdict, reference};
+use crate::sensing::virtual_camera::DepthFrame;
+
+fn urdf() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/reflex_arm6.urdf")
+}
+
+fn setup(method: StaticMethod) -> (BinPickingScene, Pipeline, DepthFrame) {
+    let mut cell = BinPickingScene::new(&urdf(), 256, 212).unwrap();
+    let config = PipelineConfig {
+        static_method: method,
+        ..Default::default()
+    };
+    let mut pipeline = Pipeline::new(cell.model.clone(), Pose::identity(), config).unwrap();
+    pipeline.set_joint_positions(&ARM_JOINTS).unwrap();
+    let camera = pipeline
+        .add_camera(*cell.camera.projector().model(), cell.camera_pose())
+        .unwrap();
+    let mut frame = DepthFrame::new(cell.camera.projector().model());
+    cell.render(&mut frame).unwrap();
+    pipeline.capture_baseline(camera, &[&frame.depth]).unwrap();
+    (cell, pipeline, frame)
+}
+
+#[test]
+fn an_empty_cell_is_clear_and_an_intruder_is_found_with_every_method() {
+    for method in [
+        StaticMethod::Voxel,
+        StaticMethod::KdTree,
+        StaticMethod::Pixel,
+        StaticMethod::Reference,
+    ] {
+        let (mut cell, mut pipeline, mut frame) = setup(method);
+        let quiet = pipeline.process(0, &frame.depth).unwrap();
+        assert_eq!(
+            quiet.obstacle_points, 0,
+            "{method}: the baseline itself has no obstacle"
+        );
+        assert_eq!(quiet.detection.verdict, Verdict::Clear);
+        assert!(
+            quiet.points_generated > 20_000,
+            "{method}: {}",
+            quiet.points_generated
+        );
+        assert!(
+            quiet.after_robot_filter < quiet.points_generated,
+            "the arm is in view"
+        );
+
+        cell.set_intruder(true);
+        cell.render(&mut frame).unwrap();
+        let report = pipeline.process(0, &frame.depth).unwrap();
+        let box_pixels = frame
+            .labels
+            .iter()
+            .filter(|&&l| l == INTRUDER_LABEL)
+            .count();
+        assert!(box_pixels > 500, "the box is in view ({box_pixels} pixels)");
+        // Every obstacle point is a box pixel (no leaks) and most box pixels survive.
+        let obstacles = pipeline.obstacle_points();
+        for &pixel in &obstacles.pixels {
+            assert_eq!(
+                frame.labels[pixel as usize], INTRUDER_LABEL,
+                "{method}: pixel {pixel} leaked"
+            );
+        }
+        assert!(
+            report.obstacle_points as f64 > 0.9 * box_pixels as f64,
+            "{method}: {} of {box_pixels} box points kept",
+            report.obstacle_points
+        );
+        assert_eq!(report.clusters, 1);
+        // The distance is the brute-force distance from the arm to those points.
+        let oracle =
+            reference::link_distances(pipeline.model(), pipeline.link_poses(), &obstacles.points);
+        let best = oracle.iter().copied().fold(f64::INFINITY, f64::min);
+        if best <= pipeline.config().detection.horizon {
+            assert!(
+                (report.detection.min_distance - best).abs() < 1e-5,
+                "{method}"
+            );
+        }
+        assert!(report.points_generated >= report.after_robot_filter);
+        assert!(report.after_robot_filter >= report.after_static_filter);
+        assert!(report.after_static_filter >= report.obstacle_points);
+    }
+}
+
+#[test]
+fn a_box_touching_the_arm_is_a_near_miss_or_collision_and_far_away_it_is_clear() {
+    let (mut cell, mut pipeline, mut frame) = setup(StaticMethod::Voxel);
+    let mut poses = pipeline.model().pose_buffer();
+    pipeline
+        .model()
+        .forward_kinematics(&ARM_JOINTS, &mut poses)
+        .unwrap();
+    let wrist = poses[pipeline.model().link_index("link_5").unwrap()]
+        .translation
+        .vector;
+    // A box whose top face is 5 cm below the wrist sphere's bottom.
+    cell.set_intruder(true);
+    cell.move_intruder([wrist.x, wrist.y, wrist.z - 0.07 - 0.05 - 0.15]);
+    cell.render(&mut frame).unwrap();
+    let near = pipeline.process(0, &frame.depth).unwrap();
+    assert!(near.obstacle_points > 0);
+    assert_ne!(
+        near.detection.verdict,
+        Verdict::Clear,
+        "{:?}",
+        near.detection.min_distance
+    );
+    assert!(near.detection.min_distance < 0.1);
+
+    cell.move_intruder([-0.6, 0.9, 0.15]);
+    cell.render(&mut frame).unwrap();
+    let far = pipeline.process(0, &frame.depth).unwrap();
+    assert!(far.obstacle_points > 0, "the box is still seen");
+    assert_eq!(far.detection.verdict, Verdict::Clear);
+}
+
+#[test]
+fn bad_calls_are_errors() {
+    let (_cell, mut pipeline, frame) = setup(StaticMethod::Voxel);
+    assert!(pipeline.process(1, &frame.depth).is_err(), "unknown camera");
+    assert!(
+        pipeline.process(0, &frame.depth[1..]).is_err(),
+        "wrong length"
+    );
+    assert!(pipeline.set_joint_positions(&[0.0; 5]).is_err());
+    assert!(
+        pipeline
+            .set_joint_positions(&[9.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .is_err()
+    );
+    assert_eq!(
+        pipeline.joint_positions(),
+        &ARM_JOINTS,
+        "a refused state changes nothing"
+    );
+    let model = CameraModel::kinect_v2();
+    let id = pipeline.add_camera(model, Pose::identity()).unwrap();
+    let err = pipeline
+        .process(id, &vec![1.0; model.pixel_count()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no static baseline"), "{err}");
+}
