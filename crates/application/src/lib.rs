@@ -1,20 +1,33 @@
 //! # reflex-app: the application layer of Reflex
 //!
-//! This crate will own what turns the engine into a running cell, with no C in sight:
+//! This crate owns what turns the engine into a running cell, with no C in sight:
 //!
-//! - scenario files (RON, serde): robot, static scene, cameras, obstacles and their flows,
-//!   the robot's task, safety parameters;
-//! - the simulation clock and the simulator loop (capture, move, score against ground truth);
-//! - trajectory execution and the reactive state machine (slow, stop, replan, resume);
-//! - events and the Rust orchestration API that hosts and the simulator both drive.
+//! | module | owns |
+//! | --- | --- |
+//! | [`scenario`] | scenario files (RON, serde, unknown fields refused, errors with file, line, column, field and a hint) |
+//! | [`simulation`] | the fixed-step clock and simulator loop: object flows, task execution, virtual cameras, ground truth |
+//! | [`trajectory`] | synchronized trapezoidal joint-space motion within the URDF velocity limits |
+//! | [`flow`] | object flows: waypoints at a speed or with times, once or looped |
+//! | [`events`] | the event log (JSON lines) and the run summary |
+//! | [`error`] | [`AppError`], the crate's one error type |
 //!
-//! It trusts `reflex-core` for geometry and perception and adds time, state and I/O of
-//! scenario files. It is thin for now: the foundation issue lays the engine first.
+//! Coming with later work: the reactive state machine (slow, stop, replan, resume) and the Rust
+//! orchestration API that hosts and the simulator both drive.
+//!
+//! Trust: this layer trusts `reflex-core` for geometry, kinematics and perception (the virtual
+//! camera, parry3d queries) and checks everything a scenario file says before handing it on.
+//! It does the file I/O of scenarios; it writes nothing itself (the CLI writes reports). Ground
+//! truth (true distances and contacts from parry3d) is recorded for scoring and never feeds a
+//! controller. A scenario and seed give the same event log and summary, bit for bit.
 
-/// The one error type of the application layer.
-#[derive(Debug, thiserror::Error)]
-pub enum AppError {
-    /// The engine refused an input.
-    #[error(transparent)]
-    Core(#[from] reflex_core::CoreError),
-}
+pub mod error;
+pub mod events;
+pub mod flow;
+pub mod scenario;
+pub mod simulation;
+pub mod trajectory;
+
+pub use error::{AppError, Result};
+pub use events::{Event, Summary};
+pub use scenario::Scenario;
+pub use simulation::{SimOptions, Simulation, StepReport};
