@@ -21,7 +21,7 @@ pub enum AppError {
 
     /// A scenario file is not valid RON for a scenario (syntax, unknown or missing field,
     /// wrong type), with the position ron reports.
-    #[error("{file}:{line}:{column}: {message}{}\n  hint: {hint}", field_note(.field))]
+    #[error("{file}:{line}:{column}: {message}{}; hint: {hint}", field_note(.field))]
     Syntax {
         file: String,
         line: usize,

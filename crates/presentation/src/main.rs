@@ -18,6 +18,8 @@ fn main() {
     init_tracing();
     let result = match cli.command {
         cli::Command::Inspect(args) => commands::inspect::run(&args),
+        cli::Command::Run(args) => commands::run::run(&args),
+        cli::Command::Render(args) => commands::render::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

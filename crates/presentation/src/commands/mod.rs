@@ -1,6 +1,9 @@
 //! One module per subcommand.
 
+pub mod depth_image;
 pub mod inspect;
+pub mod render;
+pub mod run;
 
 use crate::error::CliError;
 

@@ -1,0 +1,233 @@
+//! `reflex run`: a scenario from start to end, with a summary and (with `--out`) a report
+//! folder: `summary.json`, `events.jsonl`, depth PNGs and PLY clouds at chosen times.
+
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use reflex_app::events::write_jsonl;
+use reflex_app::{SimOptions, Simulation, Summary};
+
+use crate::cli::RunArgs;
+use crate::commands::depth_image;
+use crate::error::CliError;
+
+/// The scenario `reflex run` uses without an argument.
+pub const DEFAULT_SCENARIO: &str = "scenarios/bin_picking.ron";
+
+pub fn run(args: &RunArgs) -> Result<(), CliError> {
+    let path = args
+        .scenario
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_SCENARIO));
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(CliError::Input(format!(
+            "--duration must be a positive number of seconds, got {d}"
+        )));
+    }
+    for &t in &args.snapshots {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(CliError::Input(format!(
+                "--snapshot must be a time >= 0 s, got {t}"
+            )));
+        }
+    }
+    let options = SimOptions {
+        seed: args.seed,
+        duration: args.duration,
+        ..Default::default()
+    };
+    let mut sim = Simulation::open_with(&path, &options)?;
+    let total_time = sim.total_steps() as f64 * sim.scenario().simulation.time_step;
+
+    let mut report = match &args.out {
+        Some(dir) => Some(Report::create(
+            dir,
+            &args.snapshots,
+            total_time,
+            sim.camera_names().len(),
+        )?),
+        None => None,
+    };
+    let progress = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(sim.total_steps());
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(sim.scenario().name.clone());
+        bar
+    });
+
+    let started = Instant::now();
+    while !sim.is_finished() {
+        let step = sim.step()?;
+        if let Some(report) = &mut report {
+            report.events(&sim.drain_events())?;
+            for &camera in &step.captured {
+                report.snapshot(&sim, camera, step.t)?;
+            }
+        } else {
+            sim.drain_events();
+        }
+        if let Some(bar) = &progress
+            && sim.steps() % 10 == 0
+        {
+            bar.set_position(sim.steps());
+        }
+    }
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let summary = sim.summary();
+    if let Some(report) = &mut report {
+        report.events(&sim.drain_events())?;
+        report.finish(&summary)?;
+    }
+
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        serde_json::to_writer_pretty(&mut out, &summary).map_err(std::io::Error::from)?;
+        writeln!(out)?;
+    } else {
+        print_summary(&mut out, &summary, wall)?;
+        if let Some(report) = &report {
+            writeln!(
+                out,
+                "report: {} ({} snapshot files)",
+                report.dir.display(),
+                report.written
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn print_summary(out: &mut impl Write, s: &Summary, wall: f64) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "scenario {} (seed {}): {:.2} s simulated in {} steps of {} s ({wall:.2} s wall time)",
+        s.scenario, s.seed, s.simulated_time, s.steps, s.time_step
+    )?;
+    writeln!(out, "task: {} waypoint arrivals", s.waypoints_reached)?;
+    writeln!(out, "cameras:")?;
+    for c in &s.cameras {
+        writeln!(
+            out,
+            "  {:<12} {:>4} x {:<4} {:>5.1} Hz  {:>5} frames ({} with obstacle pixels)",
+            c.name, c.width, c.height, c.rate_hz, c.frames, c.frames_with_obstacle
+        )?;
+    }
+    writeln!(out, "obstacles (ground truth, parry3d distances):")?;
+    if s.obstacles.is_empty() {
+        writeln!(out, "  none")?;
+    }
+    for o in &s.obstacles {
+        let min = match (o.min_distance, o.min_distance_time, &o.min_distance_link) {
+            (Some(d), Some(t), Some(link)) => format!("min distance {d:.3} m at {t:.2} s ({link})"),
+            _ => "never present".to_string(),
+        };
+        let contact = match (o.first_contact, &o.first_contact_link) {
+            (Some(t), Some(link)) => format!(
+                "{} contact(s), first at {t:.2} s with {link}, {} steps in contact",
+                o.contacts, o.contact_steps
+            ),
+            _ => "no contact".to_string(),
+        };
+        writeln!(out, "  {:<12} {min}; {contact}", o.name)?;
+    }
+    writeln!(out, "contacts: {}", s.contacts)
+}
+
+/// The `--out` folder being written.
+struct Report {
+    dir: PathBuf,
+    events: BufWriter<std::fs::File>,
+    /// Snapshot times still to write, per camera.
+    pending: Vec<Vec<f64>>,
+    written: usize,
+}
+
+impl Report {
+    fn create(
+        dir: &Path,
+        snapshots: &[f64],
+        total_time: f64,
+        cameras: usize,
+    ) -> Result<Self, CliError> {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            CliError::Output(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", dir.display()),
+            ))
+        })?;
+        let path = dir.join("events.jsonl");
+        let events = std::fs::File::create(&path).map_err(|e| {
+            CliError::Output(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        })?;
+        let mut times: Vec<f64> = if snapshots.is_empty() {
+            vec![total_time / 2.0]
+        } else {
+            snapshots.to_vec()
+        };
+        times.sort_by(f64::total_cmp);
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            events: BufWriter::new(events),
+            pending: vec![times; cameras],
+            written: 0,
+        })
+    }
+
+    fn events(&mut self, events: &[reflex_app::Event]) -> Result<(), CliError> {
+        write_jsonl(events, &mut self.events)?;
+        Ok(())
+    }
+
+    /// Writes the frame just captured by `camera` if a snapshot time has come.
+    fn snapshot(&mut self, sim: &Simulation, camera: usize, t: f64) -> Result<(), CliError> {
+        let due = self.pending[camera].first().is_some_and(|&s| t + 1e-9 >= s);
+        if !due {
+            return Ok(());
+        }
+        while self.pending[camera].first().is_some_and(|&s| t + 1e-9 >= s) {
+            self.pending[camera].remove(0);
+        }
+        let (Some((frame, _)), Some(projector)) =
+            (sim.camera_frame(camera), sim.camera_projector(camera))
+        else {
+            return Ok(());
+        };
+        let name = sim.camera_names()[camera];
+        let stem = format!("{name}_t{:07.3}", t);
+        depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
+        depth_image::write_ply(
+            frame,
+            projector,
+            &self.dir.join(format!("cloud_{stem}.ply")),
+        )?;
+        self.written += 2;
+        Ok(())
+    }
+
+    fn finish(&mut self, summary: &Summary) -> Result<(), CliError> {
+        self.events.flush()?;
+        let path = self.dir.join("summary.json");
+        let mut text = serde_json::to_string_pretty(summary).map_err(std::io::Error::from)?;
+        text.push('\n');
+        std::fs::write(&path, text).map_err(|e| {
+            CliError::Output(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        })?;
+        Ok(())
+    }
+}
