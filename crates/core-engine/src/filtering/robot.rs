@@ -290,17 +290,17 @@ impl RobotFilter {
             let in_box = self.boxes[link.boxes.clone()]
                 .iter()
                 .any(|b| b.contains(p, pad));
-            match self.params.mode {
-                RobotFilterMode::Obb if in_box => return true,
-                RobotFilterMode::Exact if in_box => {
-                    if self.shapes[link.shapes.clone()]
-                        .iter()
-                        .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad)
-                    {
-                        return true;
-                    }
-                }
-                _ => {}
+            if !in_box {
+                continue;
+            }
+            let hit = match self.params.mode {
+                RobotFilterMode::Obb => true,
+                RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
+                    .iter()
+                    .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad),
+            };
+            if hit {
+                return true;
             }
         }
         false

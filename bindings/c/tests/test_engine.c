@@ -1,0 +1,193 @@
+/* The engine through the C ABI: a frame end to end, and every bad input a host can give. */
+#include "common.h"
+
+static void test_version_and_status(void) {
+  CHECK(strlen(reflex_version()) > 0);
+  CHECK(reflex_abi_version() == REFLEX_ABI_VERSION);
+  CHECK(strcmp(reflex_status_name(REFLEX_STATUS_OK), "REFLEX_STATUS_OK") == 0);
+  CHECK(strcmp(reflex_status_name(REFLEX_STATUS_POISONED), "REFLEX_STATUS_POISONED") == 0);
+  CHECK(strcmp(reflex_status_name(9999), "UNKNOWN") == 0);
+}
+
+static void test_last_error_truncates_and_reports_full_length(void) {
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_new(NULL, NULL));
+  size_t full = reflex_last_error(NULL, 0);
+  CHECK(full > 5);
+  char small[5];
+  memset(small, 'x', sizeof small);
+  CHECK(reflex_last_error(small, sizeof small) == full);
+  CHECK(small[4] == '\0' && strlen(small) == 4);
+  /* A successful call clears it. */
+  reflex_engine_config config;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_config_default(&config));
+  CHECK(reflex_last_error(NULL, 0) == 0);
+}
+
+static void test_bad_engine_configs(void) {
+  reflex_engine *engine = (reflex_engine *)0x1;
+  reflex_engine_config config;
+  reflex_engine_config_default(&config);
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_new(&config, &engine));
+  CHECK(engine == NULL); /* *out is cleared on failure */
+  CHECK(last_error_contains("urdf_path"));
+
+  config.urdf_path = "/no/such/robot.urdf";
+  EXPECT_STATUS(REFLEX_STATUS_IO, reflex_engine_new(&config, &engine));
+  CHECK(last_error_contains("/no/such/robot.urdf"));
+
+  const char bad_utf8[] = {'/', 't', 'm', 'p', '/', (char)0xff, (char)0xfe, '\0'};
+  config.urdf_path = bad_utf8;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_UTF8, reflex_engine_new(&config, &engine));
+
+  char urdf[1024];
+  arm_urdf(urdf, sizeof urdf);
+  config.urdf_path = urdf;
+  config.padding = NAN;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_new(&config, &engine));
+  CHECK(last_error_contains("padding"));
+  config.padding = 0.03;
+  config.static_radius = -1.0;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_new(&config, &engine));
+  config.static_radius = 0.02;
+  config.static_method = 42;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_new(&config, &engine));
+  CHECK(last_error_contains("static_method"));
+  config.static_method = REFLEX_STATIC_METHOD_VOXEL;
+  config.package_root_count = 2; /* with a NULL array */
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_new(&config, &engine));
+  config.package_root_count = 0;
+  double not_rigid[16] = {2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  config.base_to_world = not_rigid;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_new(&config, &engine));
+  CHECK(engine == NULL);
+  reflex_engine_free(NULL); /* accepted */
+}
+
+static void test_bad_cameras_and_joints(reflex_engine *engine) {
+  uint32_t id = 99;
+  reflex_camera c = down_camera();
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_add_camera(engine, NULL, &id));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_add_camera(engine, &c, NULL));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_add_camera(NULL, &c, &id));
+  c.width = 0;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_add_camera(engine, &c, &id));
+  c = down_camera();
+  c.fov_deg = NAN;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_add_camera(engine, &c, &id));
+  c = down_camera();
+  c.depth_kind = 7;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_add_camera(engine, &c, &id));
+  c = down_camera();
+  c.camera_to_world[0] = 3.0;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_add_camera(engine, &c, &id));
+  c = down_camera();
+  c.fov_deg = 0.0; /* explicit intrinsics instead, with a bad focal length */
+  c.fx = -1.0;
+  c.fy = 100.0;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_add_camera(engine, &c, &id));
+  CHECK(id == 99); /* untouched on failure */
+
+  size_t dof = 0;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_dof(engine, &dof));
+  CHECK(dof == 6);
+  double q[7] = {0, 0, 0, 0, 0, 0, 0};
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_set_joint_positions(engine, q, 7));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_set_joint_positions(engine, NULL, 6));
+  q[2] = NAN;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_set_joint_positions(engine, q, 6));
+  CHECK(last_error_contains("joint_3"));
+  q[2] = 50.0;
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_set_joint_positions(engine, q, 6));
+  q[2] = 0.0;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_set_joint_positions(engine, q, 6));
+
+  size_t links = 0;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_link_count(engine, &links));
+  CHECK(links == 8);
+  char name[64];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_link_name(engine, 0, name, sizeof name));
+  CHECK(strcmp(name, "base_link") == 0);
+  char tiny[4];
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_link_name(engine, 0, tiny, sizeof tiny));
+  CHECK(strcmp(tiny, "bas") == 0);
+  EXPECT_STATUS(REFLEX_STATUS_OUT_OF_RANGE, reflex_engine_link_name(engine, 99, name, sizeof name));
+}
+
+static void test_a_frame_end_to_end(reflex_engine *engine) {
+  uint32_t id = 99;
+  reflex_camera c = down_camera();
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_add_camera(engine, &c, &id));
+  CHECK(id == 0);
+  static float depth[CAM_W * CAM_H];
+  reflex_report report;
+  floor_frame(depth);
+  EXPECT_STATUS(REFLEX_STATUS_NO_BASELINE, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  EXPECT_STATUS(REFLEX_STATUS_UNKNOWN_CAMERA, reflex_engine_capture_baseline(engine, 5, depth, CAM_W * CAM_H));
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_capture_baseline(engine, id, depth, 10));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_capture_baseline(engine, id, NULL, CAM_W * CAM_H));
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_capture_baseline(engine, id, depth, CAM_W * CAM_H));
+
+  /* The empty cell again: nothing to report. */
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  CHECK(report.state == REFLEX_DETECTION_CLEAR);
+  CHECK(report.obstacle_points == 0);
+  CHECK(report.points_generated == CAM_W * CAM_H);
+  CHECK(report.link_index == -1);
+
+  /* A 10 cm object 5 cm above the wrist sphere (centre (0.45, 0, 0.75), radius 0.05). */
+  add_patch(depth, 0.45, 0.0, 0.85, 0.10);
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  CHECK(report.obstacle_points > 20);
+  CHECK(report.state == REFLEX_DETECTION_NEAR_MISS);
+  CHECK(report.min_distance > 0.04 && report.min_distance < 0.06);
+  CHECK(report.link_index >= 0);
+  char name[64];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_link_name(engine, (size_t)report.link_index, name, sizeof name));
+  CHECK(strcmp(name, "link_5") == 0);
+  CHECK(fabs(report.closest_obstacle[2] - 0.85) < 1e-3);
+
+  /* The same object far from the arm is seen but clear. */
+  floor_frame(depth);
+  add_patch(depth, -0.6, 0.6, 0.3, 0.10);
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  CHECK(report.obstacle_points > 20);
+  CHECK(report.state == REFLEX_DETECTION_CLEAR);
+
+  /* Garbage in, no crash: NaN and negative depths give no points. */
+  for (int i = 0; i < CAM_W * CAM_H; i++) depth[i] = (i % 2) ? NAN : -1.0f;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  CHECK(report.points_generated == 0);
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, NULL));
+}
+
+static void test_panic_poisons_the_engine(void) {
+  reflex_engine *engine = new_engine();
+  CHECK(engine != NULL);
+  if (engine == NULL) return;
+  EXPECT_STATUS(REFLEX_STATUS_PANIC, reflex_engine_debug_panic(engine));
+  CHECK(last_error_contains("panic"));
+  size_t dof = 0;
+  EXPECT_STATUS(REFLEX_STATUS_POISONED, reflex_engine_dof(engine, &dof));
+  CHECK(last_error_contains("free it"));
+  reflex_engine_free(engine);
+}
+
+int main(void) {
+  test_version_and_status();
+  test_last_error_truncates_and_reports_full_length();
+  test_bad_engine_configs();
+  reflex_engine *engine = new_engine();
+  CHECK(engine != NULL);
+  if (engine != NULL) {
+    test_bad_cameras_and_joints(engine);
+    test_a_frame_end_to_end(engine);
+    reflex_engine_free(engine);
+  }
+  test_panic_poisons_the_engine();
+  if (failures) {
+    fprintf(stderr, "test_engine: %d check(s) failed\n", failures);
+    return 1;
+  }
+  printf("test_engine: all checks passed\n");
+  return 0;
+}

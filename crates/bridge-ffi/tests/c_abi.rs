@@ -1,0 +1,82 @@
+//! Builds the C and C++ tests of `bindings/c` against the libraries cargo just built (static
+//! and shared) with the Debian toolchain, and runs them. `make -C bindings/c valgrind` (in
+//! `.ci/run`) runs the same programs under valgrind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+/// The folder holding libreflex.{a,so}: the profile folder this test binary was built into.
+fn lib_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.parent().and_then(Path::parent).unwrap().to_path_buf()
+}
+
+#[test]
+fn c_and_cpp_tests_pass_against_static_and_shared_libraries() {
+    let lib = lib_dir();
+    assert!(
+        lib.join("libreflex.a").is_file() && lib.join("libreflex.so").is_file(),
+        "cargo did not build libreflex.a and libreflex.so in {}",
+        lib.display()
+    );
+    let build = std::env::temp_dir().join(format!("reflex-c-tests-{}", std::process::id()));
+    let out = Command::new("make")
+        .arg("-C")
+        .arg(root().join("bindings/c"))
+        .arg("test")
+        .arg("SKIP_CARGO=1")
+        .arg(format!("LIBDIR={}", lib.display()))
+        .arg(format!("BUILD={}", build.display()))
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("make runs (install gcc, g++ and make)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "C tests failed:\n{stdout}\n{stderr}");
+    for program in [
+        "test_engine: all checks passed",
+        "test_threads: 4 engines in parallel agree",
+        "test_cpp: all checks passed",
+    ] {
+        assert_eq!(
+            stdout.matches(program).count(),
+            if program.starts_with("test_cpp") {
+                1
+            } else {
+                2
+            },
+            "{program}:\n{stdout}"
+        );
+    }
+    std::fs::remove_dir_all(build).ok();
+}
+
+#[test]
+fn committed_header_declares_every_exported_function() {
+    // The byte-for-byte check against a fresh cbindgen run is in .ci/run (it needs the
+    // cbindgen binary); here: every `extern "C"` function of the crate is in the header.
+    let header = std::fs::read_to_string(root().join("bindings/c/include/reflex.h")).unwrap();
+    let src_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut exported = 0;
+    for entry in std::fs::read_dir(&src_dir).unwrap() {
+        let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
+        for line in text.lines() {
+            if let Some(rest) = line.trim().split("extern \"C\" fn ").nth(1) {
+                let name = rest.split('(').next().unwrap();
+                assert!(
+                    header.contains(&format!("{name}(")),
+                    "{name} is missing from reflex.h: regenerate it"
+                );
+                exported += 1;
+            }
+        }
+    }
+    assert!(exported >= 15, "found only {exported} exported functions");
+}
