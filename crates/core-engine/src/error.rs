@@ -72,6 +72,15 @@ pub enum CoreError {
         value: f64,
         message: String,
     },
+
+    /// The static-environment filter cannot do what was asked (a baseline that does not fit
+    /// the method, a grid that would not fit in memory, ...).
+    #[error("static filter: {0}")]
+    StaticFilter(String),
+
+    /// A static-filter method name that does not exist (command line, configuration).
+    #[error("unknown static filter method '{given}'; use one of: voxel, kdtree, pixel, reference")]
+    UnknownStaticMethod { given: String },
 }
 
 fn searched_list(paths: &[PathBuf]) -> String {

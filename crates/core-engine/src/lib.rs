@@ -9,6 +9,7 @@
 //! | [`robot`] | URDF loading (package roots, STL/OBJ/DAE meshes), the kinematic tree, forward kinematics, collision shapes and per-link OBBs |
 //! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
 //! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
+//! | [`filtering`] | Filter 1, the robot's own points (padded OBBs or exact shapes); Filter 2, the static environment: a K-frame baseline, voxel-grid, k-d tree and per-pixel methods, and the brute-force oracle |
 //! | [`math`] | the [`math::Pose`] type of the core's surface and the one seam to parry's glam types |
 //! | [`error`] | [`CoreError`], the crate's one error type |
 //!
@@ -20,6 +21,7 @@
 
 pub mod collision;
 pub mod error;
+pub mod filtering;
 pub mod math;
 pub mod robot;
 pub mod sensing;

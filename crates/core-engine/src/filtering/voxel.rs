@@ -1,0 +1,456 @@
+//! The 3D static filter on a uniform grid: O(N) per frame after an O(M) build.
+//!
+//! The grid covers the baseline's bounding box plus one cell of margin, with cells of side
+//! slightly above the radius `r`, so every baseline point within `r` of a query lies in the
+//! query's cell or one of its 26 neighbours; points outside the grid are dynamic at once.
+//! Baseline points are stored sorted by cell (CSR layout: one start offset per cell and one
+//! flat point array), so the three cells of a grid row are one contiguous run.
+//!
+//! Each cell also keeps an 8-bit mask of its octants that hold a baseline point. An octant's
+//! diagonal is `0.867 r`, so a query in a marked octant is within `r` of that point whatever
+//! the rounding: it is static after one byte load. Otherwise the query scans its own cell
+//! first (early exit), then the 3 x 3 rows around it. Every distance test is
+//! [`within`](super::reference::within), so the answer is the brute force's, bit for bit.
+//!
+//! Memory: a dense grid costs 5 bytes per cell. Above [`DEFAULT_MAX_DENSE_CELLS`] cells (a
+//! limit of the caller's choosing) the same CSR arrays are indexed through a hash map of the
+//! non-empty cells instead: O(M) memory, slower queries, the same answers.
+
+use crate::error::{CoreError, Result};
+use crate::sensing::PointCloud;
+
+use super::reference::{radius_squared, within};
+use super::util::{CellMap, check_cloud, retain_dynamic};
+
+/// Dense grids up to this many cells (about 84 MB at 5 bytes a cell); larger ones are hashed.
+pub const DEFAULT_MAX_DENSE_CELLS: usize = 1 << 24;
+
+/// Most cells along one axis: cell keys pack three axes into 63 bits.
+const MAX_CELLS_PER_AXIS: u64 = 1 << 21;
+
+/// Cells are this much larger than the radius, so that `f32` rounding in the distance test
+/// can never make a point two cells away pass (the rounding is below 1e-6 relative).
+const CELL_GROWTH: f64 = 1.0 + 1.0 / 1024.0;
+
+/// Baseline points bucketed on a grid of cells of side about `r`, answering "is this point
+/// within `r` of a baseline point" in O(1) expected time.
+#[derive(Debug, Clone)]
+pub struct VoxelGrid {
+    radius: f32,
+    r2: f32,
+    /// Two per cell side: `floor((x - origin) * inv_half)` is twice the cell index plus the
+    /// octant bit, one conversion per axis.
+    inv_half: f64,
+    /// `2 * dims`, as `f64`: the grid's extent in half cells.
+    limit: [f64; 3],
+    origin: [f64; 3],
+    dims: [usize; 3],
+    dense: bool,
+    /// Baseline points sorted by cell.
+    points: Vec<[f32; 3]>,
+    /// Dense: `start[c]..start[c + 1]` are cell `c`'s points. Sparse: the same per slot.
+    start: Vec<u32>,
+    /// Octant occupancy per cell (dense) or per slot (sparse).
+    mask: Vec<u8>,
+    /// Sparse only: cell key to slot.
+    slots: CellMap<u32>,
+    /// Build scratch: (cell key, baseline index, octant bit) of each finite point.
+    keys: Vec<(u64, u32, u8)>,
+}
+
+impl VoxelGrid {
+    /// An empty grid (every point dynamic) for `radius` metres.
+    pub fn new(radius: f32) -> Result<Self> {
+        Ok(Self {
+            radius,
+            r2: radius_squared(radius)?,
+            inv_half: 0.0,
+            limit: [0.0; 3],
+            origin: [0.0; 3],
+            dims: [0; 3],
+            dense: true,
+            points: Vec::new(),
+            start: Vec::new(),
+            mask: Vec::new(),
+            slots: CellMap::default(),
+            keys: Vec::new(),
+        })
+    }
+
+    /// Rebuilds the grid over `baseline` (non-finite points are skipped: they are within no
+    /// distance of anything), reusing the memory of the previous build. A grid of more than
+    /// `max_dense_cells` cells is hashed instead of dense.
+    ///
+    /// Errors: a bad radius, more than 2^32 points, or a baseline so spread out that it would
+    /// need more than 2^21 cells along an axis. On error the grid is left empty.
+    pub fn build(
+        &mut self,
+        baseline: &[[f32; 3]],
+        radius: f32,
+        max_dense_cells: usize,
+    ) -> Result<()> {
+        let r2 = radius_squared(radius)?;
+        self.clear();
+        self.radius = radius;
+        self.r2 = r2;
+        if baseline.len() > u32::MAX as usize {
+            return Err(CoreError::StaticFilter(format!(
+                "a baseline of {} points is too large for the voxel grid (at most {}); \
+                 capture it from fewer frames",
+                baseline.len(),
+                u32::MAX
+            )));
+        }
+        let finite = |p: &&[f32; 3]| p.iter().all(|c| c.is_finite());
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in baseline.iter().filter(finite) {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a] as f64);
+                hi[a] = hi[a].max(p[a] as f64);
+            }
+        }
+        if lo[0] > hi[0] {
+            return Ok(()); // no finite point: an empty grid
+        }
+        let cell = radius as f64 * CELL_GROWTH;
+        let mut dims = [0usize; 3];
+        let mut origin = [0f64; 3];
+        for a in 0..3 {
+            origin[a] = lo[a] - cell;
+            // One cell of margin on both sides: a query within r of the box lies inside.
+            let n = ((hi[a] - origin[a]) / cell).floor() + 2.0;
+            // Finite by construction (finite points, a normal radius); only the size can fail.
+            if n > MAX_CELLS_PER_AXIS as f64 {
+                return Err(CoreError::StaticFilter(format!(
+                    "the baseline spans {:.3} m along {} ({} to {}); at a radius of {radius} m \
+                     that is more than {MAX_CELLS_PER_AXIS} grid cells: remove far-away points \
+                     from the baseline or use a larger radius",
+                    hi[a] - lo[a],
+                    ["x", "y", "z"][a],
+                    lo[a],
+                    hi[a]
+                )));
+            }
+            dims[a] = n as usize;
+        }
+        let cells = dims[0] as u64 * dims[1] as u64 * dims[2] as u64;
+        self.origin = origin;
+        self.dims = dims;
+        self.inv_half = 2.0 / cell;
+        self.limit = dims.map(|n| 2.0 * n as f64);
+        self.dense = cells <= max_dense_cells as u64;
+
+        self.keys.clear();
+        for (i, p) in baseline.iter().enumerate().filter(|(_, p)| finite(p)) {
+            // Inside by construction of the box; `locate` only fails on non-finite input.
+            if let Some((key, octant)) = self.locate(*p) {
+                self.keys.push((key, i as u32, octant));
+            }
+        }
+        if self.dense {
+            self.fill_dense(baseline, cells as usize);
+        } else {
+            self.fill_sparse(baseline);
+        }
+        tracing::debug!(
+            points = self.points.len(),
+            cells,
+            dense = self.dense,
+            radius,
+            "static filter voxel grid built"
+        );
+        Ok(())
+    }
+
+    /// Counting sort of the points by cell: `start` ends as the CSR offsets, and points keep
+    /// their baseline order within a cell.
+    fn fill_dense(&mut self, baseline: &[[f32; 3]], cells: usize) {
+        self.start.resize(cells + 1, 0);
+        self.mask.resize(cells, 0);
+        for &(key, _, _) in &self.keys {
+            self.start[key as usize] += 1;
+        }
+        for c in 1..=cells {
+            self.start[c] += self.start[c - 1];
+        }
+        // start[c] is now the end of cell c; walking backwards turns it into the beginning.
+        self.points.resize(self.keys.len(), [0.0; 3]);
+        for &(key, i, octant) in self.keys.iter().rev() {
+            let c = key as usize;
+            self.start[c] -= 1;
+            self.points[self.start[c] as usize] = baseline[i as usize];
+            self.mask[c] |= octant;
+        }
+    }
+
+    /// Sort by (cell key, index), then one slot per run of equal keys.
+    fn fill_sparse(&mut self, baseline: &[[f32; 3]]) {
+        self.keys.sort_unstable();
+        for (n, &(key, i, octant)) in self.keys.iter().enumerate() {
+            let slot = match self.slots.get(&key) {
+                Some(&slot) => slot as usize,
+                None => {
+                    let slot = self.mask.len();
+                    self.slots.insert(key, slot as u32);
+                    self.start.push(n as u32);
+                    self.mask.push(0);
+                    slot
+                }
+            };
+            self.mask[slot] |= octant;
+            self.points.push(baseline[i as usize]);
+        }
+        self.start.push(self.keys.len() as u32);
+    }
+
+    fn clear(&mut self) {
+        self.dims = [0; 3];
+        self.limit = [0.0; 3];
+        self.points.clear();
+        self.start.clear();
+        self.mask.clear();
+        self.slots.clear();
+    }
+
+    /// The cell key and octant bit of a point, `None` outside the grid (or not finite).
+    #[inline]
+    fn locate(&self, p: [f32; 3]) -> Option<(u64, u8)> {
+        let (i, octant) = self.cell_of(p)?;
+        Some((self.key(i), octant))
+    }
+
+    #[inline]
+    fn cell_of(&self, p: [f32; 3]) -> Option<([usize; 3], u8)> {
+        let mut cell = [0usize; 3];
+        let mut octant = 0u32;
+        for a in 0..3 {
+            let t = (p[a] as f64 - self.origin[a]) * self.inv_half;
+            // Written so that NaN fails too.
+            if !(t >= 0.0 && t < self.limit[a]) {
+                return None;
+            }
+            // Below 2^22: `i64` converts in one instruction where `usize` takes several.
+            let h = t as i64;
+            cell[a] = (h >> 1) as usize;
+            octant |= ((h & 1) as u32) << a;
+        }
+        Some((cell, 1u8 << octant))
+    }
+
+    #[inline]
+    fn key(&self, [x, y, z]: [usize; 3]) -> u64 {
+        ((z * self.dims[1] + y) * self.dims[0] + x) as u64
+    }
+
+    #[inline]
+    fn scan(&self, lo: u32, hi: u32, p: [f32; 3]) -> bool {
+        self.points[lo as usize..hi as usize]
+            .iter()
+            .any(|&b| within(p, b, self.r2))
+    }
+
+    /// Whether `p` is within the radius of some baseline point (exactly the brute force's
+    /// answer for the same baseline and radius).
+    #[inline]
+    pub fn is_static(&self, p: [f32; 3]) -> bool {
+        let Some((cell, octant)) = self.cell_of(p) else {
+            return false;
+        };
+        if self.dense {
+            // The common case inline: the point's octant holds a baseline point.
+            let c = self.key(cell) as usize;
+            self.mask[c] & octant != 0 || self.search_dense(p, cell, c)
+        } else {
+            self.query_sparse(p, cell, octant)
+        }
+    }
+
+    /// Own cell first, then the rest of the 3 x 3 x 3 block as nine contiguous row runs.
+    #[inline(never)]
+    fn search_dense(&self, p: [f32; 3], [x, y, z]: [usize; 3], c: usize) -> bool {
+        let [nx, ny, nz] = self.dims;
+        let s = &self.start;
+        if self.scan(s[c], s[c + 1], p) {
+            return true;
+        }
+        let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
+        for zz in z.saturating_sub(1)..=(z + 1).min(nz - 1) {
+            for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
+                let row = (zz * ny + yy) * nx;
+                let hit = if zz == z && yy == y {
+                    // The own cell is done: its left and right neighbours only.
+                    (x > 0 && self.scan(s[c - 1], s[c], p))
+                        || (x + 1 < nx && self.scan(s[c + 1], s[c + 2], p))
+                } else {
+                    self.scan(s[row + x0], s[row + x1 + 1], p)
+                };
+                if hit {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    #[inline(never)]
+    fn query_sparse(&self, p: [f32; 3], [x, y, z]: [usize; 3], octant: u8) -> bool {
+        let slot_scan = |cell: [usize; 3], octant: u8| -> bool {
+            match self.slots.get(&self.key(cell)) {
+                Some(&slot) => {
+                    let slot = slot as usize;
+                    self.mask[slot] & octant != 0
+                        || self.scan(self.start[slot], self.start[slot + 1], p)
+                }
+                None => false,
+            }
+        };
+        if slot_scan([x, y, z], octant) {
+            return true;
+        }
+        let [nx, ny, nz] = self.dims;
+        for zz in z.saturating_sub(1)..=(z + 1).min(nz - 1) {
+            for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
+                for xx in x.saturating_sub(1)..=(x + 1).min(nx - 1) {
+                    if (xx, yy, zz) != (x, y, z) && slot_scan([xx, yy, zz], 0) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// Writes the dynamic points of `input` into `out` (cleared first, capacity kept), in
+    /// input order with their pixels; returns how many.
+    pub fn filter(&self, input: &PointCloud, out: &mut PointCloud) -> Result<usize> {
+        check_cloud(input)?;
+        Ok(retain_dynamic(input, out, |p| self.is_static(p)))
+    }
+
+    /// Counts the dynamic points of `input`.
+    pub fn count_dynamic(&self, input: &PointCloud) -> usize {
+        input.points.iter().filter(|&&p| !self.is_static(p)).count()
+    }
+
+    /// The radius, metres.
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+
+    /// Baseline points held (finite ones only).
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether the grid holds no baseline point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Cells along x, y and z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Whether the grid is dense (false: hashed, after exceeding the dense-cell limit).
+    pub fn is_dense(&self) -> bool {
+        self.dense
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filtering::reference;
+
+    fn cloud(points: &[[f32; 3]]) -> PointCloud {
+        let mut c = PointCloud::default();
+        for (i, &p) in points.iter().enumerate() {
+            c.push(p, i as u32);
+        }
+        c
+    }
+
+    #[test]
+    fn empty_baseline_keeps_everything() {
+        let mut grid = VoxelGrid::new(0.02).unwrap();
+        grid.build(&[], 0.02, DEFAULT_MAX_DENSE_CELLS).unwrap();
+        assert!(grid.is_empty());
+        let input = cloud(&[[0.0; 3], [1.0, 2.0, 3.0]]);
+        let mut out = PointCloud::default();
+        assert_eq!(grid.filter(&input, &mut out).unwrap(), 2);
+        assert_eq!(out, input);
+        // Only non-finite baseline points: empty too.
+        grid.build(&[[f32::NAN, 0.0, 0.0]], 0.02, 100).unwrap();
+        assert_eq!(grid.count_dynamic(&input), 2);
+    }
+
+    #[test]
+    fn far_and_non_finite_queries_are_dynamic() {
+        let mut grid = VoxelGrid::new(0.05).unwrap();
+        let baseline = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]];
+        grid.build(&baseline, 0.05, DEFAULT_MAX_DENSE_CELLS)
+            .unwrap();
+        for p in [
+            [100.0, 0.0, 0.0],
+            [-1e30, 0.0, 0.0],
+            [f32::NAN, 0.0, 0.0],
+            [0.0, f32::INFINITY, 0.0],
+            [0.0, 0.0, 0.051],
+        ] {
+            assert!(!grid.is_static(p), "{p:?}");
+        }
+        assert!(grid.is_static([0.0, 0.0, 0.049]));
+        assert!(grid.is_static([1.0, 1.03, 1.03]));
+    }
+
+    #[test]
+    fn hashed_grid_answers_like_the_dense_one() {
+        let baseline: Vec<[f32; 3]> = (0..500)
+            .map(|i| {
+                let t = i as f32 * 0.013;
+                [t.sin() * 2.0, t.cos() * 1.5, (t * 0.7).sin()]
+            })
+            .collect();
+        let mut dense = VoxelGrid::new(0.03).unwrap();
+        dense.build(&baseline, 0.03, usize::MAX).unwrap();
+        let mut sparse = VoxelGrid::new(0.03).unwrap();
+        sparse.build(&baseline, 0.03, 10).unwrap();
+        assert!(dense.is_dense() && !sparse.is_dense());
+        for i in 0..4000 {
+            let t = i as f32 * 0.0017;
+            let p = [t.sin() * 2.01, t.cos() * 1.49, (t * 0.7).sin() + 0.01];
+            let oracle = reference::is_static(&baseline, 0.03 * 0.03, p);
+            assert_eq!(dense.is_static(p), oracle, "{p:?}");
+            assert_eq!(sparse.is_static(p), oracle, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn absurdly_spread_baseline_is_an_error() {
+        let mut grid = VoxelGrid::new(0.02).unwrap();
+        let err = grid
+            .build(&[[0.0; 3], [1e6, 0.0, 0.0]], 0.02, usize::MAX)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("along x") && err.contains("larger radius"),
+            "{err}"
+        );
+        assert!(grid.is_empty());
+        assert!(VoxelGrid::new(-1.0).is_err());
+    }
+
+    #[test]
+    fn rebuilding_reuses_memory() {
+        let a: Vec<[f32; 3]> = (0..1000).map(|i| [i as f32 * 0.001, 0.0, 0.0]).collect();
+        let b: Vec<[f32; 3]> = (0..1000).map(|i| [0.0, i as f32 * 0.001, 0.0]).collect();
+        let mut grid = VoxelGrid::new(0.02).unwrap();
+        grid.build(&a, 0.02, usize::MAX).unwrap();
+        let before = grid.points.as_ptr();
+        grid.build(&b, 0.02, usize::MAX).unwrap();
+        assert_eq!(before, grid.points.as_ptr());
+        assert!(grid.is_static([0.0, 0.5, 0.0]) && !grid.is_static([0.5, 0.0, 0.05]));
+    }
+}
