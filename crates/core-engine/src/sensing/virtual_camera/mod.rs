@@ -126,9 +126,15 @@ struct ActiveBody {
     pose: ParryPose,
     center: [f32; 3],
     radius2: f32,
+    /// Analytic cast for cylinders (parry's is iterative).
+    cylinder: Option<LocalCylinder>,
     /// Inclusive pixel rectangle `(u0, u1, v0, v1)`.
     rect: (usize, usize, usize, usize),
 }
+
+/// A static body prepared for the static render: parry pose, world sphere centre, squared
+/// radius, index, analytic cylinder.
+type StaticCast = (ParryPose, [f32; 3], f32, usize, Option<LocalCylinder>);
 
 /// The CPU ray-casting depth camera (parry3d `RayCast`, rayon over rows).
 #[derive(Debug, Clone)]
@@ -186,7 +192,8 @@ impl RayCastCamera {
         let width = self.projector.model().width() as usize;
         let projector = &self.projector;
         let origin = array_to_parry(projector.origin());
-        let bodies: Vec<(ParryPose, [f32; 3], f32, usize)> = scene
+        let o = projector.origin();
+        let bodies: Vec<StaticCast> = scene
             .statics()
             .iter()
             .enumerate()
@@ -198,11 +205,11 @@ impl RayCastCamera {
                     [c.x as f32, c.y as f32, c.z as f32],
                     r * r,
                     k,
+                    LocalCylinder::new(b, o),
                 )
             })
             .collect();
         let statics = scene.statics();
-        let o = projector.origin();
         self.static_depth
             .par_chunks_mut(width)
             .zip(self.static_labels.par_chunks_mut(width))
@@ -213,13 +220,21 @@ impl RayCastCamera {
                     let dir = projector.world_ray(i);
                     let mut best = f32::INFINITY;
                     let mut label = NO_LABEL;
-                    for &(pose, center, radius2, k) in &bodies {
+                    for &(pose, center, radius2, k, cylinder) in &bodies {
                         if !sphere_may_hit(o, dir, center, radius2, best) {
                             continue;
                         }
-                        let ray = Ray::new(origin, array_to_parry(dir));
                         let max = if best.is_finite() { best } else { f32::MAX };
-                        if let Some(t) = statics[k].shape.cast_ray(&pose, &ray, max, true)
+                        let hit = match &cylinder {
+                            Some(c) => c.cast(dir, max),
+                            None => statics[k].shape.cast_ray(
+                                &pose,
+                                &Ray::new(origin, array_to_parry(dir)),
+                                max,
+                                true,
+                            ),
+                        };
+                        if let Some(t) = hit
                             && t < best
                         {
                             best = t;
@@ -282,7 +297,9 @@ impl RayCastCamera {
                 continue;
             };
             let r = body.radius as f32;
+            let cylinder = LocalCylinder::new(body, self.projector.origin());
             self.active.push(ActiveBodyDebug(ActiveBody {
+                cylinder,
                 index,
                 pose: to_parry_pose(&body.pose),
                 center: [c.x as f32, c.y as f32, c.z as f32],
@@ -290,6 +307,79 @@ impl RayCastCamera {
                 rect,
             }));
         }
+    }
+}
+
+/// A parry cylinder (axis along its local Y) seen from the camera: rays are turned into its
+/// frame once per frame for the origin and per pixel for the direction, then cut analytically
+/// (solid: a camera inside gives 0).
+#[derive(Clone, Copy)]
+struct LocalCylinder {
+    /// Rows of the inverse rotation.
+    rt: [[f32; 3]; 3],
+    /// The camera's optical centre in the cylinder's frame.
+    origin: [f32; 3],
+    half_height: f32,
+    radius: f32,
+}
+
+impl LocalCylinder {
+    fn new(body: &SceneBody, camera: [f32; 3]) -> Option<Self> {
+        let c = body.shape.as_cylinder()?;
+        let r = body.pose.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        let rt = [0, 1, 2].map(|i| [0, 1, 2].map(|k| m[(k, i)] as f32));
+        let t = body.pose.translation.vector;
+        let rel = [
+            camera[0] as f64 - t.x,
+            camera[1] as f64 - t.y,
+            camera[2] as f64 - t.z,
+        ];
+        let origin = [0, 1, 2].map(|i| (0..3).map(|k| m[(k, i)] * rel[k]).sum::<f64>() as f32);
+        Some(Self {
+            rt,
+            origin,
+            half_height: c.half_height,
+            radius: c.radius,
+        })
+    }
+
+    #[inline]
+    fn cast(&self, dir: [f32; 3], max: f32) -> Option<f32> {
+        let d = self
+            .rt
+            .map(|row| row[0] * dir[0] + row[1] * dir[1] + row[2] * dir[2]);
+        let o = self.origin;
+        let (h, r) = (self.half_height, self.radius);
+        let c = o[0] * o[0] + o[2] * o[2] - r * r;
+        if c <= 0.0 && o[1].abs() <= h {
+            return Some(0.0);
+        }
+        let mut best = f32::INFINITY;
+        let a = d[0] * d[0] + d[2] * d[2];
+        if a > 1e-12 {
+            let b = o[0] * d[0] + o[2] * d[2];
+            let disc = b * b - a * c;
+            if disc >= 0.0 {
+                let t = (-b - disc.sqrt()) / a;
+                if t >= 0.0 && (o[1] + t * d[1]).abs() <= h {
+                    best = t;
+                }
+            }
+        }
+        if d[1].abs() > 1e-12 {
+            for y in [-h, h] {
+                let t = (y - o[1]) / d[1];
+                if t >= 0.0 && t < best {
+                    let x = o[0] + t * d[0];
+                    let z = o[2] + t * d[2];
+                    if x * x + z * z <= r * r {
+                        best = t;
+                    }
+                }
+            }
+        }
+        (best <= max).then_some(best)
     }
 }
 
@@ -395,9 +485,17 @@ impl DepthRenderer for RayCastCamera {
                             continue;
                         }
                         casts += 1;
-                        let ray = Ray::new(origin, array_to_parry(dir));
                         let max = if best.is_finite() { best } else { f32::MAX };
-                        if let Some(t) = shape.shape.cast_ray(&body.pose, &ray, max, true)
+                        let hit = match &body.cylinder {
+                            Some(c) => c.cast(dir, max),
+                            None => shape.shape.cast_ray(
+                                &body.pose,
+                                &Ray::new(origin, array_to_parry(dir)),
+                                max,
+                                true,
+                            ),
+                        };
+                        if let Some(t) = hit
                             && t < best
                         {
                             depth_row[u] = t;

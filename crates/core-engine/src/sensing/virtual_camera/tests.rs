@@ -330,3 +330,81 @@ fn bad_inputs_are_refused() {
     let mut frame = DepthFrame::new(&cam);
     assert!(r.render(&scene, 0, &mut frame).is_err());
 }
+
+#[test]
+fn analytic_cylinders_agree_with_parry() {
+    use parry3d::query::RayCast;
+    use parry3d::shape::Cylinder;
+    let cam = model(DepthKind::Radial);
+    let shape = SharedShape::new(Cylinder::new(0.25, 0.12));
+    let pose = in_camera([0.05, 0.02, 1.4]) * pose_from_xyz_rpy([0.0; 3], [0.7, 0.3, 0.2]);
+    let mut scene = RenderScene::new();
+    scene.add_dynamic(5, shape.clone(), pose).unwrap();
+    let mut r = RayCastCamera::new(cam, camera_pose(), NoiseModel::None).unwrap();
+    let mut frame = DepthFrame::new(&cam);
+    r.render(&scene, 0, &mut frame).unwrap();
+    let projector = r.projector();
+    let origin = crate::math::parry_seam::array_to_parry(projector.origin());
+    let parry_pose = crate::math::parry_seam::to_parry_pose(&pose);
+    let (mut hits, mut disagree, mut far_from_parry) = (0, 0, 0);
+    for i in 0..cam.pixel_count() {
+        let ray = Ray::new(
+            origin,
+            crate::math::parry_seam::array_to_parry(projector.world_ray(i)),
+        );
+        let expected = shape.cast_ray(&parry_pose, &ray, f32::MAX, true);
+        match (expected, frame.depth[i]) {
+            (Some(t), d) if d > 0.0 => {
+                hits += 1;
+                // parry casts rays on cylinders iteratively (GJK): millimetres near rims.
+                if (t - d).abs() > 1e-3 {
+                    far_from_parry += 1;
+                }
+                // The exact answer, in f64.
+                let (u, v) = ((i % 160) as f64, (i / 160) as f64);
+                let world_dir = camera_pose().rotation * cam.pixel_ray(u, v);
+                let local_o = pose.inverse_transform_point(&nalgebra::Point3::from(
+                    camera_pose().translation.vector,
+                ));
+                let local_d = pose.rotation.inverse() * world_dir;
+                let exact = exact_cylinder(local_o.coords, local_d, 0.25, 0.12).unwrap();
+                assert!(
+                    (exact - d as f64).abs() < 1e-5,
+                    "pixel {i}: exact {exact}, analytic {d}"
+                );
+            }
+            (None, d) if d == 0.0 => {}
+            _ => disagree += 1, // grazing rays at the silhouette
+        }
+    }
+    assert!(hits > 500, "{hits}");
+    assert!(disagree < hits / 100 + 3, "{disagree} of {hits}");
+    assert!(
+        far_from_parry < hits / 20,
+        "{far_from_parry} of {hits} differ from parry by > 1 mm"
+    );
+}
+
+/// Solid Y-axis cylinder against a ray, f64, for reference (the turn to Z in `CollisionShape`
+/// does not apply: this is parry's own frame).
+fn exact_cylinder(o: Vector3<f64>, d: Vector3<f64>, h: f64, r: f64) -> Option<f64> {
+    let mut best = f64::INFINITY;
+    let a = d.x * d.x + d.z * d.z;
+    let b = o.x * d.x + o.z * d.z;
+    let c = o.x * o.x + o.z * o.z - r * r;
+    let disc = b * b - a * c;
+    if a > 0.0 && disc >= 0.0 {
+        let t = (-b - disc.sqrt()) / a;
+        if t >= 0.0 && (o.y + t * d.y).abs() <= h {
+            best = t;
+        }
+    }
+    for y in [-h, h] {
+        let t = (y - o.y) / d.y;
+        let p = o + d * t;
+        if t >= 0.0 && t < best && p.x * p.x + p.z * p.z <= r * r {
+            best = t;
+        }
+    }
+    best.is_finite().then_some(best)
+}
