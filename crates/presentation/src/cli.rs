@@ -20,6 +20,11 @@ pub enum Command {
     Run(RunArgs),
     /// Render one depth image of a scenario's camera at a time.
     Render(RenderArgs),
+    /// Run depth frames from files through the perception pipeline.
+    Process(ProcessArgs),
+    /// Measure the pipeline on the synthetic bin-picking cell against the report's O(N x M)
+    /// baseline filter.
+    Bench(BenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -36,6 +41,60 @@ pub struct InspectArgs {
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ProcessArgs {
+    /// Camera description (.ron or .json): size, FOV or fx/fy/cx/cy, depth kind, pose.
+    #[arg(long, value_name = "CAMERA")]
+    pub camera: PathBuf,
+    /// The robot's URDF.
+    #[arg(long, value_name = "URDF")]
+    pub robot: PathBuf,
+    /// A folder searched for `package://NAME/...` mesh URIs (repeatable).
+    #[arg(long = "package-path", value_name = "DIR")]
+    pub package_paths: Vec<PathBuf>,
+    /// Joint values, `NAME=VALUE,...`; joints not named are 0.
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    pub joints: Vec<String>,
+    /// Depth frame(s) of the empty cell (repeatable: a K-frame baseline). `.f32` (raw metres),
+    /// `.npy` (float32 metres or uint16 mm) or 16-bit `.png` (mm).
+    #[arg(long, value_name = "DEPTH", required = true)]
+    pub baseline: Vec<PathBuf>,
+    /// Depth frame(s) to process (repeatable).
+    #[arg(long, value_name = "DEPTH")]
+    pub frame: Vec<PathBuf>,
+    /// A point within this distance of the baseline is static, metres.
+    #[arg(long, default_value_t = 0.02)]
+    pub static_radius: f64,
+    /// Padding around the robot for the robot filter, metres.
+    #[arg(long, default_value_t = 0.03)]
+    pub padding: f64,
+    /// Below this distance a point is a near miss, metres.
+    #[arg(long, default_value_t = 0.10)]
+    pub clearance: f64,
+    /// Static filter: voxel, kdtree, pixel or reference (the report's O(N x M) rule).
+    #[arg(long, default_value = "voxel")]
+    pub method: String,
+    /// Process each frame N times and report the median stage times.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+    /// Print one JSON object with a `frames` array.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Print the table as one JSON object instead.
+    #[arg(long)]
+    pub json: bool,
+    /// Frames measured per configuration (the median is reported).
+    #[arg(long, default_value_t = 30)]
+    pub frames: usize,
+    /// Only the Kinect v2 resolution (512 x 424), not 1280 x 720 as well.
+    #[arg(long)]
+    pub quick: bool,
 }
 
 #[derive(Debug, Args)]

@@ -10,6 +10,7 @@
 mod cli;
 mod commands;
 mod error;
+mod inputs;
 
 use clap::Parser;
 
@@ -20,6 +21,8 @@ fn main() {
         cli::Command::Inspect(args) => commands::inspect::run(&args),
         cli::Command::Run(args) => commands::run::run(&args),
         cli::Command::Render(args) => commands::render::run(&args),
+        cli::Command::Process(args) => commands::process::run(&args),
+        cli::Command::Bench(args) => commands::bench::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

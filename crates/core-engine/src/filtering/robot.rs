@@ -148,6 +148,84 @@ pub struct RobotFilter {
     boxes: Vec<WorldBox>,
     shapes: Vec<PlacedShape>,
     robot: Aabb,
+    grid: CandidateGrid,
+}
+
+/// Padding is assumed to stay below its value at this range when the candidate grid is built
+/// (beyond it, the filter falls back to testing every link's bounds).
+const GRID_RANGE: f64 = 6.0;
+/// Most cells of the candidate grid.
+const GRID_MAX_CELLS: f64 = 65_536.0;
+
+/// A coarse grid over the robot's bounds: per cell, a bit per link whose padded geometry may
+/// reach into it. A point's cell gives its candidate links in O(1); most points near the
+/// robot (the table under it, the floor) have none.
+#[derive(Debug, Clone, Default)]
+struct CandidateGrid {
+    min: [f32; 3],
+    inv_cell: f32,
+    dims: [usize; 3],
+    masks: Vec<u32>,
+    /// The padding the grid was built for (`None`: no grid, test every link).
+    pad: Option<f32>,
+}
+
+impl CandidateGrid {
+    fn build(&mut self, links: &[LinkState], robot: &Aabb, pad: f32) {
+        self.masks.clear();
+        self.pad = None;
+        if links.is_empty() || links.len() > 32 {
+            return;
+        }
+        let grow = pad * SQRT_3;
+        let lo = robot.mins - parry3d::math::Vec3::splat(grow);
+        let hi = robot.maxs + parry3d::math::Vec3::splat(grow);
+        let size = hi - lo;
+        let volume = (size.x * size.y * size.z) as f64;
+        let cell = (volume / GRID_MAX_CELLS).cbrt().max(0.02) as f32;
+        let dims = [
+            (size.x / cell).ceil().max(1.0) as usize,
+            (size.y / cell).ceil().max(1.0) as usize,
+            (size.z / cell).ceil().max(1.0) as usize,
+        ];
+        self.min = [lo.x, lo.y, lo.z];
+        self.inv_cell = 1.0 / cell;
+        self.dims = dims;
+        self.masks.resize(dims[0] * dims[1] * dims[2], 0);
+        for (bit, link) in links.iter().enumerate() {
+            let reach = link.aabb.loosened(grow);
+            let range = |k: usize, a: f32, b: f32| {
+                let first = (((a - self.min[k]) * self.inv_cell).floor().max(0.0) as usize)
+                    .min(dims[k] - 1);
+                let last = (((b - self.min[k]) * self.inv_cell).floor().max(0.0) as usize)
+                    .min(dims[k] - 1);
+                first..=last
+            };
+            for z in range(2, reach.mins.z, reach.maxs.z) {
+                for y in range(1, reach.mins.y, reach.maxs.y) {
+                    for x in range(0, reach.mins.x, reach.maxs.x) {
+                        self.masks[(z * dims[1] + y) * dims[0] + x] |= 1 << bit;
+                    }
+                }
+            }
+        }
+        self.pad = Some(pad);
+    }
+
+    /// The candidate links of the cell holding `p` (0 outside the grid).
+    #[inline]
+    fn candidates(&self, p: &[f32; 3]) -> u32 {
+        let mut index = 0;
+        for k in (0..3).rev() {
+            let c = (p[k] - self.min[k]) * self.inv_cell;
+            // Also false for NaN.
+            if !(c >= 0.0 && c < self.dims[k] as f32) {
+                return 0;
+            }
+            index = index * self.dims[k] + c as usize;
+        }
+        self.masks[index]
+    }
 }
 
 impl RobotFilter {
@@ -178,6 +256,7 @@ impl RobotFilter {
             boxes: Vec::new(),
             shapes: Vec::new(),
             robot: Aabb::new_invalid(),
+            grid: CandidateGrid::default(),
         })
     }
 
@@ -258,6 +337,8 @@ impl RobotFilter {
                 shapes: shapes_start..self.shapes.len(),
             });
         }
+        let grid_pad = self.params.padding + self.params.padding_per_m2 * GRID_RANGE * GRID_RANGE;
+        self.grid.build(&self.links, &self.robot, grid_pad as f32);
         Ok(())
     }
 
@@ -272,6 +353,21 @@ impl RobotFilter {
     /// Whether `p` (seen from `camera`) belongs to the robot.
     #[inline]
     fn is_robot(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
+        if self.grid.pad.is_some_and(|pad| max_pad <= pad) {
+            let mut mask = self.grid.candidates(p);
+            if mask == 0 {
+                return false;
+            }
+            let pad = self.padding_at(p, camera);
+            while mask != 0 {
+                let link = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                if self.link_contains(&self.links[link], p, pad) {
+                    return true;
+                }
+            }
+            return false;
+        }
         let q = array_to_parry(*p);
         // A padded box turned against the world axes reaches up to sqrt(3) * pad past the
         // corners of the unpadded one along an axis.
@@ -283,27 +379,30 @@ impl RobotFilter {
             return false;
         }
         let pad = self.padding_at(p, camera);
-        for link in &self.links {
-            if !link.aabb.loosened(pad * SQRT_3).contains_local_point(q) {
-                continue;
-            }
-            let in_box = self.boxes[link.boxes.clone()]
-                .iter()
-                .any(|b| b.contains(p, pad));
-            if !in_box {
-                continue;
-            }
-            let hit = match self.params.mode {
-                RobotFilterMode::Obb => true,
-                RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
-                    .iter()
-                    .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad),
-            };
-            if hit {
-                return true;
-            }
+        self.links
+            .iter()
+            .any(|link| self.link_contains(link, p, pad))
+    }
+
+    /// Whether `p` is within `pad` of one link (its bounds, then its boxes, then its shapes).
+    #[inline]
+    fn link_contains(&self, link: &LinkState, p: &[f32; 3], pad: f32) -> bool {
+        let q = array_to_parry(*p);
+        if !link.aabb.loosened(pad * SQRT_3).contains_local_point(q) {
+            return false;
         }
-        false
+        if !self.boxes[link.boxes.clone()]
+            .iter()
+            .any(|b| b.contains(p, pad))
+        {
+            return false;
+        }
+        match self.params.mode {
+            RobotFilterMode::Obb => true,
+            RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
+                .iter()
+                .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad),
+        }
     }
 
     /// Copies the points of `input` that are not the robot's into `out` (order kept). `camera`

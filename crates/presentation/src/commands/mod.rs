@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
+pub mod bench;
 pub mod depth_image;
 pub mod inspect;
+pub mod process;
 pub mod render;
 pub mod run;
 
