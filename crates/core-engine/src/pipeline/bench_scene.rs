@@ -40,9 +40,9 @@ fn cuboid(x: f32, y: f32, z: f32) -> SharedShape {
 
 impl BinPickingScene {
     /// Builds the cell with a camera of `width x height` pixels (70 degrees diagonal, radial
-    /// depth, no noise). `urdf` is the path of reflex_arm6.urdf.
-    pub fn new(urdf: &std::path::Path, width: u32, height: u32) -> Result<Self> {
-        let model = RobotModel::from_urdf_file(urdf, &LoadOptions::default())?;
+    /// depth, no noise). `model` is the project's arm (assets/robots/reflex_arm6.urdf, see
+    /// [`BinPickingScene::arm`]).
+    pub fn new(model: RobotModel, width: u32, height: u32) -> Result<Self> {
         let camera_model = CameraModel::from_fov(
             width,
             height,
@@ -94,6 +94,15 @@ impl BinPickingScene {
         };
         this.place_robot(&ARM_JOINTS)?;
         Ok(this)
+    }
+
+    /// The project's arm, built into the library so benchmarks run from any folder.
+    pub fn arm() -> Result<RobotModel> {
+        RobotModel::from_urdf_str(
+            include_str!("../../../../assets/robots/reflex_arm6.urdf"),
+            None,
+            &LoadOptions::default(),
+        )
     }
 
     /// Adds the robot's shapes at joint state `q` (called once by `new`).

@@ -6,12 +6,8 @@ use super::*;
 use crate::collision::{Verdict, reference};
 use crate::sensing::virtual_camera::DepthFrame;
 
-fn urdf() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/reflex_arm6.urdf")
-}
-
 fn setup(method: StaticMethod) -> (BinPickingScene, Pipeline, DepthFrame) {
-    let mut cell = BinPickingScene::new(&urdf(), 256, 212).unwrap();
+    let mut cell = BinPickingScene::new(BinPickingScene::arm().unwrap(), 256, 212).unwrap();
     let config = PipelineConfig {
         static_method: method,
         ..Default::default()
