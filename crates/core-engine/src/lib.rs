@@ -10,10 +10,9 @@
 //! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
 //! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
 //! | [`filtering`] | Filter 1, the robot's own points (padded OBBs or exact shapes); Filter 2, the static environment: a K-frame baseline, voxel-grid, k-d tree and per-pixel methods, and the brute-force oracle |
+//! | [`pipeline`] | the frame loop: generate, robot filter, static filter, noise clusters, detection, with reused buffers and per-stage times |
 //! | [`math`] | the [`math::Pose`] type of the core's surface and the one seam to parry's glam types |
 //! | [`error`] | [`CoreError`], the crate's one error type |
-//!
-//! Coming with later work, in its own module: `planning` (collision-free paths).
 //!
 //! Conventions: SI units, right-handed frames, world Z up. Poses are nalgebra `Isometry3<f64>`;
 //! point clouds are flat `[f32; 3]` arrays. Inputs from users are checked and turned into
@@ -23,6 +22,7 @@ pub mod collision;
 pub mod error;
 pub mod filtering;
 pub mod math;
+pub mod pipeline;
 pub mod robot;
 pub mod sensing;
 
