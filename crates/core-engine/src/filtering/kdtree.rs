@@ -21,7 +21,7 @@ use super::reference::{radius_squared, within};
 use super::util::{check_cloud, retain_dynamic};
 
 /// Ranges of at most this many points are leaves, scanned linearly.
-pub const LEAF_SIZE: usize = 12;
+pub const LEAF_SIZE: usize = 24;
 
 /// A k-d tree over baseline points answering "is this point within `r` of one of them".
 #[derive(Debug, Clone)]
