@@ -81,6 +81,28 @@ pub enum CoreError {
     /// A static-filter method name that does not exist (command line, configuration).
     #[error("unknown static filter method '{given}'; use one of: voxel, kdtree, pixel, reference")]
     UnknownStaticMethod { given: String },
+
+    /// A planning query whose start or goal configuration is itself in collision.
+    #[error(
+        "planning: the {which} configuration is in collision: {detail}; move it clear, or lower \
+         the clearance or the scene margin"
+    )]
+    ConfigurationInCollision { which: &'static str, detail: String },
+
+    /// The planner found no collision-free path within its budget.
+    #[error(
+        "planning: no collision-free path found ({reason}) after {iterations} iterations in \
+         {elapsed_ms:.1} ms; the goal may be enclosed by obstacles, or give a larger budget"
+    )]
+    NoPathFound {
+        reason: String,
+        iterations: usize,
+        elapsed_ms: f64,
+    },
+
+    /// Inverse kinematics found no joint vector for a pose.
+    #[error("inverse kinematics for link '{link}': {message}")]
+    InverseKinematics { link: String, message: String },
 }
 
 fn searched_list(paths: &[PathBuf]) -> String {

@@ -11,6 +11,7 @@
 //! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
 //! | [`filtering`] | Filter 1, the robot's own points (padded OBBs or exact shapes); Filter 2, the static environment: a K-frame baseline, voxel-grid, k-d tree and per-pixel methods, and the brute-force oracle |
 //! | [`pipeline`] | the frame loop: generate, robot filter, static filter, noise clusters, detection, with reused buffers and per-stage times |
+//! | [`planning`] | collision-free paths: the robot as spheres vs. a points grid, RRT-Connect (seeded), shortcutting and smoothing, exact validation, time parameterization within velocity and acceleration limits, damped least squares IK |
 //! | [`math`] | the [`math::Pose`] type of the core's surface and the one seam to parry's glam types |
 //! | [`error`] | [`CoreError`], the crate's one error type |
 //!
@@ -23,6 +24,7 @@ pub mod error;
 pub mod filtering;
 pub mod math;
 pub mod pipeline;
+pub mod planning;
 pub mod robot;
 pub mod sensing;
 

@@ -1,0 +1,367 @@
+//! The planner: one object per robot that holds the scene and the obstacle points, and answers
+//! "a collision-free, timed path from here to there" queries.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use crate::collision::{DisabledPairs, SceneShape};
+use crate::error::{CoreError, Result};
+use crate::math::Pose;
+use crate::robot::RobotModel;
+
+use super::checker::{Checker, CheckerConfig};
+use super::ik::{IkConfig, IkSolution, sampling_bounds, solve_ik_with};
+use super::obstacles::ObstacleGroup;
+use super::rng::Rng;
+use super::rrt_connect::{RrtConfig, SearchEnd, rrt_connect};
+use super::shortcut::{path_length, prune, shortcut, smooth};
+use super::time_param::{TimingConfig, Trajectory, parameterize};
+
+/// Everything the planner can be told.
+#[derive(Debug, Clone)]
+pub struct PlannerConfig {
+    /// Collision checking (resolutions, scene margin, grid, robot base pose).
+    pub checker: CheckerConfig,
+    /// SRDF pairs never checked for self-collision.
+    pub disabled_pairs: DisabledPairs,
+    /// The tree search.
+    pub rrt: RrtConfig,
+    /// Random shortcut attempts after the search (default 80).
+    pub shortcut_iterations: usize,
+    /// Laplacian smoothing passes (default 4).
+    pub smoothing_passes: usize,
+    /// Velocity and acceleration limits of the trajectory.
+    pub timing: TimingConfig,
+    /// Inverse kinematics for Cartesian goals.
+    pub ik: IkConfig,
+    /// Seed of the planner's random numbers; a query and its seed give the same path bit for
+    /// bit as long as the time budget does not cut the search short (default 1).
+    pub seed: u64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            checker: CheckerConfig::default(),
+            disabled_pairs: DisabledPairs::none(),
+            rrt: RrtConfig::default(),
+            shortcut_iterations: 80,
+            smoothing_passes: 4,
+            timing: TimingConfig::default(),
+            ik: IkConfig::default(),
+            seed: 1,
+        }
+    }
+}
+
+/// Counters and timings of one query.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanStats {
+    /// RRT-Connect iterations (0 when the straight edge was free).
+    pub iterations: usize,
+    /// Nodes in both trees.
+    pub tree_nodes: usize,
+    /// Planning checks (spheres) made by the search and smoothing.
+    pub planning_checks: u64,
+    /// Exact checks made by the final validation.
+    pub validation_checks: u64,
+    /// Waypoints straight from the search.
+    pub raw_waypoints: usize,
+    /// Joint-space length of the search's path.
+    pub raw_length: f64,
+    /// Joint-space length of the final path (radians or metres, Euclidean).
+    pub length: f64,
+    /// Search time (tree growth), seconds.
+    pub search_time: f64,
+    /// Shortcutting and smoothing time, seconds.
+    pub smoothing_time: f64,
+    /// Exact validation time, seconds.
+    pub validation_time: f64,
+    /// Whole query, time parameterization included, seconds.
+    pub total_time: f64,
+}
+
+/// A planned path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedPath {
+    /// Waypoints, start first and goal last, each within the joint limits; every straight
+    /// edge between them passed the planning check and the exact validation.
+    pub waypoints: Vec<Vec<f64>>,
+    /// The waypoints timed within the velocity and acceleration limits.
+    pub trajectory: Trajectory,
+    /// Counters and timings.
+    pub stats: PlanStats,
+}
+
+/// A motion planner for one robot (see the [module docs](super)).
+#[derive(Debug, Clone)]
+pub struct Planner {
+    checker: Checker,
+    config: PlannerConfig,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    velocity: Vec<f64>,
+    acceleration: Vec<f64>,
+}
+
+impl Planner {
+    /// A planner for `model` with checked parameters; no scene, no obstacle points.
+    pub fn new(model: impl Into<Arc<RobotModel>>, config: PlannerConfig) -> Result<Self> {
+        let model = model.into();
+        if !(config.rrt.max_step.is_finite() && config.rrt.max_step > 0.0) {
+            return Err(CoreError::Parameter {
+                name: "max_step",
+                value: config.rrt.max_step,
+                message: "must be finite and > 0".into(),
+            });
+        }
+        let (velocity, acceleration) = config.timing.limits(&model)?;
+        let (lower, upper) = sampling_bounds(&model);
+        let checker = Checker::new(model, &config.disabled_pairs, config.checker.clone())?;
+        Ok(Self {
+            checker,
+            config,
+            lower,
+            upper,
+            velocity,
+            acceleration,
+        })
+    }
+
+    /// The robot.
+    pub fn model(&self) -> &Arc<RobotModel> {
+        self.checker.model()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// Changes the seed of the next queries.
+    pub fn set_seed(&mut self, seed: u64) {
+        self.config.seed = seed;
+    }
+
+    /// The collision checker (for direct configuration checks and benchmarks).
+    pub fn checker_mut(&mut self) -> &mut Checker {
+        &mut self.checker
+    }
+
+    /// The velocity and acceleration limits of the trajectories (per joint-vector entry); the
+    /// controller's stopping model uses the same.
+    pub fn limits(&self) -> (&[f64], &[f64]) {
+        (&self.velocity, &self.acceleration)
+    }
+
+    /// Replaces the static scene shapes.
+    pub fn set_scene(&mut self, scene: &[SceneShape]) {
+        self.checker.set_scene(scene);
+    }
+
+    /// Replaces the obstacle points with one set, kept `inflation` metres away.
+    pub fn set_obstacle_points(&mut self, points: &[[f32; 3]], inflation: f32) -> Result<()> {
+        self.checker
+            .set_obstacles(&[ObstacleGroup { points, inflation }])
+    }
+
+    /// Replaces the obstacle points with several sets, each with its own inflation (for
+    /// example clusters moving at different speeds: [`ObstacleGroup::moving`]).
+    pub fn set_obstacle_groups(&mut self, groups: &[ObstacleGroup<'_>]) -> Result<()> {
+        self.checker.set_obstacles(groups)
+    }
+
+    /// Whether `q` passes the planning check (the joint vector is checked first).
+    pub fn is_valid(&mut self, q: &[f64]) -> Result<bool> {
+        self.check_input("configuration", q)?;
+        Ok(self.checker.valid(q))
+    }
+
+    fn check_input(&self, which: &str, q: &[f64]) -> Result<()> {
+        let model = self.checker.model();
+        if q.len() != model.dof() {
+            return Err(CoreError::WrongLength {
+                what: "joint vector",
+                expected: model.dof(),
+                actual: q.len(),
+            });
+        }
+        for (value, joint) in q.iter().zip(model.independent_joints()) {
+            if !value.is_finite() {
+                return Err(CoreError::JointValue {
+                    joint: joint.name.clone(),
+                    message: format!("{which}: value {value} is not a finite number"),
+                });
+            }
+            if !joint.limits.contains(*value) {
+                return Err(CoreError::JointValue {
+                    joint: joint.name.clone(),
+                    message: format!(
+                        "{which}: value {value} is outside the joint limits [{}, {}]",
+                        joint.limits.lower, joint.limits.upper
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// A collision-free, timed path from `from` to `to` (joint vectors within the limits),
+    /// searched for at most `budget` (shortcutting and validation included; the search gets
+    /// what is left after the quick tests).
+    pub fn plan(&mut self, from: &[f64], to: &[f64], budget: Duration) -> Result<PlannedPath> {
+        let t0 = Instant::now();
+        self.check_input("start", from)?;
+        self.check_input("goal", to)?;
+        let deadline = t0 + budget;
+        self.checker.checks = 0;
+        if !self.checker.valid(from) {
+            let detail = self
+                .checker
+                .explain(from, true)
+                .unwrap_or_else(|| "unknown contact".into());
+            return Err(CoreError::ConfigurationInCollision {
+                which: "start",
+                detail,
+            });
+        }
+        if !self.checker.valid(to) {
+            let detail = self
+                .checker
+                .explain(to, true)
+                .unwrap_or_else(|| "unknown contact".into());
+            return Err(CoreError::ConfigurationInCollision {
+                which: "goal",
+                detail,
+            });
+        }
+        let mut rng = Rng::new(self.config.seed);
+        let mut stats = PlanStats::default();
+        let raw = if self.checker.edge_valid(from, to, false) {
+            vec![from.to_vec(), to.to_vec()]
+        } else {
+            // Sample within the limits, widened to hold start and goal (continuous joints).
+            let lower: Vec<f64> = self
+                .lower
+                .iter()
+                .zip(from.iter().zip(to))
+                .map(|(l, (a, b))| l.min(*a).min(*b))
+                .collect();
+            let upper: Vec<f64> = self
+                .upper
+                .iter()
+                .zip(from.iter().zip(to))
+                .map(|(u, (a, b))| u.max(*a).max(*b))
+                .collect();
+            let (path, end, search) = rrt_connect(
+                &mut self.checker,
+                &mut rng,
+                from,
+                to,
+                &lower,
+                &upper,
+                &self.config.rrt,
+                deadline,
+            );
+            stats.iterations = search.iterations;
+            stats.tree_nodes = search.nodes;
+            match path {
+                Some(p) => p,
+                None => {
+                    return Err(CoreError::NoPathFound {
+                        reason: match end {
+                            SearchEnd::Deadline => {
+                                format!("time budget of {:.1} ms spent", budget.as_secs_f64() * 1e3)
+                            }
+                            _ => format!(
+                                "iteration cap of {} reached",
+                                self.config.rrt.max_iterations
+                            ),
+                        },
+                        iterations: search.iterations,
+                        elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+                    });
+                }
+            }
+        };
+        stats.search_time = t0.elapsed().as_secs_f64();
+        stats.raw_waypoints = raw.len();
+        stats.raw_length = path_length(&raw);
+
+        let t1 = Instant::now();
+        let mut path = raw.clone();
+        prune(&mut self.checker, &mut path);
+        shortcut(
+            &mut self.checker,
+            &mut rng,
+            &mut path,
+            self.config.shortcut_iterations,
+            deadline,
+        );
+        prune(&mut self.checker, &mut path);
+        smooth(
+            &mut self.checker,
+            &mut path,
+            self.config.smoothing_passes,
+            deadline,
+        );
+        stats.smoothing_time = t1.elapsed().as_secs_f64();
+        stats.planning_checks = self.checker.checks;
+
+        // The exact shapes have the last word; the sphere check is conservative, so this
+        // fails only at the validation's finer resolution, in which case the unsmoothed path
+        // is the fallback.
+        let t2 = Instant::now();
+        self.checker.checks = 0;
+        if !self.checker.path_valid_exact(&path) {
+            if self.checker.path_valid_exact(&raw) {
+                path = raw;
+            } else {
+                return Err(CoreError::NoPathFound {
+                    reason: "the path failed the exact validation".into(),
+                    iterations: stats.iterations,
+                    elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+                });
+            }
+        }
+        stats.validation_checks = self.checker.checks;
+        stats.validation_time = t2.elapsed().as_secs_f64();
+        stats.length = path_length(&path);
+        let trajectory = parameterize(&path, &self.velocity, &self.acceleration);
+        stats.total_time = t0.elapsed().as_secs_f64();
+        Ok(PlannedPath {
+            waypoints: path,
+            trajectory,
+            stats,
+        })
+    }
+
+    /// Solves IK for `link` at `target` (world frame), keeping only solutions that pass the
+    /// planning check; `from` is the first seed (so the nearest branch tends to win).
+    pub fn solve_ik(&mut self, from: &[f64], link: &str, target: &Pose) -> Result<IkSolution> {
+        self.check_input("IK seed", from)?;
+        let model = self.checker.model().clone();
+        let base = self.checker.config().base;
+        let checker = &mut self.checker;
+        solve_ik_with(&model, &base, link, target, &[from], &self.config.ik, |q| {
+            checker.valid(q)
+        })
+    }
+
+    /// A path from `from` to a configuration that puts `link` at `target` (IK, then
+    /// [`Planner::plan`]); the IK time counts against `budget`.
+    pub fn plan_to_pose(
+        &mut self,
+        from: &[f64],
+        link: &str,
+        target: &Pose,
+        budget: Duration,
+    ) -> Result<PlannedPath> {
+        let t0 = Instant::now();
+        let goal = self.solve_ik(from, link, target)?;
+        let left = budget.saturating_sub(t0.elapsed());
+        let mut path = self.plan(from, &goal.q, left)?;
+        path.stats.total_time = t0.elapsed().as_secs_f64();
+        Ok(path)
+    }
+}

@@ -1,0 +1,584 @@
+//! Planning tests across the modules: honest checks with independent oracles (dense
+//! interpolation against `RobotCollider` and the brute-force point distances of
+//! `collision::reference`).
+
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+
+use super::problems::{ProblemSet, reflex_arm6_set};
+use super::test_support::{arm, shared_model, shared_robots};
+use super::*;
+use crate::collision::{DisabledPairs, RobotCollider, SceneShape, reference};
+use crate::error::CoreError;
+use crate::math::{Pose, pose_from_xyz_rpy};
+use crate::robot::RobotModel;
+
+const GENEROUS: Duration = Duration::from_secs(30);
+
+fn planner_for(model: RobotModel, set: &ProblemSet, config: PlannerConfig) -> Planner {
+    let mut planner = Planner::new(model, config).unwrap();
+    planner.set_scene(&set.scene);
+    planner
+        .set_obstacle_points(&set.cloud, set.inflation)
+        .unwrap();
+    planner
+}
+
+/// Independent check: every 2 mm of link travel (per the Lipschitz bound) along the path, the
+/// exact shapes touch neither the scene, nor themselves, nor come within the inflation of any
+/// point (brute force over all points).
+fn assert_collision_free(
+    model: &RobotModel,
+    path: &[Vec<f64>],
+    scene: &[SceneShape],
+    cloud: &[[f32; 3]],
+    inflation: f64,
+) {
+    let collider = RobotCollider::new(model, &DisabledPairs::none());
+    let radii = SphereModel::new(model).motion_radii(model);
+    let mut poses = model.pose_buffer();
+    // Brute force over 20k points is slow: keep only points that can be near the robot's
+    // reach (within 1.2 m of the base), which every point of this set is; no filtering by
+    // the structure under test.
+    for w in path.windows(2) {
+        let travel: f64 = w[0]
+            .iter()
+            .zip(&w[1])
+            .zip(&radii)
+            .map(|((a, b), r)| (a - b).abs() * r)
+            .sum();
+        let n = ((travel / 0.002).ceil() as usize).max(1);
+        for i in 0..=n {
+            let t = i as f64 / n as f64;
+            let q: Vec<f64> = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| a + (b - a) * t)
+                .collect();
+            model.check_positions(&q).expect("within the joint limits");
+            model.forward_kinematics(&q, &mut poses).unwrap();
+            assert_eq!(
+                collider.self_collision(model, &poses),
+                None,
+                "self-collision at {q:?}"
+            );
+            assert_eq!(
+                collider.scene_collision(model, &poses, scene, 0.0),
+                None,
+                "scene contact at {q:?}"
+            );
+            if i % 4 == 0 || i == n {
+                let d = reference::link_distances(model, &poses, cloud);
+                let min = d.iter().copied().fold(f64::INFINITY, f64::min);
+                assert!(
+                    min > inflation,
+                    "a point {min} m from the robot (inflation {inflation}) at {q:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn planned_paths_are_collision_free_under_the_exact_shapes() {
+    let model = arm();
+    let set = reflex_arm6_set(6);
+    let mut planner = planner_for(model.clone(), &set, PlannerConfig::default());
+    let mut solved = 0;
+    let mut searched = 0;
+    for p in &set.problems {
+        let path = planner
+            .plan(&p.start, &p.goal, GENEROUS)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.name));
+        assert_eq!(
+            path.waypoints.first().unwrap(),
+            &p.start,
+            "starts at the start, bit for bit"
+        );
+        assert_eq!(
+            path.waypoints.last().unwrap(),
+            &p.goal,
+            "ends at the goal, bit for bit"
+        );
+        assert!(
+            path.stats.length <= path.stats.raw_length + 1e-9,
+            "smoothing never lengthens"
+        );
+        assert_collision_free(
+            &model,
+            &path.waypoints,
+            &set.scene,
+            &set.cloud,
+            set.inflation as f64,
+        );
+        // The trajectory starts and ends at rest at the ends of the path.
+        let end = path.trajectory.sample(path.trajectory.duration()).unwrap();
+        assert!(
+            end.position
+                .iter()
+                .zip(&p.goal)
+                .all(|(a, b)| (a - b).abs() < 1e-12)
+        );
+        solved += 1;
+        searched += (path.stats.iterations > 0) as usize;
+    }
+    assert_eq!(solved, set.problems.len());
+    assert!(
+        searched > 0,
+        "the obstacles force a search on some problems (not all straight edges)"
+    );
+}
+
+#[test]
+fn a_seed_gives_the_same_path_bit_for_bit() {
+    let set = reflex_arm6_set(3);
+    let run = |seed: u64| {
+        let config = PlannerConfig {
+            seed,
+            ..Default::default()
+        };
+        let mut planner = planner_for(arm(), &set, config);
+        set.problems
+            .iter()
+            .map(|p| {
+                let r = planner.plan(&p.start, &p.goal, GENEROUS).unwrap();
+                (
+                    r.waypoints,
+                    r.stats.iterations,
+                    r.stats.planning_checks,
+                    r.trajectory,
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let a = run(7);
+    let b = run(7);
+    for (x, y) in a.iter().zip(&b) {
+        let bits = |w: &Vec<Vec<f64>>| w.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&x.0), bits(&y.0));
+        assert_eq!((x.1, x.2), (y.1, y.2));
+        assert_eq!(x.3, y.3);
+    }
+    let c = run(8);
+    let searched = a.iter().zip(&c).any(|(x, y)| x.1 > 0 && x.0 != y.0);
+    assert!(searched, "another seed gives another path somewhere");
+}
+
+#[test]
+fn trajectories_respect_velocity_and_acceleration_limits() {
+    let model = arm();
+    let set = reflex_arm6_set(2);
+    let mut planner = planner_for(model.clone(), &set, PlannerConfig::default());
+    let (v, a) = {
+        let (v, a) = planner.limits();
+        (v.to_vec(), a.to_vec())
+    };
+    // URDF velocities, accelerations = v / 0.25 s (documented default).
+    for ((vj, aj), joint) in v.iter().zip(&a).zip(model.independent_joints()) {
+        assert_eq!(*vj, joint.limits.velocity);
+        assert!((aj - vj / 0.25).abs() < 1e-12);
+    }
+    for p in &set.problems {
+        let path = planner.plan(&p.start, &p.goal, GENEROUS).unwrap();
+        let traj = &path.trajectory;
+        let dt = 1e-3;
+        let n = (traj.duration() / dt) as usize;
+        let q = |t: f64| traj.sample(t).unwrap().position;
+        for i in 0..n {
+            let t = i as f64 * dt;
+            let (q0, q1, q2) = (q(t), q(t + dt), q(t + 2.0 * dt));
+            for k in 0..6 {
+                let vel = (q1[k] - q0[k]) / dt;
+                let acc = (q2[k] - 2.0 * q1[k] + q0[k]) / (dt * dt);
+                assert!(
+                    vel.abs() <= v[k] * (1.0 + 1e-6),
+                    "joint {k} at {t}: v {vel} > {}",
+                    v[k]
+                );
+                assert!(
+                    acc.abs() <= a[k] * (1.0 + 1e-3) + 1e-6,
+                    "joint {k} at {t}: a {acc} > {}",
+                    a[k]
+                );
+            }
+            model.check_positions(&q0).unwrap();
+        }
+    }
+}
+
+#[test]
+fn start_or_goal_in_collision_is_a_clear_error() {
+    let model = arm();
+    let set = reflex_arm6_set(1);
+    let mut planner = planner_for(model.clone(), &set, PlannerConfig::default());
+    // Arm reaching straight into the pillar: forearm down at x ~ 0.5.
+    let into_pillar = vec![0.0, 0.6, 1.2, 0.0, 0.3, 0.0];
+    assert!(!planner.is_valid(&into_pillar).unwrap());
+    let ok = &set.problems[0].start;
+    match planner.plan(&into_pillar, ok, GENEROUS) {
+        Err(CoreError::ConfigurationInCollision {
+            which: "start",
+            detail,
+        }) => assert!(detail.contains("link"), "{detail}"),
+        other => panic!("expected a start collision, got {other:?}"),
+    }
+    match planner.plan(ok, &into_pillar, GENEROUS) {
+        Err(e @ CoreError::ConfigurationInCollision { which: "goal", .. }) => {
+            let text = e.to_string();
+            assert!(
+                text.contains("goal configuration is in collision"),
+                "{text}"
+            );
+        }
+        other => panic!("expected a goal collision, got {other:?}"),
+    }
+    // Self-collision: the forearm folded back onto the upper arm.
+    let folded = vec![0.0, 0.0, 2.36, 0.0, 2.0, 0.0];
+    let mut free = Planner::new(model, PlannerConfig::default()).unwrap();
+    if !free.is_valid(&folded).unwrap() {
+        let err = free
+            .plan(&[0.0; 6], &folded, GENEROUS)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("goal"), "{err}");
+    }
+}
+
+#[test]
+fn a_wall_of_points_that_blocks_everything_fails_fast_and_clearly() {
+    let model = arm();
+    let start = vec![-1.2, 0.7, 0.4, 0.0, 0.6, 0.0];
+    let goal = vec![1.2, -0.7, 0.4, 0.0, 0.6, 0.0];
+    // Fill the workspace with points every 4 cm, except pockets around the robot at the
+    // start and at the goal: both are free, but no motion from one to the other is.
+    let spheres = SphereModel::new(&model);
+    let mut pockets = Vec::new();
+    let mut poses = model.pose_buffer();
+    for q in [&start, &goal] {
+        model.forward_kinematics(q, &mut poses).unwrap();
+        for (l, ls) in spheres.links().iter().enumerate() {
+            for s in &ls.spheres {
+                pockets.push((
+                    poses[l] * nalgebra::Point3::from(s.center),
+                    s.radius + 0.04 + 0.02,
+                ));
+            }
+        }
+    }
+    let mut cloud = Vec::new();
+    for i in 0..50 {
+        for j in 0..50 {
+            for k in 0..38 {
+                let p = nalgebra::Point3::new(
+                    -1.0 + 0.04 * i as f64,
+                    -1.0 + 0.04 * j as f64,
+                    0.04 * k as f64,
+                );
+                if pockets.iter().all(|(c, r)| (p - c).norm() > *r) {
+                    cloud.push([p.x as f32, p.y as f32, p.z as f32]);
+                }
+            }
+        }
+    }
+    let config = PlannerConfig {
+        rrt: RrtConfig {
+            max_iterations: 3000,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut planner = Planner::new(model, config).unwrap();
+    planner.set_obstacle_points(&cloud, 0.04).unwrap();
+    assert!(planner.is_valid(&start).unwrap() && planner.is_valid(&goal).unwrap());
+    let t = Instant::now();
+    let err = planner.plan(&start, &goal, GENEROUS).unwrap_err();
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+    match &err {
+        CoreError::NoPathFound { iterations, .. } => assert_eq!(*iterations, 3000),
+        other => panic!("expected NoPathFound, got {other:?}"),
+    }
+    assert!(err.to_string().contains("iteration cap"), "{err}");
+    // And the time budget is honoured too.
+    let t = Instant::now();
+    let err = planner
+        .plan(&start, &goal, Duration::from_millis(20))
+        .unwrap_err();
+    assert!(
+        t.elapsed() < Duration::from_millis(500),
+        "{:?}",
+        t.elapsed()
+    );
+    assert!(err.to_string().contains("time budget"), "{err}");
+}
+
+#[test]
+fn bad_inputs_are_errors_naming_the_joint() {
+    let mut planner = Planner::new(arm(), PlannerConfig::default()).unwrap();
+    let ok = vec![0.0; 6];
+    match planner.plan(&[0.0; 5], &ok, GENEROUS) {
+        Err(CoreError::WrongLength {
+            expected: 6,
+            actual: 5,
+            ..
+        }) => {}
+        other => panic!("{other:?}"),
+    }
+    let mut nan = ok.clone();
+    nan[2] = f64::NAN;
+    let err = planner.plan(&ok, &nan, GENEROUS).unwrap_err().to_string();
+    assert!(
+        err.contains("joint_3") && err.contains("goal") && err.contains("finite"),
+        "{err}"
+    );
+    let mut out = ok.clone();
+    out[1] = 2.5;
+    let err = planner.plan(&out, &ok, GENEROUS).unwrap_err().to_string();
+    assert!(
+        err.contains("joint_2") && err.contains("start") && err.contains("limits"),
+        "{err}"
+    );
+    assert!(planner.set_obstacle_points(&[[0.0; 3]], -1.0).is_err());
+    let bad = PlannerConfig {
+        checker: CheckerConfig {
+            edge_resolution: 0.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(Planner::new(arm(), bad).is_err());
+    let bad = PlannerConfig {
+        timing: TimingConfig {
+            accelerations: Some(vec![1.0; 5]),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(Planner::new(arm(), bad).is_err());
+    let err = planner
+        .solve_ik(&ok, "no_such_link", &Pose::identity())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("no_such_link") && err.contains("tool0"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_sphere_check_is_conservative_against_the_exact_check() {
+    // Wherever the exact shapes come within the inflation of a point (or touch the scene or
+    // themselves), the sphere check must say invalid too.
+    let model = arm();
+    let set = reflex_arm6_set(1);
+    let mut checker = Checker::new(
+        model.clone().into(),
+        &DisabledPairs::none(),
+        CheckerConfig::default(),
+    )
+    .unwrap();
+    checker.set_scene(&set.scene);
+    checker
+        .set_obstacles(&[ObstacleGroup {
+            points: &set.cloud,
+            inflation: set.inflation,
+        }])
+        .unwrap();
+    let mut rng = Rng::new(99);
+    let (mut exact_bad, mut fast_bad) = (0, 0);
+    let mut poses = model.pose_buffer();
+    let collider = RobotCollider::new(&model, &DisabledPairs::none());
+    for _ in 0..400 {
+        let q: Vec<f64> = model
+            .independent_joints()
+            .map(|j| rng.uniform(j.limits.lower, j.limits.upper))
+            .collect();
+        let fast = checker.valid(&q);
+        let exact = checker.valid_exact(&q);
+        // The exact check against an independent oracle.
+        model.forward_kinematics(&q, &mut poses).unwrap();
+        let d = reference::link_distances(&model, &poses, &set.cloud);
+        let oracle = d.iter().all(|d| *d > set.inflation as f64)
+            && collider.self_collision(&model, &poses).is_none()
+            && collider
+                .scene_collision(&model, &poses, &set.scene, 0.0)
+                .is_none();
+        assert_eq!(
+            exact, oracle,
+            "exact check disagrees with the oracle at {q:?}"
+        );
+        if !exact {
+            exact_bad += 1;
+            assert!(
+                !fast,
+                "the sphere check passed a colliding configuration {q:?}"
+            );
+        }
+        fast_bad += !fast as usize;
+    }
+    assert!(
+        exact_bad > 20,
+        "the sample hits obstacles often enough to mean something ({exact_bad})"
+    );
+    // Conservative, but not absurdly so.
+    assert!(fast_bad < exact_bad * 2 + 40, "{fast_bad} vs {exact_bad}");
+}
+
+#[test]
+fn predicted_motion_inflates_a_moving_cluster() {
+    let model = arm();
+    let q = vec![0.0; 6];
+    // Tool at about (0.5, 0, 0.75); a point 0.2 m above the forearm's end.
+    let point = [[0.45f32, 0.0, 0.95]];
+    let mut planner = Planner::new(model, PlannerConfig::default()).unwrap();
+    planner
+        .set_obstacle_groups(&[ObstacleGroup::moving(&point, 0.05, 0.0, 0.5)])
+        .unwrap();
+    assert!(
+        planner.is_valid(&q).unwrap(),
+        "still, 0.05 m clearance: clear"
+    );
+    planner
+        .set_obstacle_groups(&[ObstacleGroup::moving(&point, 0.05, 0.5, 0.5)])
+        .unwrap();
+    assert!(
+        !planner.is_valid(&q).unwrap(),
+        "0.5 m/s over 0.5 s can reach the arm"
+    );
+}
+
+fn ik_round_trip(model: &RobotModel, link: &str, cases: usize, seed: u64) {
+    let (lower, upper) = super::ik::sampling_bounds(model);
+    let mut rng = Rng::new(seed);
+    let mut poses = model.pose_buffer();
+    let link_index = model.link_index(link).unwrap();
+    let base = pose_from_xyz_rpy([0.1, -0.2, 0.3], [0.0, 0.0, 0.4]);
+    let config = IkConfig::default();
+    for c in 0..cases {
+        // Stay a little inside the limits so targets are not on a limit.
+        let q_true: Vec<f64> = lower
+            .iter()
+            .zip(&upper)
+            .map(|(l, u)| rng.uniform(l + 0.05 * (u - l), u - 0.05 * (u - l)))
+            .collect();
+        model
+            .forward_kinematics_from(&base, &q_true, &mut poses)
+            .unwrap();
+        let target = poses[link_index];
+        // Seed from a different configuration: the middle of the limits.
+        let mid: Vec<f64> = lower
+            .iter()
+            .zip(&upper)
+            .map(|(l, u)| 0.5 * (l + u))
+            .collect();
+        let sol = solve_ik(model, &base, link, &target, &[&mid], &config)
+            .unwrap_or_else(|e| panic!("case {c}: {e}"));
+        model
+            .check_positions(&sol.q)
+            .expect("IK solutions respect the joint limits");
+        model
+            .forward_kinematics_from(&base, &sol.q, &mut poses)
+            .unwrap();
+        let got = poses[link_index];
+        let dp = (got.translation.vector - target.translation.vector).norm();
+        let dr = got.rotation.angle_to(&target.rotation);
+        assert!(
+            dp < 1e-4 && dr < 1e-4,
+            "case {c}: position error {dp} m, rotation error {dr} rad"
+        );
+    }
+}
+
+#[test]
+fn ik_reproduces_poses_on_reflex_arm6() {
+    ik_round_trip(&arm(), "tool0", 30, 1);
+    // An unreachable pose fails with a clear message, not a hang.
+    let model = arm();
+    let far = pose_from_xyz_rpy([5.0, 0.0, 0.0], [0.0; 3]);
+    let config = IkConfig {
+        random_seeds: 4,
+        ..Default::default()
+    };
+    let err = solve_ik(&model, &Pose::identity(), "tool0", &far, &[], &config)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("tool0") && err.contains("out of reach"),
+        "{err}"
+    );
+}
+
+#[test]
+fn cartesian_goals_plan_through_ik() {
+    let model = arm();
+    let set = reflex_arm6_set(1);
+    let mut planner = planner_for(model.clone(), &set, PlannerConfig::default());
+    let p = &set.problems[0];
+    let mut poses = model.pose_buffer();
+    model.forward_kinematics(&p.goal, &mut poses).unwrap();
+    let tool = model.link_index("tool0").unwrap();
+    let target = poses[tool];
+    let path = planner
+        .plan_to_pose(&p.start, "tool0", &target, GENEROUS)
+        .unwrap();
+    let last = path.waypoints.last().unwrap();
+    model.forward_kinematics(last, &mut poses).unwrap();
+    assert!((poses[tool].translation.vector - target.translation.vector).norm() < 1e-4);
+    assert!(poses[tool].rotation.angle_to(&target.rotation) < 1e-4);
+    assert_collision_free(
+        &model,
+        &path.waypoints,
+        &set.scene,
+        &set.cloud,
+        set.inflation as f64,
+    );
+}
+
+#[test]
+#[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+fn ik_reproduces_poses_on_ur5_and_panda() {
+    let ur5 = shared_model("example-robot-data/robots/ur_description/urdf/ur5_robot.urdf");
+    ik_round_trip(&ur5, "tool0", 20, 2);
+    let panda = shared_model("example-robot-data/robots/panda_description/urdf/panda.urdf");
+    ik_round_trip(&panda, "panda_hand", 20, 3);
+}
+
+#[test]
+#[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+fn spheres_cover_the_real_meshes_and_panda_plans_with_its_srdf() {
+    let ur5 = shared_model("example-robot-data/robots/ur_description/urdf/ur5_robot.urdf");
+    super::spheres::tests::assert_conservative(&ur5);
+    let panda = shared_model("example-robot-data/robots/panda_description/urdf/panda.urdf");
+    super::spheres::tests::assert_conservative(&panda);
+    let srdf = shared_robots().join("example-robot-data/robots/panda_description/srdf/panda.srdf");
+    let disabled = DisabledPairs::from_srdf_file(&srdf, &panda).unwrap();
+    let config = PlannerConfig {
+        disabled_pairs: disabled.clone(),
+        ..Default::default()
+    };
+    let mut planner = Planner::new(panda.clone(), config).unwrap();
+    let cloud = super::problems::box_surface_cloud([0.45, 0.0, 0.45], [0.06, 0.25, 0.06], 5000, 1);
+    planner.set_obstacle_points(&cloud, 0.02).unwrap();
+    let start = vec![-1.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8, 0.02];
+    let goal = vec![1.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8, 0.02];
+    let path = planner.plan(&start, &goal, GENEROUS).unwrap();
+    assert_eq!(path.waypoints.last().unwrap(), &goal);
+    // Exact check with the SRDF pairs.
+    let collider = RobotCollider::new(&panda, &disabled);
+    let mut poses = panda.pose_buffer();
+    for w in path.waypoints.windows(2) {
+        for i in 0..=200 {
+            let t = i as f64 / 200.0;
+            let q: Vec<f64> = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| a + (b - a) * t)
+                .collect();
+            panda.forward_kinematics(&q, &mut poses).unwrap();
+            assert_eq!(collider.self_collision(&panda, &poses), None);
+            let d = reference::link_distances(&panda, &poses, &cloud);
+            assert!(d.iter().all(|d| *d > 0.02));
+        }
+    }
+    let _ = Vector3::<f64>::zeros();
+}
