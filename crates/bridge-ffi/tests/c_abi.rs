@@ -80,3 +80,29 @@ fn committed_header_declares_every_exported_function() {
     }
     assert!(exported >= 15, "found only {exported} exported functions");
 }
+
+#[test]
+#[ignore = "needs Debian's mono-mcs and mono-runtime; .ci/run installs them and runs it with --ignored"]
+fn csharp_host_runs_a_frame_through_p_invoke() {
+    let build = std::env::temp_dir().join(format!("reflex-csharp-{}", std::process::id()));
+    let out = Command::new("make")
+        .arg("-C")
+        .arg(root().join("bindings/c"))
+        .arg("csharp")
+        .arg("SKIP_CARGO=1")
+        .arg(format!("LIBDIR={}", lib_dir().display()))
+        .arg(format!("BUILD={}", build.display()))
+        .output()
+        .expect("make runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "C# host failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("csharp host: all checks passed"),
+        "{stdout}"
+    );
+    std::fs::remove_dir_all(build).ok();
+}
