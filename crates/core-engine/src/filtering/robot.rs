@@ -165,6 +165,7 @@ struct CandidateGrid {
     min: [f32; 3],
     inv_cell: f32,
     dims: [usize; 3],
+    fdims: [f32; 3],
     masks: Vec<u32>,
     /// The padding the grid was built for (`None`: no grid, test every link).
     pad: Option<f32>,
@@ -191,6 +192,7 @@ impl CandidateGrid {
         self.min = [lo.x, lo.y, lo.z];
         self.inv_cell = 1.0 / cell;
         self.dims = dims;
+        self.fdims = [dims[0] as f32, dims[1] as f32, dims[2] as f32];
         self.masks.resize(dims[0] * dims[1] * dims[2], 0);
         for (bit, link) in links.iter().enumerate() {
             let reach = link.aabb.loosened(grow);
@@ -215,16 +217,16 @@ impl CandidateGrid {
     /// The candidate links of the cell holding `p` (0 outside the grid).
     #[inline]
     fn candidates(&self, p: &[f32; 3]) -> u32 {
-        let mut index = 0;
-        for k in (0..3).rev() {
-            let c = (p[k] - self.min[k]) * self.inv_cell;
-            // Also false for NaN.
-            if !(c >= 0.0 && c < self.dims[k] as f32) {
-                return 0;
-            }
-            index = index * self.dims[k] + c as usize;
+        let x = (p[0] - self.min[0]) * self.inv_cell;
+        let y = (p[1] - self.min[1]) * self.inv_cell;
+        let z = (p[2] - self.min[2]) * self.inv_cell;
+        // One combined test (also false for NaN), then plain conversions.
+        let [fx, fy, fz] = self.fdims;
+        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
+            return 0;
         }
-        self.masks[index]
+        let (x, y, z) = (x as usize, y as usize, z as usize);
+        self.masks[(z * self.dims[1] + y) * self.dims[0] + x]
     }
 }
 
@@ -409,13 +411,8 @@ impl RobotFilter {
     /// is the optical centre the points were seen from (for range-dependent padding). Returns
     /// the number of points removed.
     pub fn filter(&self, input: &PointCloud, camera: [f32; 3], out: &mut PointCloud) -> usize {
-        out.clear();
         let max_pad = self.max_padding(&camera);
-        for (p, &pixel) in input.points.iter().zip(&input.pixels) {
-            if !self.is_robot(p, &camera, max_pad) {
-                out.push(*p, pixel);
-            }
-        }
+        out.assign_retained(input, |p, _| !self.is_robot(p, &camera, max_pad));
         input.len() - out.len()
     }
 

@@ -27,12 +27,7 @@ pub(crate) fn retain_dynamic(
     out: &mut PointCloud,
     mut is_static: impl FnMut([f32; 3]) -> bool,
 ) -> usize {
-    out.clear();
-    for (&p, &pixel) in input.points.iter().zip(&input.pixels) {
-        if !is_static(p) {
-            out.push(p, pixel);
-        }
-    }
+    out.assign_retained(input, |p, _| !is_static(*p));
     out.len()
 }
 
@@ -43,12 +38,7 @@ pub(crate) fn retain_dynamic_pixels(
     out: &mut PointCloud,
     mut is_static: impl FnMut([f32; 3], u32) -> bool,
 ) -> usize {
-    out.clear();
-    for (&p, &pixel) in input.points.iter().zip(&input.pixels) {
-        if !is_static(p, pixel) {
-            out.push(p, pixel);
-        }
-    }
+    out.assign_retained(input, |p, pixel| !is_static(*p, pixel));
     out.len()
 }
 

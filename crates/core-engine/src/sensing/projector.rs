@@ -54,6 +54,51 @@ impl PointCloud {
         self.points.push(point);
         self.pixels.push(pixel);
     }
+
+    /// Replaces the contents with the items whose flag is true, in order. This is the hot
+    /// path of every filter: a branch-free compaction that writes every item and advances the
+    /// write position only for kept ones (two `push`es per point cost several times more).
+    /// No allocation once the capacity has grown to the largest input.
+    pub fn assign_filtered<I>(&mut self, items: I)
+    where
+        I: ExactSizeIterator<Item = ([f32; 3], u32, bool)>,
+    {
+        let n = items.len();
+        self.points.clear();
+        self.pixels.clear();
+        self.points.reserve(n);
+        self.pixels.reserve(n);
+        let points = &mut self.points.spare_capacity_mut()[..n];
+        let pixels = &mut self.pixels.spare_capacity_mut()[..n];
+        let mut kept = 0;
+        // `take(n)`: an iterator that reports a wrong length cannot write out of bounds.
+        for (point, pixel, keep) in items.take(n) {
+            // At item i, kept <= i < n: always in bounds.
+            points[kept].write(point);
+            pixels[kept].write(pixel);
+            kept += keep as usize;
+        }
+        // SAFETY: slots 0..kept of both buffers were written above, and kept <= n <= capacity.
+        unsafe {
+            self.points.set_len(kept);
+            self.pixels.set_len(kept);
+        }
+    }
+
+    /// Keeps the points of `input` for which `keep(point, pixel)` is true (order kept).
+    pub fn assign_retained(
+        &mut self,
+        input: &PointCloud,
+        mut keep: impl FnMut(&[f32; 3], u32) -> bool,
+    ) {
+        self.assign_filtered(
+            input
+                .points
+                .iter()
+                .zip(&input.pixels)
+                .map(|(p, &pixel)| (*p, pixel, keep(p, pixel))),
+        );
+    }
 }
 
 /// How many pixels of a frame gave points, and why the others did not.
@@ -167,34 +212,29 @@ impl DepthProjector {
     #[inline]
     fn project_with(
         &self,
-        depth: impl Iterator<Item = f32>,
+        depth: impl ExactSizeIterator<Item = f32>,
         out: &mut PointCloud,
     ) -> ProjectionStats {
-        out.clear();
         let (min, max) = self.model.range();
         let (min, max) = (min as f32, max as f32);
-        let mut stats = ProjectionStats {
-            pixels: self.rays.len(),
-            ..Default::default()
-        };
         let [ox, oy, oz] = self.origin;
-        for (index, (d, ray)) in depth.zip(&self.rays).enumerate() {
-            // `d > 0.0` is false for NaN as well; infinity fails the range test below.
-            if !(d > 0.0 && d.is_finite()) {
-                stats.invalid += 1;
-                continue;
-            }
-            if d < min || d > max {
-                stats.out_of_range += 1;
-                continue;
-            }
-            out.push(
-                [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]],
-                index as u32,
-            );
+        let mut invalid = 0;
+        let mut out_of_range = 0;
+        out.assign_filtered(depth.zip(&self.rays).enumerate().map(|(index, (d, ray))| {
+            // `d > 0.0` is false for NaN as well; infinity fails the range test.
+            let measured = d > 0.0 && d.is_finite();
+            let in_range = d >= min && d <= max;
+            invalid += !measured as usize;
+            out_of_range += (measured && !in_range) as usize;
+            let point = [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]];
+            (point, index as u32, measured && in_range)
+        }));
+        ProjectionStats {
+            pixels: self.rays.len(),
+            valid: out.len(),
+            invalid,
+            out_of_range,
         }
-        stats.valid = out.len();
-        stats
     }
 
     /// The exact (`f64`) world point of pixel `(u, v)` at `depth`, for checks and tools.
