@@ -168,6 +168,12 @@ typedef enum reflex_depth_kind {
 typedef struct reflex_engine reflex_engine;
 
 /**
+ * A planned path: waypoints (joint vectors) and their time parameterisation. Opaque; free
+ * with `reflex_path_free`.
+ */
+typedef struct reflex_path reflex_path;
+
+/**
  * Parameters of a new engine. Fill with `reflex_engine_config_default`, then set `urdf_path`.
  */
 typedef struct reflex_engine_config {
@@ -446,6 +452,71 @@ enum reflex_status reflex_engine_process_frame(struct reflex_engine *engine,
  * `engine` must be NULL or live.
  */
 enum reflex_status reflex_engine_debug_panic(struct reflex_engine *engine);
+
+/**
+ * Plans a collision-free path from joint vector `from` to `to` (`n` values each, equal to
+ * `reflex_engine_dof`) around the obstacle points of the last processed frame, inflated by
+ * the clearance, within `budget_s` seconds. On success `*out` holds a new path (free it with
+ * `reflex_path_free`); REFLEX_STATUS_PLANNING_FAILED when no path was found in time or the
+ * start or goal is in collision; `*out` is NULL on any failure.
+ *
+ * # Safety
+ * `engine` must be NULL or live; `from` and `to` NULL or `n` readable doubles; `out` NULL
+ * or writable.
+ */
+enum reflex_status reflex_engine_plan(struct reflex_engine *engine,
+                                      const double *from,
+                                      const double *to,
+                                      size_t n,
+                                      double budget_s,
+                                      struct reflex_path **out);
+
+/**
+ * Number of waypoints of a path (0 for NULL). Waypoints include the start and the goal.
+ *
+ * # Safety
+ * `path` must be NULL or a live path.
+ */
+size_t reflex_path_len(const struct reflex_path *path);
+
+/**
+ * Copies waypoint `index` (a joint vector of `n` = dof values) into `out`.
+ *
+ * # Safety
+ * `path` must be NULL or live; `out` NULL or `n` writable doubles.
+ */
+enum reflex_status reflex_path_waypoint(const struct reflex_path *path,
+                                        size_t index,
+                                        double *out,
+                                        size_t n);
+
+/**
+ * Duration of the time-parameterised path, seconds (0 for NULL).
+ *
+ * # Safety
+ * `path` must be NULL or a live path.
+ */
+double reflex_path_duration(const struct reflex_path *path);
+
+/**
+ * The joint vector at time `t` seconds along the path (clamped to its duration), within the
+ * robot's velocity and acceleration limits.
+ *
+ * # Safety
+ * `path` must be NULL or live; `out` NULL or `n` writable doubles.
+ */
+enum reflex_status reflex_path_sample(const struct reflex_path *path,
+                                      double t,
+                                      double *out,
+                                      size_t n);
+
+/**
+ * Frees a path. NULL is accepted and ignored.
+ *
+ * # Safety
+ * `path` must be NULL or a path from `reflex_engine_plan` not freed before.
+ */
+void reflex_path_free(struct reflex_path *path);
 
 #ifdef __cplusplus
 }  // extern "C"

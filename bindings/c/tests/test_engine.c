@@ -160,6 +160,50 @@ static void test_a_frame_end_to_end(reflex_engine *engine) {
   EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, NULL));
 }
 
+static void test_planning(reflex_engine *engine) {
+  /* The last frame (from test_a_frame_end_to_end) left garbage: no obstacle points. Process a
+   * frame with a 10 cm object 5 cm above the wrist at the zero pose. */
+  static float depth[CAM_W * CAM_H];
+  floor_frame(depth);
+  add_patch(depth, 0.45, 0.0, 0.85, 0.10);
+  reflex_report report;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, 0, depth, CAM_W * CAM_H, &report));
+  CHECK(report.obstacle_points > 20);
+
+  double away[6] = {1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
+  double other[6] = {-1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
+  double zero[6] = {0, 0, 0, 0, 0, 0};
+  reflex_path *path = (reflex_path *)0x1;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, away, other, 6, 1.0, &path));
+  size_t n = reflex_path_len(path);
+  CHECK(n >= 2);
+  double q[6];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(path, 0, q, 6));
+  CHECK(memcmp(q, away, sizeof q) == 0);
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(path, n - 1, q, 6));
+  CHECK(memcmp(q, other, sizeof q) == 0);
+  double duration = reflex_path_duration(path);
+  CHECK(duration > 0.0);
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_sample(path, duration, q, 6));
+  for (int i = 0; i < 6; i++) CHECK(fabs(q[i] - other[i]) < 1e-9);
+  EXPECT_STATUS(REFLEX_STATUS_OUT_OF_RANGE, reflex_path_waypoint(path, n, q, 6));
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_path_waypoint(path, 0, q, 5));
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_path_sample(path, NAN, q, 6));
+  reflex_path_free(path);
+  reflex_path_free(NULL);
+  CHECK(reflex_path_len(NULL) == 0);
+
+  /* The zero pose puts the wrist within the clearance of the object: no path to it. */
+  EXPECT_STATUS(REFLEX_STATUS_PLANNING_FAILED, reflex_engine_plan(engine, away, zero, 6, 0.5, &path));
+  CHECK(path == NULL);
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_plan(engine, away, other, 5, 1.0, &path));
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, other, 6, NAN, &path));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_plan(engine, away, other, 6, 1.0, NULL));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_plan(engine, NULL, other, 6, 1.0, &path));
+  double outside[6] = {9.0, 0, 0, 0, 0, 0};
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, outside, 6, 1.0, &path));
+}
+
 static void test_panic_poisons_the_engine(void) {
   reflex_engine *engine = new_engine();
   CHECK(engine != NULL);
@@ -181,6 +225,7 @@ int main(void) {
   if (engine != NULL) {
     test_bad_cameras_and_joints(engine);
     test_a_frame_end_to_end(engine);
+    test_planning(engine);
     reflex_engine_free(engine);
   }
   test_panic_poisons_the_engine();

@@ -149,7 +149,9 @@ pub struct reflex_report {
 }
 
 pub struct Engine {
-    pipeline: Pipeline,
+    pub(crate) pipeline: Pipeline,
+    /// Created at the first planning call.
+    pub(crate) planner: Option<reflex_core::planning::Planner>,
 }
 
 /// An engine: one robot model and its cameras. Opaque; create with `reflex_engine_new`.
@@ -158,7 +160,7 @@ pub struct reflex_engine {
     object: Poisonable<Engine>,
 }
 
-fn engine_ptr(p: *mut reflex_engine) -> *mut Poisonable<Engine> {
+pub(crate) fn engine_object(p: *mut reflex_engine) -> *mut Poisonable<Engine> {
     if p.is_null() {
         std::ptr::null_mut()
     } else {
@@ -297,7 +299,10 @@ pub unsafe extern "C" fn reflex_engine_new(
         let pipeline = Pipeline::new(model, base, config)?;
         let engine = Box::new(reflex_engine {
             object: Poisonable {
-                inner: Engine { pipeline },
+                inner: Engine {
+                    pipeline,
+                    planner: None,
+                },
                 poisoned: false,
             },
         });
@@ -332,7 +337,7 @@ pub unsafe extern "C" fn reflex_engine_dof(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             *out_arg(out, "out")? = e.pipeline.model().dof();
             Ok(())
         })
@@ -350,7 +355,7 @@ pub unsafe extern "C" fn reflex_engine_link_count(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             *out_arg(out, "out")? = e.pipeline.model().links().len();
             Ok(())
         })
@@ -371,7 +376,7 @@ pub unsafe extern "C" fn reflex_engine_link_name(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             let links = e.pipeline.model().links();
             let link = links.get(index).ok_or_else(|| {
                 FfiError::new(
@@ -410,7 +415,7 @@ pub unsafe extern "C" fn reflex_engine_add_camera(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             let out_id = out_arg(out_id, "out_id")?;
             if camera.is_null() {
                 return Err(FfiError::new(reflex_status::NullPointer, "camera is NULL"));
@@ -485,7 +490,7 @@ pub unsafe extern "C" fn reflex_engine_set_joint_positions(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             let q = slice_arg(positions, len, "positions")?;
             e.pipeline.set_joint_positions(q)?;
             Ok(())
@@ -519,7 +524,7 @@ pub unsafe extern "C" fn reflex_engine_capture_baseline(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             let camera = camera_index(e, camera)?;
             let depth = slice_arg(depth, len, "depth")?;
             e.pipeline.capture_baseline(camera, &[depth])?;
@@ -544,7 +549,7 @@ pub unsafe extern "C" fn reflex_engine_process_frame(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |e| {
+        with_object(engine_object(engine), "engine", |e| {
             let out = out_arg(out, "out")?;
             let camera = camera_index(e, camera)?;
             let depth = slice_arg(depth, len, "depth")?;
@@ -592,7 +597,7 @@ pub unsafe extern "C" fn reflex_engine_process_frame(
 pub unsafe extern "C" fn reflex_engine_debug_panic(engine: *mut reflex_engine) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
-        with_object(engine_ptr(engine), "engine", |_| {
+        with_object(engine_object(engine), "engine", |_| {
             panic!("reflex_engine_debug_panic was called")
         })
     }

@@ -22,6 +22,7 @@ mod last_error;
 mod status;
 
 pub mod engine;
+pub mod path;
 
 pub use status::reflex_status;
 

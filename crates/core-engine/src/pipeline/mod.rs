@@ -148,6 +148,11 @@ impl Pipeline {
         &self.model
     }
 
+    /// The robot's base pose in the world.
+    pub fn base(&self) -> &Pose {
+        &self.base
+    }
+
     /// The parameters.
     pub fn config(&self) -> &PipelineConfig {
         &self.config
