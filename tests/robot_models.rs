@@ -270,3 +270,36 @@ fn visual_dae_meshes_line_up_with_the_collision_stls() {
         }
     }
 }
+
+#[test]
+#[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+fn srdf_disabled_pairs_of_ur5_and_panda_load_and_ready_poses_are_free() {
+    use reflex_core::collision::{DisabledPairs, RobotCollider};
+    let robots = shared_robots().join("example-robot-data/robots");
+    for (urdf, srdf, ready) in [
+        (
+            "ur_description/urdf/ur5_robot.urdf",
+            "ur_description/srdf/ur5.srdf",
+            vec![0.0, -1.57, 1.57, -1.57, -1.57, 0.0],
+        ),
+        (
+            "panda_description/urdf/panda.urdf",
+            "panda_description/srdf/panda.srdf",
+            vec![0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02],
+        ),
+    ] {
+        let model = RobotModel::from_urdf_file(&robots.join(urdf), &shared_options()).unwrap();
+        let disabled = DisabledPairs::from_srdf_file(&robots.join(srdf), &model).unwrap();
+        assert!(disabled.len() >= 5, "{srdf}: {} pairs", disabled.len());
+        let with_srdf = RobotCollider::new(&model, &disabled);
+        let without = RobotCollider::new(&model, &DisabledPairs::none());
+        assert!(with_srdf.self_pairs().len() < without.self_pairs().len());
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(&ready, &mut poses).unwrap();
+        assert_eq!(
+            with_srdf.self_collision(&model, &poses),
+            None,
+            "{urdf} ready pose"
+        );
+    }
+}
