@@ -186,7 +186,44 @@ impl DepthProjector {
     /// (cleared first). Invalid values produce no point.
     pub fn project(&self, depth: &[f32], out: &mut PointCloud) -> Result<ProjectionStats> {
         self.check_len(depth.len())?;
-        Ok(self.project_with(depth.iter().copied(), out))
+        let (lo, hi) = self.valid_interval();
+        let [ox, oy, oz] = self.origin;
+        out.assign_filtered(
+            depth
+                .iter()
+                .zip(&self.rays)
+                .enumerate()
+                .map(|(index, (&d, ray))| {
+                    // One interval test rejects 0, negatives, NaN (comparisons are false), infinity
+                    // and the out-of-range values alike.
+                    let keep = d >= lo && d <= hi;
+                    (
+                        [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]],
+                        index as u32,
+                        keep,
+                    )
+                }),
+        );
+        // The reasons are counted apart, off the hot loop's dependency chain.
+        let invalid = depth
+            .iter()
+            .filter(|d| !(**d > 0.0 && d.is_finite()))
+            .count();
+        Ok(ProjectionStats {
+            pixels: depth.len(),
+            valid: out.len(),
+            invalid,
+            out_of_range: depth.len() - out.len() - invalid,
+        })
+    }
+
+    /// The depths that give a point: `[lo, hi]` with `lo > 0` and `hi` finite.
+    fn valid_interval(&self) -> (f32, f32) {
+        let (min, max) = self.model.range();
+        (
+            (min as f32).max(f32::MIN_POSITIVE),
+            (max as f32).min(f32::MAX),
+        )
     }
 
     /// Back-projects a 16-bit frame (ROS `16UC1`, RealSense): `metres = raw * scale`
