@@ -67,6 +67,7 @@ fn summary(set: &ProblemSet) {
     let mut totals = Vec::new();
     let mut failures = 0;
     let mut searched = 0;
+    let mut split = Vec::new();
     for (i, p) in set.problems.iter().enumerate() {
         planner.set_seed(i as u64 + 1);
         match planner.plan(&p.start, &p.goal, BUDGET) {
@@ -75,6 +76,14 @@ fn summary(set: &ProblemSet) {
                 lengths.push(path.stats.length);
                 searched += (path.stats.iterations > 0) as usize;
                 totals.push(path.trajectory.duration());
+                let st = path.stats;
+                split.push([
+                    st.search_time * 1e3,
+                    st.smoothing_time * 1e3,
+                    st.validation_time * 1e3,
+                    st.planning_checks as f64,
+                    st.validation_checks as f64,
+                ]);
             }
             Err(e) => {
                 failures += 1;
@@ -125,6 +134,22 @@ fn summary(set: &ProblemSet) {
         "| new cloud -> validated timed path, median / p95 (ms) | {:.2} / {:.2} |",
         percentile(&fresh, 0.5),
         percentile(&fresh, 0.95)
+    );
+    let column = |k: usize| {
+        let mut v: Vec<f64> = split.iter().map(|s| s[k]).collect();
+        v.sort_by(f64::total_cmp);
+        percentile(&v, 0.5)
+    };
+    println!(
+        "| median search / smoothing / validation (ms) | {:.2} / {:.2} / {:.2} |",
+        column(0),
+        column(1),
+        column(2)
+    );
+    println!(
+        "| median planning checks / exact validation checks per query | {:.0} / {:.0} |",
+        column(3),
+        column(4)
     );
     println!(
         "| path length median (rad, joint space) | {:.3} |",

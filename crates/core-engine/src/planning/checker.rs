@@ -21,6 +21,7 @@
 //! in a few checks.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use parry3d::query;
 
@@ -30,6 +31,7 @@ use crate::math::Pose;
 use crate::math::parry_seam::{array_to_parry, from_parry_vec, to_parry_pose};
 use crate::robot::RobotModel;
 
+use super::fast_fk::{Affine32, FK_SLACK, FastFk};
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
 use super::spheres::SphereModel;
 
@@ -89,16 +91,38 @@ impl CheckerConfig {
     }
 }
 
-/// A scene shape with its parry pose and world AABB (grown by margin and padding).
+/// A scene shape with its parry pose and world AABB (grown by the margin).
 #[derive(Clone)]
 struct PlacedScene {
     shape: SceneShape,
     pose: parry3d::math::Pose,
     lo: [f32; 3],
     hi: [f32; 3],
-    /// For boxes: the world-to-box transform and half extents, for an exact sphere-box
-    /// distance (boxes are most of a cell: floors, tables, fences).
-    cuboid: Option<(Pose, nalgebra::Vector3<f64>)>,
+    /// For boxes: the world-to-box transform and half extents grown by the margin, in
+    /// `f32`, for an exact sphere-box test (boxes are most of a cell: floors, tables,
+    /// fences). Boxes are tested with spheres only; other shapes get the exact parry test
+    /// where a sphere meets their AABB.
+    cuboid: Option<(Affine32, [f32; 3])>,
+}
+
+impl PlacedScene {
+    /// Whether a sphere (world centre `c`, radius `r`) may meet the shape: exact for boxes
+    /// (grown by the margin), AABB overlap otherwise.
+    #[inline]
+    fn sphere_meets(&self, c: [f32; 3], r: f32) -> bool {
+        match &self.cuboid {
+            Some((inverse, half)) => {
+                let p = inverse.apply(c);
+                let mut d2 = 0.0f32;
+                for k in 0..3 {
+                    let e = (p[k].abs() - half[k]).max(0.0);
+                    d2 += e * e;
+                }
+                d2 <= r * r
+            }
+            None => (0..3).all(|k| c[k] + r >= self.lo[k] && c[k] - r <= self.hi[k]),
+        }
+    }
 }
 
 /// Collision checking for one robot: configurations, edges, paths.
@@ -107,14 +131,21 @@ pub struct Checker {
     model: Arc<RobotModel>,
     config: CheckerConfig,
     spheres: SphereModel,
-    collider: RobotCollider,
-    /// Flat fine spheres: link, centre (link frame), radius + padding.
+    fk: FastFk,
+    /// Flat fine spheres, link by link (SoA): link, centre (link frame), planning radius
+    /// (radius + padding + [`FK_SLACK`]), exact radius (radius + [`FK_SLACK`]).
     sphere_link: Vec<usize>,
-    sphere_local: Vec<nalgebra::Point3<f64>>,
+    lx: Vec<f32>,
+    ly: Vec<f32>,
+    lz: Vec<f32>,
     sphere_radius: Vec<f32>,
-    /// Per link: its run in the flat arrays, and bounding sphere (centre, radius + padding).
+    exact_radius: Vec<f32>,
+    /// Per link: its run in the flat arrays, and bounding sphere (centre in the link frame,
+    /// radius + padding + slack).
     link_range: Vec<std::ops::Range<usize>>,
-    link_bounding: Vec<Option<(nalgebra::Point3<f64>, f32)>>,
+    link_bounding: Vec<Option<([f32; 3], f32)>>,
+    /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides.
+    sphere_pairs: Vec<(usize, usize)>,
     motion_radii: Vec<f64>,
     scene: Vec<PlacedScene>,
     /// Per link: whether a movable joint lies between it and the root.
@@ -123,9 +154,17 @@ pub struct Checker {
     static_contact: Option<(usize, usize)>,
     grid: ObstacleGrid,
     pad: f32,
+    /// Subtracted from every point's inflation (start tolerance; 0 otherwise).
+    point_relief: f32,
     // Scratch (no allocation per check).
+    pose32: Vec<Affine32>,
+    wx: Vec<f32>,
+    wy: Vec<f32>,
+    wz: Vec<f32>,
+    /// `f64` link poses for the exact tests, computed on demand from `q_cur`.
     poses: Vec<Pose>,
-    world: Vec<[f32; 3]>,
+    poses_fresh: bool,
+    q_cur: Vec<f64>,
     q_tmp: Vec<f64>,
     /// Configurations checked since the last reset (planning and exact).
     pub checks: u64,
@@ -142,6 +181,35 @@ impl std::fmt::Debug for Checker {
     }
 }
 
+/// Whether two sphere runs (SoA, world frame) overlap somewhere.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn runs_overlap(
+    x: &[f32],
+    y: &[f32],
+    z: &[f32],
+    r: &[f32],
+    a: std::ops::Range<usize>,
+    b: std::ops::Range<usize>,
+) -> bool {
+    for i in a {
+        let (px, py, pz, pr) = (x[i], y[i], z[i], r[i]);
+        let mut any = false;
+        // Branch-free inner loop (vectorised), one test per sphere of `a`.
+        for j in b.clone() {
+            let dx = px - x[j];
+            let dy = py - y[j];
+            let dz = pz - z[j];
+            let t = pr + r[j];
+            any |= dx * dx + dy * dy + dz * dz <= t * t;
+        }
+        if any {
+            return true;
+        }
+    }
+    false
+}
+
 impl Checker {
     /// A checker for `model` with the SRDF's `disabled` pairs; no scene, no points.
     pub fn new(
@@ -155,22 +223,28 @@ impl Checker {
         let collider = RobotCollider::new(&model, disabled);
         let pad = (config.edge_resolution * 0.5) as f32;
         let mut sphere_link = Vec::new();
-        let mut sphere_local = Vec::new();
+        let (mut lx, mut ly, mut lz) = (Vec::new(), Vec::new(), Vec::new());
         let mut sphere_radius = Vec::new();
+        let mut exact_radius = Vec::new();
         let mut link_range = Vec::new();
         let mut link_bounding = Vec::new();
         for (l, ls) in spheres.links().iter().enumerate() {
             let start = sphere_link.len();
             for s in &ls.spheres {
                 sphere_link.push(l);
-                sphere_local.push(nalgebra::Point3::from(s.center));
-                sphere_radius.push(s.radius as f32 + pad);
+                lx.push(s.center.x as f32);
+                ly.push(s.center.y as f32);
+                lz.push(s.center.z as f32);
+                sphere_radius.push(s.radius as f32 + pad + FK_SLACK);
+                exact_radius.push(s.radius as f32 + FK_SLACK);
             }
             link_range.push(start..sphere_link.len());
-            link_bounding.push(
-                ls.bounding
-                    .map(|b| (nalgebra::Point3::from(b.center), b.radius as f32 + pad)),
-            );
+            link_bounding.push(ls.bounding.map(|b| {
+                (
+                    [b.center.x as f32, b.center.y as f32, b.center.z as f32],
+                    b.radius as f32 + pad + 2.0 * FK_SLACK,
+                )
+            }));
         }
         let mut moves = vec![false; model.links().len()];
         for (l, link) in model.links().iter().enumerate() {
@@ -179,27 +253,44 @@ impl Checker {
                 moves[l] = joint.kind.is_movable() || moves[joint.parent];
             }
         }
+        let sphere_pairs = collider
+            .self_pairs()
+            .iter()
+            .copied()
+            .filter(|&(a, b)| link_bounding[a].is_some() && link_bounding[b].is_some())
+            .collect();
+        let fk = FastFk::new(&model, &config.base);
         let poses = model.pose_buffer();
-        let world = vec![[0.0; 3]; sphere_link.len()];
+        let n = sphere_link.len();
         let dof = model.dof();
         Ok(Self {
+            fk,
+            pose32: vec![Affine32::IDENTITY; model.links().len()],
             model,
             config,
             spheres,
-            collider,
             sphere_link,
-            sphere_local,
+            lx,
+            ly,
+            lz,
             sphere_radius,
+            exact_radius,
             link_range,
             link_bounding,
+            sphere_pairs,
             motion_radii,
             scene: Vec::new(),
             moves,
             static_contact: None,
             grid: ObstacleGrid::empty(),
             pad,
+            point_relief: 0.0,
+            wx: vec![0.0; n],
+            wy: vec![0.0; n],
+            wz: vec![0.0; n],
             poses,
-            world,
+            poses_fresh: false,
+            q_cur: vec![0.0; dof],
             q_tmp: vec![0.0; dof],
             checks: 0,
         })
@@ -239,18 +330,36 @@ impl Checker {
             .sum()
     }
 
+    /// The start tolerance in use: metres subtracted from every point's inflation (0 unless
+    /// the planner is leaving a stop inside the clearance; see [`Planner::plan`](super::Planner::plan)).
+    pub fn point_relief(&self) -> f32 {
+        self.point_relief
+    }
+
+    /// Sets the start tolerance (clamped to >= 0; non-finite values count as 0).
+    pub fn set_point_relief(&mut self, relief: f32) {
+        self.point_relief = if relief.is_finite() {
+            relief.max(0.0)
+        } else {
+            0.0
+        };
+    }
+
     /// Replaces the static scene shapes.
     pub fn set_scene(&mut self, scene: &[SceneShape]) {
-        let grow = (self.config.scene_margin as f32) + self.pad;
+        let grow = self.config.scene_margin as f32;
         self.scene = scene
             .iter()
             .map(|s| {
                 let pose = to_parry_pose(&s.pose);
                 let aabb = s.shape.compute_aabb(&pose);
-                let cuboid = s
-                    .shape
-                    .as_cuboid()
-                    .map(|c| (s.pose.inverse(), from_parry_vec(c.half_extents)));
+                let cuboid = s.shape.as_cuboid().map(|c| {
+                    let h = from_parry_vec(c.half_extents);
+                    (
+                        Affine32::from_pose(&s.pose).inverse(),
+                        [h.x as f32 + grow, h.y as f32 + grow, h.z as f32 + grow],
+                    )
+                });
                 PlacedScene {
                     shape: s.clone(),
                     pose,
@@ -261,58 +370,97 @@ impl Checker {
             })
             .collect();
         // Links that never move meet the scene the same way in every configuration: test
-        // them once here (at the base pose; any joint vector gives the same poses for them).
+        // them once here (at the base pose; any joint vector gives the same poses for them),
+        // exactly, with the padding.
         self.static_contact = None;
         let zero = vec![0.0; self.model.dof()];
         if self.update(&zero) {
+            self.ensure_poses();
             self.static_contact = self.scene_contact(true, true);
         }
     }
 
     /// Replaces the obstacle points (building the grid).
     pub fn set_obstacles(&mut self, groups: &[ObstacleGroup<'_>]) -> Result<()> {
-        let reach = self.spheres.max_radius() + self.pad as f64;
+        let reach = self.spheres.max_radius() + self.pad as f64 + FK_SLACK as f64;
         self.grid = ObstacleGrid::build(groups, self.config.grid_cell, reach)?;
         Ok(())
     }
 
+    /// `f32` link poses and world sphere centres for `q` (the `f64` poses are computed
+    /// later, only if an exact test needs them).
+    #[inline]
     fn update(&mut self, q: &[f64]) -> bool {
-        if self
-            .model
-            .forward_kinematics_from(&self.config.base, q, &mut self.poses)
-            .is_err()
-        {
+        if !self.fk.poses(q, &mut self.pose32) {
             return false;
         }
-        for i in 0..self.sphere_link.len() {
-            let p = self.poses[self.sphere_link[i]] * self.sphere_local[i];
-            self.world[i] = [p.x as f32, p.y as f32, p.z as f32];
+        self.q_cur.copy_from_slice(q);
+        self.poses_fresh = false;
+        for (l, range) in self.link_range.iter().enumerate() {
+            let p = &self.pose32[l];
+            let r = &p.r;
+            for i in range.clone() {
+                let (x, y, z) = (self.lx[i], self.ly[i], self.lz[i]);
+                self.wx[i] = r[0] * x + r[1] * y + r[2] * z + p.t[0];
+                self.wy[i] = r[3] * x + r[4] * y + r[5] * z + p.t[1];
+                self.wz[i] = r[6] * x + r[7] * y + r[8] * z + p.t[2];
+            }
         }
         true
     }
 
+    fn ensure_poses(&mut self) {
+        if !self.poses_fresh {
+            // The length was checked by `update`.
+            let _ =
+                self.model
+                    .forward_kinematics_from(&self.config.base, &self.q_cur, &mut self.poses);
+            self.poses_fresh = true;
+        }
+    }
+
+    #[inline]
+    fn world(&self, i: usize) -> [f32; 3] {
+        [self.wx[i], self.wy[i], self.wz[i]]
+    }
+
+    #[inline]
+    fn bounding_world(&self, l: usize) -> Option<([f32; 3], f32)> {
+        self.link_bounding[l].map(|(c, r)| (self.pose32[l].apply(c), r))
+    }
+
     /// The planning check (spheres, padded; see the module docs). `q` must have the model's
     /// length (checked by the planner); a wrong length is reported as invalid.
+    ///
+    /// Cheapest first: the scene and self-collision tests start with one bounding sphere per
+    /// link, the points test with one distance-transform read per link; only a "maybe" looks
+    /// at the link's fine spheres. Self-collision is spheres only (exact shapes in the final
+    /// validation).
     pub fn valid(&mut self, q: &[f64]) -> bool {
         self.checks += 1;
         if !self.update(q) {
             return false;
         }
-        self.points_clear() && self.scene_clear(true).is_none() && self.self_clear(true).is_none()
+        self.self_spheres().is_none() && self.scene_spheres().is_none() && self.points_clear()
     }
 
     fn points_clear(&self) -> bool {
         if self.grid.is_empty() {
             return true;
         }
-        for (l, bounding) in self.link_bounding.iter().enumerate() {
-            let Some((c, r)) = bounding else { continue };
-            let c = self.poses[l] * c;
-            if !self.grid.may_hit(&[c.x as f32, c.y as f32, c.z as f32], *r) {
+        let relief = self.point_relief;
+        for l in 0..self.link_range.len() {
+            let Some((c, r)) = self.bounding_world(l) else {
+                continue;
+            };
+            if !self.grid.may_hit(&c, r - relief) {
                 continue;
             }
             for i in self.link_range[l].clone() {
-                if self.grid.hits(&self.world[i], self.sphere_radius[i]) {
+                if self
+                    .grid
+                    .hits(&self.world(i), self.sphere_radius[i] - relief)
+                {
                     return false;
                 }
             }
@@ -320,156 +468,286 @@ impl Checker {
         true
     }
 
-    /// The first (link, scene index) in contact; `padded` grows the margin by the padding.
-    fn scene_clear(&self, padded: bool) -> Option<(usize, usize)> {
+    /// The planning scene test: the first (link, scene index) whose padded spheres meet a
+    /// shape (boxes: spheres only; other shapes: exact parry distance within margin +
+    /// padding where a sphere meets the AABB).
+    fn scene_spheres(&mut self) -> Option<(usize, usize)> {
         if self.static_contact.is_some() {
             return self.static_contact;
         }
-        self.scene_contact(padded, false)
-    }
-
-    /// The first (link, scene index) in contact among the moving links (`static_links`:
-    /// among the links that never move).
-    fn scene_contact(&self, padded: bool, static_links: bool) -> Option<(usize, usize)> {
-        let margin = self.config.scene_margin + if padded { self.pad as f64 } else { 0.0 };
-        let links = self.model.links();
-        for (si, s) in self.scene.iter().enumerate() {
-            for (l, range) in self.link_range.iter().enumerate() {
-                if self.moves[l] == static_links {
+        for si in 0..self.scene.len() {
+            for l in 0..self.link_range.len() {
+                if !self.moves[l] {
                     continue;
                 }
-                // Spheres first (they cover the link): exact sphere-box distance for boxes,
-                // AABB overlap otherwise; only a "maybe" gets the exact parry test.
-                let near = range.clone().any(|i| {
-                    let c = &self.world[i];
-                    let r = self.sphere_radius[i];
-                    match &s.cuboid {
-                        Some((inverse, half)) => {
-                            let p = inverse
-                                * nalgebra::Point3::new(c[0] as f64, c[1] as f64, c[2] as f64);
-                            let gap = (p.coords.abs() - half).sup(&nalgebra::Vector3::zeros());
-                            gap.norm() <= r as f64 + self.config.scene_margin + 1e-6
-                        }
-                        None => (0..3).all(|k| c[k] + r >= s.lo[k] && c[k] - r <= s.hi[k]),
-                    }
-                });
+                let Some((c, r)) = self.bounding_world(l) else {
+                    continue;
+                };
+                let s = &self.scene[si];
+                if !s.sphere_meets(c, r) {
+                    continue;
+                }
+                let near = self.link_range[l]
+                    .clone()
+                    .any(|i| s.sphere_meets(self.world(i), self.sphere_radius[i]));
                 if !near {
                     continue;
                 }
-                for shape in &links[l].shapes {
-                    let p = shape.parry_pose(&self.poses[l]);
-                    let hit = if margin > 0.0 {
-                        query::distance(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
-                            .map(|d| d.distance as f64 <= margin)
-                            .unwrap_or(true)
-                    } else {
-                        query::intersection_test(
-                            &p,
-                            shape.shape.as_ref(),
-                            &s.pose,
-                            s.shape.shape.as_ref(),
-                        )
-                        .map(|r| r.intersecting)
-                        .unwrap_or(true)
-                    };
-                    if hit {
-                        return Some((l, si));
-                    }
+                if s.cuboid.is_some() {
+                    return Some((l, si));
+                }
+                if self.link_scene_exact(l, si, true) {
+                    return Some((l, si));
                 }
             }
         }
         None
     }
 
-    /// The first self-colliding link pair; `padded` counts shapes closer than the edge
-    /// resolution as touching (each of the two moves up to half of it).
-    fn self_clear(&self, padded: bool) -> Option<(usize, usize)> {
-        let links = self.model.links();
-        for &(a, b) in self.collider.self_pairs() {
-            let (Some((ca, ra)), Some((cb, rb))) = (self.link_bounding[a], self.link_bounding[b])
-            else {
-                continue;
+    /// Exact parry test of link `l`'s shapes against scene shape `si` (`padded`: within the
+    /// margin plus the padding; else within the margin).
+    fn link_scene_exact(&mut self, l: usize, si: usize, padded: bool) -> bool {
+        self.ensure_poses();
+        let margin = self.config.scene_margin + if padded { self.pad as f64 } else { 0.0 };
+        let s = &self.scene[si];
+        for shape in &self.model.links()[l].shapes {
+            let p = shape.parry_pose(&self.poses[l]);
+            let hit = if margin > 0.0 {
+                query::distance(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
+                    .map(|d| d.distance as f64 <= margin)
+                    .unwrap_or(true)
+            } else {
+                query::intersection_test(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
+                    .map(|r| r.intersecting)
+                    .unwrap_or(true)
             };
-            let (ca, cb) = (self.poses[a] * ca, self.poses[b] * cb);
-            if (ca - cb).norm() > (ra + rb) as f64 {
-                continue;
+            if hit {
+                return true;
             }
-            let close = self.link_range[a].clone().any(|i| {
-                self.link_range[b].clone().any(|j| {
-                    let (p, q) = (&self.world[i], &self.world[j]);
-                    let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                    let t = self.sphere_radius[i] + self.sphere_radius[j];
-                    d2 <= t * t
-                })
-            });
-            if !close {
-                continue;
-            }
-            let gap = if padded { 2.0 * self.pad } else { 0.0 };
-            for sa in &links[a].shapes {
-                let pa = sa.parry_pose(&self.poses[a]);
-                for sb in &links[b].shapes {
-                    let pb = sb.parry_pose(&self.poses[b]);
-                    let hit = if gap > 0.0 {
-                        query::distance(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
-                            .map(|d| d.distance <= gap)
-                            .unwrap_or(true)
-                    } else {
-                        query::intersection_test(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
-                            .map(|r| r.intersecting)
-                            .unwrap_or(true)
-                    };
-                    if hit {
-                        return Some((a, b));
-                    }
+        }
+        false
+    }
+
+    /// The first (link, scene index) in contact among the moving links (`static_links`:
+    /// among the links that never move), exactly; `padded` grows the margin by the padding.
+    /// Spheres first (they cover the link); only a "maybe" gets the exact parry test.
+    fn scene_contact(&mut self, padded: bool, static_links: bool) -> Option<(usize, usize)> {
+        for si in 0..self.scene.len() {
+            for l in 0..self.link_range.len() {
+                if self.moves[l] == static_links {
+                    continue;
                 }
+                let s = &self.scene[si];
+                let pad = if padded { self.pad } else { 0.0 };
+                let near = self.link_range[l]
+                    .clone()
+                    .any(|i| s.sphere_meets(self.world(i), self.exact_radius[i] + pad));
+                if near && self.link_scene_exact(l, si, padded) {
+                    return Some((l, si));
+                }
+            }
+        }
+        None
+    }
+
+    /// The exact scene test (static links first).
+    fn scene_exact(&mut self) -> Option<(usize, usize)> {
+        if self.static_contact.is_some() {
+            return self.static_contact;
+        }
+        self.scene_contact(false, false)
+    }
+
+    /// The planning self-collision test: the first SRDF pair whose padded spheres overlap
+    /// (each sphere grown by half the edge resolution, so shapes closer than the resolution
+    /// count as touching) and whose exact shapes are closer than the edge resolution.
+    ///
+    /// Spheres alone would be too coarse here: a box covered by spheres bulges by a few
+    /// centimetres, and a folded elbow brings the wrist that close to the upper arm in
+    /// common poses. Where the spheres say "maybe", the exact parry distance decides.
+    fn self_spheres(&mut self) -> Option<(usize, usize)> {
+        for k in 0..self.sphere_pairs.len() {
+            let (a, b) = self.sphere_pairs[k];
+            if self.pair_spheres_overlap(a, b) && self.pair_exact(a, b, 2.0 * self.pad) {
+                return Some((a, b));
+            }
+        }
+        None
+    }
+
+    /// Exact parry test of a link pair: closer than `gap` (intersecting when `gap` is 0).
+    fn pair_exact(&mut self, a: usize, b: usize, gap: f32) -> bool {
+        self.ensure_poses();
+        let links = self.model.links();
+        for sa in &links[a].shapes {
+            let pa = sa.parry_pose(&self.poses[a]);
+            for sb in &links[b].shapes {
+                let pb = sb.parry_pose(&self.poses[b]);
+                let hit = if gap > 0.0 {
+                    query::distance(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
+                        .map(|d| d.distance <= gap)
+                        .unwrap_or(true)
+                } else {
+                    query::intersection_test(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
+                        .map(|r| r.intersecting)
+                        .unwrap_or(true)
+                };
+                if hit {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// The sphere-only self-collision test: the first SRDF pair whose padded spheres overlap
+    /// (conservative: tested against the exact shapes).
+    pub fn self_collision_spheres(&mut self, q: &[f64]) -> Option<(usize, usize)> {
+        if !self.update(q) {
+            return None;
+        }
+        self.sphere_pairs
+            .iter()
+            .copied()
+            .find(|&(a, b)| self.pair_spheres_overlap(a, b))
+    }
+
+    /// Whether the padded spheres of links `a` and `b` overlap (bounding spheres first).
+    fn pair_spheres_overlap(&self, a: usize, b: usize) -> bool {
+        let (Some((ca, ra)), Some((cb, rb))) = (self.bounding_world(a), self.bounding_world(b))
+        else {
+            return false;
+        };
+        let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
+        if d2 > (ra + rb) * (ra + rb) {
+            return false;
+        }
+        // Only the spheres of `a` that reach `b`'s bounding sphere can touch one of its spheres.
+        self.link_range[a].clone().any(|i| {
+            let t = self.sphere_radius[i] + rb;
+            let d2 = (self.wx[i] - cb[0]).powi(2)
+                + (self.wy[i] - cb[1]).powi(2)
+                + (self.wz[i] - cb[2]).powi(2);
+            d2 <= t * t
+                && runs_overlap(
+                    &self.wx,
+                    &self.wy,
+                    &self.wz,
+                    &self.sphere_radius,
+                    i..i + 1,
+                    self.link_range[b].clone(),
+                )
+        })
+    }
+
+    /// The exact self-collision test: parry intersection tests for the pairs whose (unpadded)
+    /// spheres overlap.
+    fn self_exact(&mut self) -> Option<(usize, usize)> {
+        for k in 0..self.sphere_pairs.len() {
+            let (a, b) = self.sphere_pairs[k];
+            if !runs_overlap(
+                &self.wx,
+                &self.wy,
+                &self.wz,
+                &self.exact_radius,
+                self.link_range[a].clone(),
+                self.link_range[b].clone(),
+            ) {
+                continue;
+            }
+            if self.pair_exact(a, b, 0.0) {
+                return Some((a, b));
             }
         }
         None
     }
 
     /// The exact check: parry shapes against the points (distance within each point's
-    /// inflation), the scene and the robot itself, no padding.
+    /// inflation, less the start tolerance), the scene and the robot itself, no padding.
     pub fn valid_exact(&mut self, q: &[f64]) -> bool {
         self.checks += 1;
         if !self.update(q) {
             return false;
         }
-        self.first_exact_point_contact().is_none()
-            && self.scene_clear(false).is_none()
-            && self.self_clear(false).is_none()
+        self.first_exact_point_contact(false).is_none()
+            && self.scene_exact().is_none()
+            && self.self_exact().is_none()
     }
 
-    /// (link, point index in the grid) of the first point within its inflation of a shape.
-    /// Candidates come from the link's fine spheres (they cover the shapes, so a point within
-    /// `w` of a shape is within `r + w` of some sphere); only those get the exact parry
-    /// distance, so a path that passed the planning check costs little more than grid reads.
-    fn first_exact_point_contact(&self) -> Option<(usize, usize)> {
+    /// Whether the exact shapes at `q` are free: no point inside or on a shape (inflation
+    /// ignored), no scene contact, no self-collision. The start tolerance requires this.
+    pub fn valid_exact_raw_points(&mut self, q: &[f64]) -> bool {
+        self.checks += 1;
+        if !self.update(q) {
+            return false;
+        }
+        self.first_exact_point_contact(true).is_none()
+            && self.scene_exact().is_none()
+            && self.self_exact().is_none()
+    }
+
+    /// The deepest intrusion of a padded sphere into a point's inflation at `q`, metres (0
+    /// when none): with the inflation reduced by this much (plus a hair), the points test
+    /// passes at `q`.
+    pub fn point_penetration(&mut self, q: &[f64]) -> f32 {
+        if !self.update(q) {
+            return 0.0;
+        }
+        let mut worst = 0.0f32;
+        for i in 0..self.wx.len() {
+            let c = self.world(i);
+            let r = self.sphere_radius[i];
+            self.grid.for_each_within(&c, r, |k| {
+                let (p, w) = self.grid.point(k);
+                let d =
+                    ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
+                worst = worst.max(r + w - d);
+                true
+            });
+        }
+        worst
+    }
+
+    /// (link, point index in the grid) of the first point within its inflation (less the
+    /// start tolerance; `raw`: touching, the inflation ignored) of a shape. Candidates come
+    /// from the link's fine spheres (they cover the shapes, so a point within `w` of a shape
+    /// is within `r + w` of some sphere); only those get the exact parry distance, so a path
+    /// that passed the planning check costs little more than grid reads.
+    fn first_exact_point_contact(&mut self, raw: bool) -> Option<(usize, usize)> {
         if self.grid.is_empty() {
             return None;
         }
-        let links = self.model.links();
-        for (l, bounding) in self.link_bounding.iter().enumerate() {
-            let Some((c, r)) = bounding else { continue };
-            let c = self.poses[l] * c;
-            if !self.grid.may_hit(&[c.x as f32, c.y as f32, c.z as f32], *r) {
+        let relief = if raw { 0.0 } else { self.point_relief };
+        for l in 0..self.link_range.len() {
+            let Some((c, r)) = self.bounding_world(l) else {
+                continue;
+            };
+            if !self.grid.may_hit(&c, r - relief) {
                 continue;
             }
             let mut found = None;
             for i in self.link_range[l].clone() {
-                self.grid
-                    .for_each_within(&self.world[i], self.sphere_radius[i], |k| {
-                        let (p, w) = self.grid.point(k);
-                        let p = array_to_parry(p);
-                        for shape in &links[l].shapes {
-                            let pose = shape.parry_pose(&self.poses[l]);
-                            if shape.shape.distance_to_point(&pose, p, true) <= w {
-                                found = Some((l, k));
-                                return false;
-                            }
+                let c = self.world(i);
+                let r = self.exact_radius[i] - relief;
+                if !self.grid.may_hit(&c, r) {
+                    continue;
+                }
+                self.ensure_poses();
+                let shapes = &self.model.links()[l].shapes;
+                let pose_l = &self.poses[l];
+                self.grid.for_each_within(&c, r, |k| {
+                    let (p, w) = self.grid.point(k);
+                    let limit = if raw { 0.0 } else { w - relief };
+                    let p = array_to_parry(p);
+                    for shape in shapes {
+                        let pose = shape.parry_pose(pose_l);
+                        if shape.shape.distance_to_point(&pose, p, true) <= limit {
+                            found = Some((l, k));
+                            return false;
                         }
-                        true
-                    });
+                    }
+                    true
+                });
                 if found.is_some() {
                     return found;
                 }
@@ -478,34 +756,47 @@ impl Checker {
         None
     }
 
-    /// Why `q` is invalid (`None` when it is valid), in words for error messages.
+    /// Why `q` is invalid (`None` when it is valid), in words for error messages; `padded`:
+    /// by the planning check, else by the exact check.
     pub fn explain(&mut self, q: &[f64], padded: bool) -> Option<String> {
         if !self.update(q) {
             return Some("the joint vector has the wrong length".into());
         }
-        let links = self.model.links();
-        if padded {
-            for i in 0..self.world.len() {
-                if self.grid.hits(&self.world[i], self.sphere_radius[i]) {
-                    return Some(format!(
-                        "link '{}' is within the inflation (clearance + predicted motion) of an obstacle point",
-                        links[self.sphere_link[i]].name
-                    ));
-                }
-            }
-        } else if let Some((l, _)) = self.first_exact_point_contact() {
+        let point_link = if padded {
+            let relief = self.point_relief;
+            (0..self.wx.len())
+                .find(|&i| {
+                    self.grid
+                        .hits(&self.world(i), self.sphere_radius[i] - relief)
+                })
+                .map(|i| self.sphere_link[i])
+        } else {
+            self.first_exact_point_contact(false).map(|(l, _)| l)
+        };
+        let links = self.model.links().to_vec();
+        if let Some(l) = point_link {
             return Some(format!(
                 "link '{}' is within the inflation (clearance + predicted motion) of an obstacle point",
                 links[l].name
             ));
         }
-        if let Some((l, s)) = self.scene_clear(padded) {
+        let scene = if padded {
+            self.scene_spheres()
+        } else {
+            self.scene_exact()
+        };
+        if let Some((l, s)) = scene {
             return Some(format!(
                 "link '{}' touches scene shape '{}'",
                 links[l].name, self.scene[s].shape.name
             ));
         }
-        if let Some((a, b)) = self.self_clear(padded) {
+        let self_pair = if padded {
+            self.self_spheres()
+        } else {
+            self.self_exact()
+        };
+        if let Some((a, b)) = self_pair {
             return Some(format!(
                 "links '{}' and '{}' collide (self-collision)",
                 links[a].name, links[b].name
@@ -547,13 +838,31 @@ impl Checker {
     /// Whether every edge of `path` passes the exact check at the validation resolution
     /// (the first waypoint included).
     pub fn path_valid_exact(&mut self, path: &[Vec<f64>]) -> bool {
+        self.path_valid_exact_until(path, None) == Some(true)
+    }
+
+    /// [`Checker::path_valid_exact`] that gives up (`None`) once `deadline` has passed,
+    /// checked between edges.
+    pub fn path_valid_exact_until(
+        &mut self,
+        path: &[Vec<f64>],
+        deadline: Option<Instant>,
+    ) -> Option<bool> {
         let Some(first) = path.first() else {
-            return false;
+            return Some(false);
         };
         if !self.valid_exact(first) {
-            return false;
+            return Some(false);
         }
-        path.windows(2).all(|w| self.edge_valid(&w[0], &w[1], true))
+        for w in path.windows(2) {
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return None;
+            }
+            if !self.edge_valid(&w[0], &w[1], true) {
+                return Some(false);
+            }
+        }
+        Some(true)
     }
 }
 

@@ -39,6 +39,7 @@
 //! ```
 
 pub mod checker;
+pub mod fast_fk;
 pub mod ik;
 pub mod obstacles;
 pub mod planner;

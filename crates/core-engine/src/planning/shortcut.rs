@@ -68,7 +68,12 @@ fn point_at(path: &[Vec<f64>], cumulative: &[f64], s: f64) -> (usize, Vec<f64>) 
     (seg, q)
 }
 
-/// `iterations` random shortcut attempts (stops early at `deadline`).
+/// Consecutive failed shortcut attempts after which [`shortcut`] stops: by then the path is
+/// as short as random shortcuts make it, and each further attempt costs a long edge check.
+pub const MAX_MISSES: usize = 12;
+
+/// `iterations` random shortcut attempts (stops early at `deadline`, or after
+/// [`MAX_MISSES`] failures in a row).
 pub fn shortcut(
     checker: &mut Checker,
     rng: &mut Rng,
@@ -76,8 +81,9 @@ pub fn shortcut(
     iterations: usize,
     deadline: Instant,
 ) {
+    let mut misses = 0;
     for _ in 0..iterations {
-        if path.len() < 3 || Instant::now() >= deadline {
+        if path.len() < 3 || misses >= MAX_MISSES || Instant::now() >= deadline {
             return;
         }
         let mut cumulative = vec![0.0];
@@ -98,7 +104,9 @@ pub fn shortcut(
         if j <= i {
             continue; // same segment: already straight
         }
+        misses += 1;
         if checker.edge_valid(&q1, &q2, false) {
+            misses = 0;
             let mut next = Vec::with_capacity(path.len());
             next.extend_from_slice(&path[..=i]);
             next.push(q1);

@@ -582,3 +582,37 @@ fn spheres_cover_the_real_meshes_and_panda_plans_with_its_srdf() {
     }
     let _ = Vector3::<f64>::zeros();
 }
+
+#[test]
+fn sphere_self_collision_is_conservative_against_exact_parry() {
+    let model = arm();
+    let collider = RobotCollider::new(&model, &DisabledPairs::none());
+    let mut checker = Checker::new(
+        model.clone().into(),
+        &DisabledPairs::none(),
+        CheckerConfig::default(),
+    )
+    .unwrap();
+    let mut poses = model.pose_buffer();
+    let mut rng = Rng::new(17);
+    let mut exact_hits = 0;
+    for _ in 0..3000 {
+        let q: Vec<f64> = model
+            .independent_joints()
+            .map(|j| rng.uniform(j.limits.lower, j.limits.upper))
+            .collect();
+        model.forward_kinematics(&q, &mut poses).unwrap();
+        if collider.self_collision(&model, &poses).is_some() {
+            exact_hits += 1;
+            assert!(
+                checker.self_collision_spheres(&q).is_some(),
+                "spheres missed a self-collision at {q:?}"
+            );
+            assert!(!checker.valid(&q) && !checker.valid_exact(&q));
+        }
+    }
+    assert!(
+        exact_hits > 10,
+        "the sample folds the arm often enough ({exact_hits})"
+    );
+}

@@ -1,0 +1,297 @@
+//! Forward kinematics in `f32`, specialised for the planning check (the CAPT/VAMP recipe):
+//! joint origins precomputed as `f32` 3x4 transforms, one `sin_cos` per revolute joint, link
+//! poses composed as plain 3x3 + 3 arrays, and sphere centres written straight into
+//! structure-of-arrays buffers (`x`, `y`, `z`), no nalgebra isometries on the way.
+//!
+//! Accuracy: the joint angle and its sine and cosine are computed in `f64` and rounded once;
+//! the chain of `f32` products then stays within a few `1e-6` m over a metre-scale arm
+//! (tested below against [`RobotModel::forward_kinematics`] at `1e-5` m for every sphere
+//! centre). The checker adds [`FK_SLACK`] to every planning radius so that rounding never
+//! makes the sphere check unconservative.
+
+use crate::math::Pose;
+use crate::robot::{JointKind, RobotModel};
+
+/// Added to every sphere radius of the `f32` checks, metres: bounds the `f32` rounding of
+/// [`FastFk`] (tested at 1e-5 m) with a margin.
+pub const FK_SLACK: f32 = 2e-5;
+
+/// A rigid transform in `f32`: row-major rotation and translation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Affine32 {
+    /// Row-major 3x3 rotation.
+    pub r: [f32; 9],
+    /// Translation.
+    pub t: [f32; 3],
+}
+
+impl Affine32 {
+    /// The identity.
+    pub const IDENTITY: Self = Self {
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        t: [0.0; 3],
+    };
+
+    /// From an `f64` pose (rounded once).
+    pub fn from_pose(pose: &Pose) -> Self {
+        let m = pose.rotation.to_rotation_matrix();
+        let m = m.matrix();
+        let mut r = [0.0f32; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                r[3 * i + j] = m[(i, j)] as f32;
+            }
+        }
+        let v = pose.translation.vector;
+        Self {
+            r,
+            t: [v.x as f32, v.y as f32, v.z as f32],
+        }
+    }
+
+    /// `self * p`.
+    #[inline(always)]
+    pub fn apply(&self, p: [f32; 3]) -> [f32; 3] {
+        let r = &self.r;
+        [
+            r[0] * p[0] + r[1] * p[1] + r[2] * p[2] + self.t[0],
+            r[3] * p[0] + r[4] * p[1] + r[5] * p[2] + self.t[1],
+            r[6] * p[0] + r[7] * p[1] + r[8] * p[2] + self.t[2],
+        ]
+    }
+
+    /// `self * other`.
+    #[inline(always)]
+    pub fn compose(&self, o: &Affine32) -> Affine32 {
+        let a = &self.r;
+        let b = &o.r;
+        let mut r = [0.0f32; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                r[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+            }
+        }
+        Affine32 {
+            r,
+            t: self.apply(o.t),
+        }
+    }
+
+    /// The inverse (rotation transposed).
+    pub fn inverse(&self) -> Affine32 {
+        let r = &self.r;
+        let rt = [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]];
+        let t = self.t;
+        let inv = Affine32 { r: rt, t: [0.0; 3] };
+        let mt = inv.apply(t);
+        Affine32 {
+            r: rt,
+            t: [-mt[0], -mt[1], -mt[2]],
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Motion {
+    Fixed,
+    Revolute([f64; 3]),
+    Prismatic([f32; 3]),
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    Zero,
+    Slot(usize),
+    Mimic {
+        slot: usize,
+        multiplier: f64,
+        offset: f64,
+    },
+}
+
+#[derive(Debug, Clone)]
+struct FkLink {
+    parent: usize,
+    origin: Affine32,
+    motion: Motion,
+    source: Source,
+}
+
+/// `f32` forward kinematics for one model (links in tree order, as the model's).
+#[derive(Debug, Clone)]
+pub struct FastFk {
+    base: Affine32,
+    /// Entry `i` is link `i + 1` (the root has no joint).
+    links: Vec<FkLink>,
+    dof: usize,
+}
+
+impl FastFk {
+    /// Precomputes the joint origins of `model` with the root link at `base`.
+    pub fn new(model: &RobotModel, base: &Pose) -> Self {
+        let joints = model.joints();
+        let slot_of = |j: usize| model.independent.iter().position(|&k| k == j);
+        let links = model
+            .links()
+            .iter()
+            .skip(1)
+            .map(|link| {
+                let k = link.parent_joint.expect("only the root has no parent");
+                let joint = &joints[k];
+                let a = joint.axis.into_inner();
+                let motion = match joint.kind {
+                    JointKind::Fixed => Motion::Fixed,
+                    JointKind::Revolute | JointKind::Continuous => {
+                        Motion::Revolute([a.x, a.y, a.z])
+                    }
+                    JointKind::Prismatic => Motion::Prismatic([a.x as f32, a.y as f32, a.z as f32]),
+                };
+                let source = if joint.kind == JointKind::Fixed {
+                    Source::Zero
+                } else if let Some(m) = joint.mimic {
+                    match slot_of(m.leader) {
+                        Some(slot) => Source::Mimic {
+                            slot,
+                            multiplier: m.multiplier,
+                            offset: m.offset,
+                        },
+                        None => Source::Zero,
+                    }
+                } else {
+                    slot_of(k).map_or(Source::Zero, Source::Slot)
+                };
+                FkLink {
+                    parent: joint.parent,
+                    origin: Affine32::from_pose(&joint.origin),
+                    motion,
+                    source,
+                }
+            })
+            .collect();
+        Self {
+            base: Affine32::from_pose(base),
+            links,
+            dof: model.dof(),
+        }
+    }
+
+    /// Number of links.
+    pub fn link_count(&self) -> usize {
+        self.links.len() + 1
+    }
+
+    /// Writes every link's pose for `q` into `poses` (one per link); false when `q` or
+    /// `poses` has the wrong length.
+    #[inline]
+    pub fn poses(&self, q: &[f64], poses: &mut [Affine32]) -> bool {
+        if q.len() != self.dof || poses.len() != self.links.len() + 1 {
+            return false;
+        }
+        poses[0] = self.base;
+        for (i, link) in self.links.iter().enumerate() {
+            let value = match link.source {
+                Source::Zero => 0.0,
+                Source::Slot(s) => q[s],
+                Source::Mimic {
+                    slot,
+                    multiplier,
+                    offset,
+                } => multiplier * q[slot] + offset,
+            };
+            let parent = poses[link.parent];
+            let mut pose = parent.compose(&link.origin);
+            match link.motion {
+                Motion::Fixed => {}
+                Motion::Revolute(a) => {
+                    // Rodrigues in f64 (nine products), rounded once.
+                    let (s, c) = value.sin_cos();
+                    let v = 1.0 - c;
+                    let m = [
+                        c + v * a[0] * a[0],
+                        v * a[0] * a[1] - s * a[2],
+                        v * a[0] * a[2] + s * a[1],
+                        v * a[1] * a[0] + s * a[2],
+                        c + v * a[1] * a[1],
+                        v * a[1] * a[2] - s * a[0],
+                        v * a[2] * a[0] - s * a[1],
+                        v * a[2] * a[1] + s * a[0],
+                        c + v * a[2] * a[2],
+                    ];
+                    let rot = Affine32 {
+                        r: m.map(|x| x as f32),
+                        t: [0.0; 3],
+                    };
+                    let t = pose.t;
+                    pose = pose.compose(&rot);
+                    pose.t = t;
+                }
+                Motion::Prismatic(a) => {
+                    let d = value as f32;
+                    let r = &pose.r;
+                    for k in 0..3 {
+                        pose.t[k] +=
+                            d * (r[3 * k] * a[0] + r[3 * k + 1] * a[1] + r[3 * k + 2] * a[2]);
+                    }
+                }
+            }
+            poses[i + 1] = pose;
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::pose_from_xyz_rpy;
+    use crate::planning::rng::Rng;
+    use crate::planning::spheres::SphereModel;
+    use crate::planning::test_support::arm;
+    use nalgebra::Point3;
+
+    #[test]
+    fn f32_fk_agrees_with_the_model_for_every_sphere_centre() {
+        let model = arm();
+        let spheres = SphereModel::new(&model);
+        let base = pose_from_xyz_rpy([0.3, -0.2, 0.1], [0.05, -0.1, 0.7]);
+        let fk = FastFk::new(&model, &base);
+        let mut p32 = vec![Affine32::IDENTITY; fk.link_count()];
+        let mut p64 = model.pose_buffer();
+        let mut rng = Rng::new(3);
+        let mut worst = 0.0f64;
+        for _ in 0..2000 {
+            let q: Vec<f64> = model
+                .independent_joints()
+                .map(|j| rng.uniform(j.limits.lower, j.limits.upper))
+                .collect();
+            assert!(fk.poses(&q, &mut p32));
+            model.forward_kinematics_from(&base, &q, &mut p64).unwrap();
+            for (l, ls) in spheres.links().iter().enumerate() {
+                for s in &ls.spheres {
+                    let want = p64[l] * Point3::from(s.center);
+                    let c = s.center;
+                    let got = p32[l].apply([c.x as f32, c.y as f32, c.z as f32]);
+                    let err = ((got[0] as f64 - want.x).powi(2)
+                        + (got[1] as f64 - want.y).powi(2)
+                        + (got[2] as f64 - want.z).powi(2))
+                    .sqrt();
+                    worst = worst.max(err);
+                }
+            }
+        }
+        assert!(worst < 1e-5, "worst sphere centre error {worst} m");
+        assert!((worst as f32) < FK_SLACK);
+        assert!(!fk.poses(&[0.0; 5], &mut p32), "wrong length is refused");
+    }
+
+    #[test]
+    fn affine_inverse_and_compose() {
+        let pose = pose_from_xyz_rpy([0.3, -0.2, 0.1], [0.5, -0.1, 0.7]);
+        let a = Affine32::from_pose(&pose);
+        let id = a.compose(&a.inverse());
+        for (x, y) in id.r.iter().zip(&Affine32::IDENTITY.r) {
+            assert!((x - y).abs() < 1e-6);
+        }
+        assert!(id.t.iter().all(|t| t.abs() < 1e-6));
+    }
+}
