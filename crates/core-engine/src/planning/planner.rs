@@ -37,6 +37,11 @@ pub struct PlannerConfig {
     /// Seed of the planner's random numbers; a query and its seed give the same path bit for
     /// bit as long as the time budget does not cut the search short (default 1).
     pub seed: u64,
+    /// Start tolerance (default true): a start that violates the obstacle points' inflation
+    /// while its exact shapes are free of the points, the scene and itself (a robot stopped
+    /// inside the clearance) is accepted, and the path first moves away: see
+    /// [`Planner::plan`]. A start in exact collision is always refused.
+    pub start_tolerance: bool,
 }
 
 impl Default for PlannerConfig {
@@ -50,6 +55,7 @@ impl Default for PlannerConfig {
             timing: TimingConfig::default(),
             ik: IkConfig::default(),
             seed: 1,
+            start_tolerance: true,
         }
     }
 }
@@ -79,6 +85,10 @@ pub struct PlanStats {
     pub validation_time: f64,
     /// Whole query, time parameterization included, seconds.
     pub total_time: f64,
+    /// Start tolerance used, metres: how far the start intruded into the points' inflation
+    /// (0 for a start outside it). When > 0 the first edge is the escape (see
+    /// [`Planner::plan`]).
+    pub start_relief: f64,
 }
 
 /// A planned path.
@@ -207,15 +217,36 @@ impl Planner {
     }
 
     /// A collision-free, timed path from `from` to `to` (joint vectors within the limits),
-    /// searched for at most `budget` (shortcutting and validation included; the search gets
-    /// what is left after the quick tests).
+    /// searched for at most `budget` (shortcutting and the exact validation included: a query
+    /// that runs out of time during validation fails with [`CoreError::NoPathFound`]).
+    ///
+    /// Start tolerance ([`PlannerConfig::start_tolerance`]): a start whose spheres intrude
+    /// `d` metres into the points' inflation, while its exact shapes touch no point, no scene
+    /// shape and not themselves, is accepted. The path then begins with an escape edge,
+    /// checked with every point's inflation reduced by `d` (so along it the robot never comes
+    /// closer to the points than it was at the start), that ends at the first configuration
+    /// passing the full check; the rest of the path is planned, shortened and validated with
+    /// the full inflation. A start in exact collision, or one refused for the scene or
+    /// self-collision, is an error as before.
     pub fn plan(&mut self, from: &[f64], to: &[f64], budget: Duration) -> Result<PlannedPath> {
         let t0 = Instant::now();
         self.check_input("start", from)?;
         self.check_input("goal", to)?;
         let deadline = t0 + budget;
         self.checker.checks = 0;
-        if !self.checker.valid(from) {
+        self.checker.set_point_relief(0.0);
+        let mut relief = 0.0f32;
+        if !self.checker.valid(from) && self.config.start_tolerance {
+            if self.checker.valid_exact_raw_points(from) {
+                let d = self.checker.point_penetration(from) + 1e-4;
+                self.checker.set_point_relief(d);
+                if self.checker.valid(from) {
+                    relief = d;
+                }
+                self.checker.set_point_relief(0.0);
+            }
+        }
+        if relief == 0.0 && !self.checker.valid(from) {
             let detail = self
                 .checker
                 .explain(from, true)
@@ -236,7 +267,30 @@ impl Planner {
             });
         }
         let mut rng = Rng::new(self.config.seed);
-        let mut stats = PlanStats::default();
+        let mut stats = PlanStats {
+            start_relief: relief as f64,
+            ..Default::default()
+        };
+        // Leaving a stop inside the clearance: the escape edge first, then plan from its end.
+        let original_start = from;
+        let escape = if relief > 0.0 {
+            match self.escape(from, to, relief, &mut rng, deadline) {
+                Some(q) => Some(q),
+                None => {
+                    return Err(CoreError::NoPathFound {
+                        reason: format!(
+                            "the start is {:.1} mm inside the clearance and no straight move out of it was found",
+                            relief as f64 * 1e3
+                        ),
+                        iterations: 0,
+                        elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+                    });
+                }
+            }
+        } else {
+            None
+        };
+        let from: &[f64] = escape.as_deref().unwrap_or(from);
         let raw = if self.checker.edge_valid(from, to, false) {
             vec![from.to_vec(), to.to_vec()]
         } else {
@@ -313,16 +367,45 @@ impl Planner {
         // is the fallback.
         let t2 = Instant::now();
         self.checker.checks = 0;
-        if !self.checker.path_valid_exact(&path) {
-            if self.checker.path_valid_exact(&raw) {
-                path = raw;
-            } else {
+        let spent = |t0: Instant| CoreError::NoPathFound {
+            reason: format!(
+                "time budget of {:.1} ms spent during the exact validation",
+                budget.as_secs_f64() * 1e3
+            ),
+            iterations: stats.iterations,
+            elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+        };
+        if escape.is_some() {
+            // The escape edge, exactly, with the start tolerance.
+            self.checker.set_point_relief(relief);
+            let ok = self.checker.valid_exact(original_start)
+                && self.checker.edge_valid(original_start, from, true);
+            self.checker.set_point_relief(0.0);
+            if !ok {
                 return Err(CoreError::NoPathFound {
-                    reason: "the path failed the exact validation".into(),
+                    reason: "the escape from the clearance failed the exact validation".into(),
                     iterations: stats.iterations,
                     elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
                 });
             }
+        }
+        match self.checker.path_valid_exact_until(&path, Some(deadline)) {
+            Some(true) => {}
+            None => return Err(spent(t0)),
+            Some(false) => match self.checker.path_valid_exact_until(&raw, Some(deadline)) {
+                Some(true) => path = raw,
+                None => return Err(spent(t0)),
+                Some(false) => {
+                    return Err(CoreError::NoPathFound {
+                        reason: "the path failed the exact validation".into(),
+                        iterations: stats.iterations,
+                        elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+                    });
+                }
+            },
+        }
+        if escape.is_some() {
+            path.insert(0, original_start.to_vec());
         }
         stats.validation_checks = self.checker.checks;
         stats.validation_time = t2.elapsed().as_secs_f64();
@@ -334,6 +417,65 @@ impl Planner {
             trajectory,
             stats,
         })
+    }
+
+    /// The end of the escape edge for a start `relief` metres inside the clearance: straight
+    /// moves from `from`, toward the goal first, then toward random configurations, probed
+    /// every two edge resolutions of travel (at most 0.5 m) with the tolerance on; the first
+    /// probe that passes the full check ends the escape.
+    fn escape(
+        &mut self,
+        from: &[f64],
+        to: &[f64],
+        relief: f32,
+        rng: &mut Rng,
+        deadline: Instant,
+    ) -> Option<Vec<f64>> {
+        const TRIES: usize = 64;
+        const MAX_TRAVEL: f64 = 0.5;
+        let step = 2.0 * self.config.checker.edge_resolution;
+        let mut target = to.to_vec();
+        for attempt in 0..TRIES {
+            if attempt > 0 {
+                if Instant::now() >= deadline {
+                    return None;
+                }
+                for (k, t) in target.iter_mut().enumerate() {
+                    let lo = self.lower[k].min(from[k]);
+                    let hi = self.upper[k].max(from[k]);
+                    *t = rng.uniform(lo, hi);
+                }
+            }
+            let total = self.checker.travel(from, &target);
+            if total <= 0.0 {
+                continue;
+            }
+            let mut prev = from.to_vec();
+            let mut k = 1usize;
+            loop {
+                let t = (k as f64 * step / total).min(1.0);
+                let q: Vec<f64> = from
+                    .iter()
+                    .zip(&target)
+                    .map(|(a, b)| a + (b - a) * t)
+                    .collect();
+                self.checker.set_point_relief(relief);
+                let ok = self.checker.edge_valid(&prev, &q, false);
+                self.checker.set_point_relief(0.0);
+                if !ok {
+                    break;
+                }
+                if self.checker.valid(&q) {
+                    return Some(q);
+                }
+                if t >= 1.0 || k as f64 * step > MAX_TRAVEL {
+                    break;
+                }
+                prev = q;
+                k += 1;
+            }
+        }
+        None
     }
 
     /// Solves IK for `link` at `target` (world frame), keeping only solutions that pass the

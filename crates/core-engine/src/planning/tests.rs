@@ -616,3 +616,108 @@ fn sphere_self_collision_is_conservative_against_exact_parry() {
         "the sample folds the arm often enough ({exact_hits})"
     );
 }
+
+/// Smallest exact distance from the robot's shapes at `q` to the points.
+fn min_point_distance(model: &RobotModel, q: &[f64], cloud: &[[f32; 3]]) -> f64 {
+    let mut poses = model.pose_buffer();
+    model.forward_kinematics(q, &mut poses).unwrap();
+    reference::link_distances(model, &poses, cloud)
+        .into_iter()
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn a_start_inside_the_clearance_escapes_and_an_exact_contact_is_refused() {
+    let model = arm();
+    let start = vec![0.0, 0.3, 0.6, 0.0, 0.4, 0.0];
+    let goal = vec![1.2, 0.3, 0.6, 0.0, 0.4, 0.0];
+    // A small cluster above the wrist, 2 cm from the exact shapes; inflation 5 cm.
+    let mut poses = model.pose_buffer();
+    model.forward_kinematics(&start, &mut poses).unwrap();
+    let wrist = poses[model.link_index("link_5").unwrap()]
+        .translation
+        .vector;
+    let mut z = wrist.z;
+    let mut cluster = Vec::new();
+    while z < wrist.z + 0.5 {
+        let p = [wrist.x as f32, wrist.y as f32, z as f32];
+        let d = min_point_distance(&model, &start, &[p]);
+        if d > 0.02 {
+            for k in 0..20 {
+                let a = k as f32 * 0.3;
+                cluster.push([p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin(), p[2] + 0.01]);
+            }
+            break;
+        }
+        z += 0.002;
+    }
+    assert!(!cluster.is_empty());
+    let d0 = min_point_distance(&model, &start, &cluster);
+    assert!(d0 > 0.015 && d0 < 0.04, "{d0}");
+    let inflation = 0.05;
+    let mut planner = Planner::new(model.clone(), PlannerConfig::default()).unwrap();
+    planner.set_obstacle_points(&cluster, inflation).unwrap();
+    assert!(
+        !planner.is_valid(&start).unwrap(),
+        "the start is within the inflation"
+    );
+    let path = planner.plan(&start, &goal, GENEROUS).unwrap();
+    assert!(path.stats.start_relief > 0.0);
+    assert_eq!(path.waypoints[0], start);
+    assert_eq!(path.waypoints.last().unwrap(), &goal);
+    assert!(path.waypoints.len() >= 3, "an escape edge, then the path");
+    let exit = &path.waypoints[1];
+    assert!(
+        planner.is_valid(exit).unwrap(),
+        "the escape ends outside the clearance"
+    );
+    // Along the escape the robot never comes closer to the points than at the start.
+    for i in 0..=100 {
+        let t = i as f64 / 100.0;
+        let q: Vec<f64> = start
+            .iter()
+            .zip(exit)
+            .map(|(a, b)| a + (b - a) * t)
+            .collect();
+        let d = min_point_distance(&model, &q, &cluster);
+        assert!(
+            d >= d0 - 1e-4,
+            "closer than the start ({d} < {d0}) at t = {t}"
+        );
+    }
+    assert!(min_point_distance(&model, exit, &cluster) > inflation as f64);
+    // After the escape: the full clearance everywhere.
+    assert_collision_free(
+        &model,
+        &path.waypoints[1..],
+        &[],
+        &cluster,
+        inflation as f64,
+    );
+    // Without the tolerance the same start is refused.
+    let mut strict = Planner::new(
+        model.clone(),
+        PlannerConfig {
+            start_tolerance: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    strict.set_obstacle_points(&cluster, inflation).unwrap();
+    assert!(matches!(
+        strict.plan(&start, &goal, GENEROUS),
+        Err(CoreError::ConfigurationInCollision { which: "start", .. })
+    ));
+    // A point inside the exact shapes: refused with the tolerance on.
+    let inside = [[wrist.x as f32, wrist.y as f32, wrist.z as f32]];
+    planner.set_obstacle_points(&inside, 0.0).unwrap();
+    match planner.plan(&start, &goal, GENEROUS) {
+        Err(CoreError::ConfigurationInCollision {
+            which: "start",
+            detail,
+        }) => {
+            assert!(detail.contains("link"), "{detail}")
+        }
+        other => panic!("expected a start collision, got {other:?}"),
+    }
+}
