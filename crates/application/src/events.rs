@@ -53,6 +53,32 @@ pub enum Event {
         obstacle: String,
         distance: f64,
     },
+    /// The controller changed state.
+    StateChanged {
+        t: f64,
+        from: crate::control::State,
+        to: crate::control::State,
+        reason: crate::control::Reason,
+        /// Measured separation (nearest obstacle point), metres.
+        min_distance: Option<f64>,
+        /// Robot body nearest to it.
+        link: Option<String>,
+        /// The obstacle point (world frame).
+        obstacle_point: Option<[f64; 3]>,
+        /// The robot's speed scale at the time.
+        speed_scale: f64,
+        /// `S_p` and its terms for the nearest obstacle.
+        separation: Option<crate::control::ssm::Separation>,
+        /// The camera of an input fault.
+        camera: Option<String>,
+    },
+    /// An injected fault began (`active`) or ended.
+    FaultInjected {
+        t: f64,
+        camera: String,
+        fault: String,
+        active: bool,
+    },
     /// The simulation reached its duration.
     Finished { t: f64, steps: u64, contacts: u64 },
 }
@@ -158,4 +184,58 @@ pub struct Summary {
     pub contacts: u64,
     /// Label table of the label images.
     pub labels: Vec<LabelInfo>,
+    /// The reactive controller's results (absent when it did not run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub control: Option<ControlSummary>,
+}
+
+/// One stop of the robot, scored against the ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StopRecord {
+    /// When the stop was decided.
+    pub t: f64,
+    /// Why.
+    pub reason: crate::control::Reason,
+    /// Measured separation at the decision, metres.
+    pub measured_distance: Option<f64>,
+    /// True separation at the decision, metres.
+    pub true_distance: Option<f64>,
+    /// Smallest true separation until the robot moved again, metres.
+    pub min_true_distance: Option<f64>,
+    /// `S_p` (with its terms) at the decision.
+    pub separation: Option<crate::control::ssm::Separation>,
+    /// A stop for an obstacle while the true distance stayed above clearance + `S_p`.
+    pub false_stop: bool,
+}
+
+/// What the controller did over a run, scored with the ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControlSummary {
+    /// The task's first full cycle (or, for a task that does not repeat, its end) was reached.
+    pub task_completed: bool,
+    /// Time of the first full cycle, seconds (waypoint 0 to waypoint 0).
+    pub cycle_time: Option<f64>,
+    /// The same cycle without any stop or slowing, seconds.
+    pub unobstructed_cycle_time: f64,
+    /// Stops for obstacles (protective distance, near miss, predicted collision).
+    pub stops: u64,
+    /// Of those, false stops.
+    pub false_stops: u64,
+    /// Protective stops for input faults.
+    pub fault_stops: u64,
+    /// Every stop.
+    pub stop_records: Vec<StopRecord>,
+    /// Smallest measured separation, metres.
+    pub min_measured_distance: Option<f64>,
+    /// Detection latencies: from the true entry into clearance + `S_p` (while moving) to the
+    /// stop decision, seconds.
+    pub detection_latencies: Vec<f64>,
+    /// Entries into clearance + `S_p` that no stop followed while inside.
+    pub missed_entries: u64,
+    /// State changes.
+    pub transitions: u64,
+    /// State at the end.
+    pub final_state: crate::control::State,
+    /// Modelled processing latency used in the reaction time, seconds.
+    pub modelled_latency: f64,
 }

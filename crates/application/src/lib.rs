@@ -20,6 +20,7 @@
 //! truth (true distances and contacts from parry3d) is recorded for scoring and never feeds a
 //! controller. A scenario and seed give the same event log and summary, bit for bit.
 
+pub mod control;
 pub mod error;
 pub mod events;
 pub mod flow;

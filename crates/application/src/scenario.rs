@@ -349,11 +349,42 @@ fn default_filter_radius() -> f64 {
     0.03
 }
 
-/// Safety parameters (carried for the reactive controller; not used by the simulator yet).
+fn default_hold() -> f64 {
+    0.5
+}
+fn default_unknown_speed() -> f64 {
+    1.6
+}
+fn default_slow_band() -> f64 {
+    0.3
+}
+fn default_sensing() -> f64 {
+    0.05
+}
+fn default_robot_uncertainty() -> f64 {
+    0.01
+}
+fn default_latency() -> f64 {
+    0.010
+}
+
+/// How the robot stops (its stopping-time and stopping-distance model).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoppingSpec {
+    /// Joint deceleration the robot can give, rad/s^2 (absent: twice `task.acceleration`).
+    #[serde(default)]
+    pub max_deceleration: Option<f64>,
+    /// Delay before braking begins, seconds.
+    #[serde(default)]
+    pub brake_delay: f64,
+}
+
+/// Safety parameters of the reactive controller (see `reflex_app::control`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SafetySpec {
-    /// Distance below which an obstacle is a near miss, metres.
+    /// Distance below which an obstacle is a near miss, metres; kept on top of `S_p`.
     #[serde(default = "default_clearance")]
     pub clearance: f64,
     /// Padding of the robot's shapes in the robot filter, metres.
@@ -362,6 +393,33 @@ pub struct SafetySpec {
     /// Radius of the static-environment filter, metres.
     #[serde(default = "default_filter_radius")]
     pub filter_radius: f64,
+    /// The robot's stopping model.
+    #[serde(default)]
+    pub stopping: StoppingSpec,
+    /// The path must be clear this long before the robot resumes, seconds.
+    #[serde(default = "default_hold")]
+    pub resume_hold: f64,
+    /// Look-ahead horizon, seconds.
+    #[serde(default = "default_hold")]
+    pub lookahead: f64,
+    /// Obstacle speed assumed until tracked, m/s (ISO/TS 15066 uses 1.6).
+    #[serde(default = "default_unknown_speed")]
+    pub unknown_speed: f64,
+    /// Slow-down band above the protective distance, metres.
+    #[serde(default = "default_slow_band")]
+    pub slow_band: f64,
+    /// `C`, intrusion distance, metres.
+    #[serde(default)]
+    pub intrusion: f64,
+    /// `Z_d`, sensing uncertainty, metres.
+    #[serde(default = "default_sensing")]
+    pub sensing_uncertainty: f64,
+    /// `Z_r`, robot position uncertainty, metres (the robot padding is added).
+    #[serde(default = "default_robot_uncertainty")]
+    pub robot_uncertainty: f64,
+    /// Modelled processing latency per frame (part of the reaction time), seconds.
+    #[serde(default = "default_latency")]
+    pub processing_latency: f64,
 }
 
 impl Default for SafetySpec {
@@ -370,6 +428,39 @@ impl Default for SafetySpec {
             clearance: default_clearance(),
             robot_padding: default_padding(),
             filter_radius: default_filter_radius(),
+            stopping: StoppingSpec::default(),
+            resume_hold: default_hold(),
+            lookahead: default_hold(),
+            unknown_speed: default_unknown_speed(),
+            slow_band: default_slow_band(),
+            intrusion: 0.0,
+            sensing_uncertainty: default_sensing(),
+            robot_uncertainty: default_robot_uncertainty(),
+            processing_latency: default_latency(),
+        }
+    }
+}
+
+/// An injected input fault of a camera, active from `from` to `to` seconds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum FaultSpec {
+    /// The camera delivers no frame.
+    CameraDropout { camera: String, from: f64, to: f64 },
+    /// The camera delivers its last frame again, with its old timestamp.
+    FrozenFrames { camera: String, from: f64, to: f64 },
+    /// The camera delivers garbage: most pixels invalid (NaN, 0, negative, infinite), the
+    /// rest random depths (seeded).
+    DepthGarbage { camera: String, from: f64, to: f64 },
+}
+
+impl FaultSpec {
+    /// `(kind, camera, from, to)`.
+    pub fn parts(&self) -> (&'static str, &str, f64, f64) {
+        match self {
+            FaultSpec::CameraDropout { camera, from, to } => ("camera_dropout", camera, *from, *to),
+            FaultSpec::FrozenFrames { camera, from, to } => ("frozen_frames", camera, *from, *to),
+            FaultSpec::DepthGarbage { camera, from, to } => ("depth_garbage", camera, *from, *to),
         }
     }
 }
@@ -412,6 +503,9 @@ pub struct Scenario {
     /// Safety parameters.
     #[serde(default)]
     pub safety: SafetySpec,
+    /// Injected input faults (for testing the watchdog end to end).
+    #[serde(default)]
+    pub faults: Vec<FaultSpec>,
     /// Clock and seed.
     pub simulation: SimulationSpec,
 }
@@ -649,9 +743,47 @@ impl Scenario {
             ("safety.clearance", s.clearance),
             ("safety.robot_padding", s.robot_padding),
             ("safety.filter_radius", s.filter_radius),
+            ("safety.stopping.brake_delay", s.stopping.brake_delay),
+            ("safety.resume_hold", s.resume_hold),
+            ("safety.unknown_speed", s.unknown_speed),
+            ("safety.slow_band", s.slow_band),
+            ("safety.intrusion", s.intrusion),
+            ("safety.sensing_uncertainty", s.sensing_uncertainty),
+            ("safety.robot_uncertainty", s.robot_uncertainty),
+            ("safety.processing_latency", s.processing_latency),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(err(name.into(), format!("must be >= 0 m, got {v}")));
+                return Err(err(
+                    name.into(),
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        positive("safety.lookahead", s.lookahead)?;
+        if let Some(d) = s.stopping.max_deceleration {
+            positive("safety.stopping.max_deceleration", d)?;
+        }
+        for (i, f) in self.faults.iter().enumerate() {
+            let (kind, camera, from, to) = f.parts();
+            let at = format!("faults[{i}] {kind}");
+            if !self.cameras.iter().any(|c| c.name == camera) {
+                return Err(err(
+                    format!("{at}.camera"),
+                    format!(
+                        "no camera '{camera}'; the cameras are: {}",
+                        self.cameras
+                            .iter()
+                            .map(|c| c.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            if !(from.is_finite() && to.is_finite() && from >= 0.0 && to > from) {
+                return Err(err(
+                    at,
+                    format!("needs 0 <= from < to (seconds), got from {from}, to {to}"),
+                ));
             }
         }
         Ok(())

@@ -26,14 +26,18 @@ use reflex_core::sensing::{
     Intrinsics, KinectNoise, NoiseModel, RayCastCamera, RenderScene,
 };
 
+use crate::control::{Controller, ControllerConfig, Motion, State};
 use crate::error::{AppError, Result};
-use crate::events::{CameraSummary, Event, LabelInfo, LabelKind, ObstacleSummary, Summary};
+use crate::events::{
+    CameraSummary, ControlSummary, Event, LabelInfo, LabelKind, ObstacleSummary, StopRecord,
+    Summary,
+};
 use crate::flow::Flow;
 use crate::scenario::{
     CameraModelSpec, CameraSpec, DepthSpec, FlowSpec, FovAxisSpec, FrameSpec, LoadedScenario,
     NoiseSpec, Scenario, ShapeSpec, pose_from_spec, resolve_path,
 };
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Executor, Trajectory};
 
 /// Overrides of a scenario's settings for one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,6 +52,10 @@ pub struct SimOptions {
     pub camera_size: Option<(u32, u32)>,
     /// Upper bound on every camera's rate, Hz, for quick runs.
     pub max_camera_rate_hz: Option<f64>,
+    /// Run the reactive controller: each captured frame goes through the perception pipeline
+    /// into a [`Controller`], and the robot follows its speed commands (off: the robot runs
+    /// its task blindly, as before). Needs `capture`.
+    pub react: bool,
 }
 
 impl Default for SimOptions {
@@ -58,6 +66,7 @@ impl Default for SimOptions {
             capture: true,
             camera_size: None,
             max_camera_rate_hz: None,
+            react: false,
         }
     }
 }
@@ -95,6 +104,8 @@ struct Obstacle {
 }
 
 struct SimCamera {
+    model: CameraModel,
+    pose: Pose,
     renderer: Box<dyn DepthRenderer + Send>,
     projector: DepthProjector,
     rate: f64,
@@ -128,6 +139,8 @@ pub struct Simulation {
     capture: bool,
     contacts: u64,
     pending: Vec<Event>,
+    faults: Vec<InjectedFault>,
+    control: Option<Box<ControlLoop>>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -310,6 +323,7 @@ impl Simulation {
                 });
             }
         }
+        let mut tool_for_controller = None;
         if let Some(tool) = &spec.tool {
             let at = format!("robot.tool '{}'", tool.name);
             let li = model.link_index(&tool.link).ok_or_else(|| {
@@ -330,6 +344,7 @@ impl Simulation {
             let pose = pose_from_spec(&tool.pose).map_err(|m| invalid(format!("{at}.pose"), m))?;
             let shape = build_shape(&tool.shape, pose, true, base_dir, &origin, &at)?;
             let name = format!("tool/{}", tool.name);
+            tool_for_controller = Some((tool.link.clone(), shape.clone(), name.clone()));
             let label = next_label(name.clone(), LabelKind::Robot, &mut labels)?;
             let scene_id =
                 scene.add_dynamic(label, shape.shape.clone(), link_poses[li] * shape.pose)?;
@@ -420,6 +435,7 @@ impl Simulation {
                     edge_dropout,
                 }),
             };
+            let model_for_controller = model.clone();
             let renderer = RayCastCamera::new(model, pose, noise)
                 .map_err(|e| invalid(format!("{at}.noise"), e.to_string()))?;
             let rate = match options.max_camera_rate_hz {
@@ -427,6 +443,8 @@ impl Simulation {
                 _ => c.rate_hz,
             };
             cameras.push(SimCamera {
+                model: model_for_controller,
+                pose,
                 projector: renderer.projector().clone(),
                 renderer: Box::new(renderer),
                 rate,
@@ -458,6 +476,46 @@ impl Simulation {
             obstacles: scenario.obstacles.iter().map(|o| o.name.clone()).collect(),
         };
         let robot_parry = Vec::with_capacity(robot_bodies.len());
+        let mut faults = Vec::new();
+        for f in &scenario.faults {
+            let (kind, camera, from, to) = f.parts();
+            let camera = scenario
+                .cameras
+                .iter()
+                .position(|c| c.name == camera)
+                .ok_or_else(|| invalid("faults".into(), format!("no camera '{camera}'")))?;
+            faults.push(InjectedFault {
+                kind,
+                camera,
+                from,
+                to,
+                active: false,
+            });
+        }
+        if options.react && !options.capture {
+            return Err(AppError::Request(
+                "the reactive controller needs the cameras: do not turn capture off with react"
+                    .into(),
+            ));
+        }
+        let control = if options.react {
+            Some(Box::new(ControlLoop::new(
+                &scenario,
+                &model,
+                base,
+                &q,
+                tool_for_controller,
+                &trajectory,
+                &mut scene,
+                &robot_bodies,
+                &obstacles,
+                &mut cameras,
+                seed,
+                dt,
+            )?))
+        } else {
+            None
+        };
         Ok(Self {
             scenario,
             origin,
@@ -481,6 +539,8 @@ impl Simulation {
             capture: options.capture,
             contacts: 0,
             pending: vec![started],
+            faults,
+            control,
         })
     }
 
@@ -629,8 +689,17 @@ impl Simulation {
             self.scene.set_pose(o.scene_id, o.pose);
         }
 
-        // 2. The robot along its trajectory.
-        let (arrivals, at) = self.trajectory.sample(t, &mut self.q);
+        // 2. The robot along its trajectory (with the controller: at its commanded speed).
+        let (arrivals, at) = match &mut self.control {
+            Some(c) => {
+                let r = c.executor.advance(self.dt, c.target, &mut self.q);
+                if r.0 > self.arrivals && r.1 == Some(0) {
+                    c.first_waypoint_arrivals.push(t);
+                }
+                r
+            }
+            None => self.trajectory.sample(t, &mut self.q),
+        };
         if arrivals > self.arrivals {
             self.arrivals = arrivals;
             if let Some(k) = at {
@@ -650,21 +719,61 @@ impl Simulation {
             self.robot_parry.push(to_parry_pose(&pose));
         }
 
-        // 3. Cameras, each at its own rate.
+        // 3. Cameras, each at its own rate, with injected faults.
+        for f in &mut self.faults {
+            let active = t + 1e-9 >= f.from && t + 1e-9 < f.to;
+            if active != f.active {
+                f.active = active;
+                self.pending.push(Event::FaultInjected {
+                    t,
+                    camera: self.cameras[f.camera].summary.name.clone(),
+                    fault: f.kind.to_string(),
+                    active,
+                });
+            }
+        }
         let mut captured = Vec::new();
+        let mut delivered: Vec<(usize, Delivery)> = Vec::new();
         if self.capture {
             for i in 0..self.cameras.len() {
                 let c = &self.cameras[i];
                 if t + 1e-9 >= c.next_index as f64 / c.rate {
                     self.cameras[i].next_index = ((t + 1e-9) * c.rate).floor() as u64 + 1;
-                    self.capture_camera(i, t)?;
-                    captured.push(i);
+                    let fault = self
+                        .faults
+                        .iter()
+                        .find(|f| f.active && f.camera == i)
+                        .map(|f| f.kind);
+                    match fault {
+                        Some("camera_dropout") => {}
+                        Some("frozen_frames") => delivered.push((i, Delivery::Frozen)),
+                        Some(_) => {
+                            self.capture_camera(i, t)?;
+                            let seed = derive_seed(self.seed ^ 0x6a09_e667, i as u64, self.step);
+                            garbage(&mut self.cameras[i].frame.depth, seed);
+                            captured.push(i);
+                            delivered.push((i, Delivery::Fresh));
+                        }
+                        None => {
+                            self.capture_camera(i, t)?;
+                            captured.push(i);
+                            delivered.push((i, Delivery::Fresh));
+                        }
+                    }
                 }
             }
         }
 
-        // 4. Ground truth.
+        // 4. The controller: joint state, frames, one tick.
+        if self.control.is_some() {
+            self.control_step(t, &delivered)?;
+        }
+
+        // 5. Ground truth.
         self.ground_truth(t)?;
+        if self.control.is_some() {
+            self.score(t);
+        }
 
         if self.is_finished() {
             self.pending.push(Event::Finished {
@@ -697,6 +806,7 @@ impl Simulation {
             obstacles: self.obstacles.iter().map(|o| o.summary.clone()).collect(),
             contacts: self.contacts,
             labels: self.labels.clone(),
+            control: self.control.as_ref().map(|c| c.summary(self.time())),
         }
     }
 
@@ -876,4 +986,379 @@ fn build_shape(
             })?
         }
     })
+}
+
+/// An injected fault of the scenario.
+#[derive(Debug, Clone)]
+struct InjectedFault {
+    kind: &'static str,
+    camera: usize,
+    from: f64,
+    to: f64,
+    active: bool,
+}
+
+/// How a camera's frame reaches the controller this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Delivery {
+    /// The frame just rendered (possibly garbage).
+    Fresh,
+    /// The last delivered frame again, with its old timestamp.
+    Frozen,
+}
+
+/// Overwrites a depth image with seeded garbage: 80 % invalid (NaN, 0, -1, infinite), 20 %
+/// random depths between 0.3 and 6 m.
+fn garbage(depth: &mut [f32], seed: u64) {
+    let mut x = seed | 1;
+    for d in depth.iter_mut() {
+        // xorshift64*
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        let r = x.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        let u = (r >> 11) as f64 / (1u64 << 53) as f64;
+        *d = match (u * 10.0) as u32 {
+            0 | 1 => f32::NAN,
+            2 | 3 => 0.0,
+            4 | 5 => -1.0,
+            6 | 7 => f32::INFINITY,
+            _ => (0.3 + 5.7 * ((u * 10.0).fract())) as f32,
+        };
+    }
+}
+
+/// One row of the run's timeline (for plots; not part of the summary).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimelineRow {
+    /// Time, seconds.
+    pub t: f64,
+    /// True separation (nearest obstacle present), metres.
+    pub true_distance: Option<f64>,
+    /// Measured separation, metres.
+    pub measured_distance: Option<f64>,
+    /// The robot's speed scale.
+    pub speed_scale: f64,
+    /// `clearance + S_p` of the nearest tracked obstacle, metres.
+    pub threshold: Option<f64>,
+    /// The controller's state.
+    pub state: State,
+}
+
+/// The controller inside the simulation and its scoring against the ground truth.
+struct ControlLoop {
+    controller: Controller,
+    executor: Executor,
+    target: f64,
+    horizon: f64,
+    preview_step: f64,
+    preview: Vec<(f64, Vec<f64>)>,
+    /// Last frame delivered per camera, with its timestamp (for frozen frames).
+    last_delivered: Vec<Option<(f64, Vec<f32>)>>,
+    timeline: Vec<TimelineRow>,
+    stops: Vec<StopRecord>,
+    /// The stop being scored (until the robot moves again).
+    open_stop: Option<usize>,
+    /// True entry into clearance + S_p while moving, not yet followed by a stop.
+    entry: Option<f64>,
+    latencies: Vec<f64>,
+    missed: u64,
+    transitions: u64,
+    min_measured: Option<f64>,
+    first_waypoint_arrivals: Vec<f64>,
+    camera_names: Vec<String>,
+    clearance: f64,
+}
+
+impl ControlLoop {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        scenario: &Scenario,
+        model: &RobotModel,
+        base: Pose,
+        q: &[f64],
+        tool: Option<(String, CollisionShape, String)>,
+        trajectory: &Trajectory,
+        scene: &mut RenderScene,
+        robot_bodies: &[RobotBody],
+        obstacles: &[Obstacle],
+        cameras: &mut [SimCamera],
+        seed: u64,
+        dt: f64,
+    ) -> Result<Self> {
+        let safety = &scenario.safety;
+        let task = &scenario.task;
+        let mut cfg = ControllerConfig::new(trajectory.peak_joint_speed(), task.acceleration, dt);
+        cfg.clearance = safety.clearance;
+        cfg.pipeline.robot_filter.padding = safety.robot_padding;
+        cfg.pipeline.static_filter.radius = safety.filter_radius as f32;
+        cfg.stopping.max_deceleration = safety
+            .stopping
+            .max_deceleration
+            .unwrap_or(2.0 * task.acceleration);
+        cfg.stopping.brake_delay = safety.stopping.brake_delay;
+        cfg.resume_hold = safety.resume_hold;
+        cfg.lookahead.horizon = safety.lookahead;
+        cfg.ssm.unknown_speed = safety.unknown_speed;
+        cfg.ssm.slow_band = safety.slow_band;
+        cfg.ssm.intrusion = safety.intrusion;
+        cfg.ssm.sensing_uncertainty = safety.sensing_uncertainty;
+        cfg.ssm.robot_uncertainty = safety.robot_uncertainty;
+        cfg.ssm.processing_latency = safety.processing_latency;
+        let tool_ref = tool
+            .as_ref()
+            .map(|(l, s, n)| (l.as_str(), s.clone(), n.clone()));
+        let mut controller = Controller::new(model.clone(), base, tool_ref, cfg)?;
+
+        // Baselines: the empty cell, rendered with the robot and every obstacle hidden, three
+        // noisy frames per camera (seeds apart from every frame's).
+        for b in robot_bodies {
+            scene.set_visible(b.scene_id, false);
+        }
+        for o in obstacles {
+            scene.set_visible(o.scene_id, false);
+        }
+        for (i, c) in cameras.iter_mut().enumerate() {
+            controller.add_camera(c.model.clone(), c.pose, c.rate)?;
+            let mut frames = Vec::new();
+            for k in 0..3u64 {
+                let mut frame = DepthFrame::new(&c.model);
+                c.renderer.render(
+                    scene,
+                    derive_seed(seed ^ 0xba5e_11e5, i as u64, k),
+                    &mut frame,
+                )?;
+                frames.push(frame.depth);
+            }
+            let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+            controller.set_baseline(i, &refs, q)?;
+        }
+        for b in robot_bodies {
+            scene.set_visible(b.scene_id, true);
+        }
+        // Obstacles stay hidden until they appear (the simulator shows them then).
+        let rate = cfg.stopping.scale_rate();
+        let horizon = cfg.lookahead.horizon;
+        let preview_step = cfg.lookahead.step;
+        let steps = (horizon / preview_step).ceil() as usize;
+        let preview = (0..=steps)
+            .map(|k| ((k as f64 * preview_step).min(horizon), q.to_vec()))
+            .collect();
+        Ok(Self {
+            controller,
+            executor: Executor::new(trajectory.clone(), rate),
+            target: 0.0,
+            horizon,
+            preview_step,
+            preview,
+            last_delivered: vec![None; cameras.len()],
+            timeline: Vec::new(),
+            stops: Vec::new(),
+            open_stop: None,
+            entry: None,
+            latencies: Vec::new(),
+            missed: 0,
+            transitions: 0,
+            min_measured: None,
+            first_waypoint_arrivals: Vec::new(),
+            camera_names: scenario.cameras.iter().map(|c| c.name.clone()).collect(),
+            clearance: safety.clearance,
+        })
+    }
+
+    fn summary(&self, now: f64) -> ControlSummary {
+        let traj = self.executor.trajectory();
+        let a = &self.first_waypoint_arrivals;
+        let cycle_time = (a.len() >= 2).then(|| a[1] - a[0]);
+        let task_completed = if traj.is_repeating() {
+            cycle_time.is_some()
+        } else {
+            traj.is_done(self.executor.path_time())
+        };
+        let _ = now;
+        let obstacle_stops: Vec<&StopRecord> =
+            self.stops.iter().filter(|s| !s.reason.is_fault()).collect();
+        ControlSummary {
+            task_completed,
+            cycle_time,
+            unobstructed_cycle_time: traj.cycle_time(),
+            stops: obstacle_stops.len() as u64,
+            false_stops: obstacle_stops.iter().filter(|s| s.false_stop).count() as u64,
+            fault_stops: self.stops.iter().filter(|s| s.reason.is_fault()).count() as u64,
+            stop_records: self.stops.clone(),
+            min_measured_distance: self.min_measured,
+            detection_latencies: self.latencies.clone(),
+            missed_entries: self.missed,
+            transitions: self.transitions,
+            final_state: self.controller.state(),
+            modelled_latency: self.controller.config().ssm.processing_latency,
+        }
+    }
+}
+
+impl Simulation {
+    /// The reactive controller, when the run has one.
+    pub fn controller(&self) -> Option<&Controller> {
+        self.control.as_ref().map(|c| &c.controller)
+    }
+
+    /// The controller's timeline so far (empty without a controller).
+    pub fn timeline(&self) -> &[TimelineRow] {
+        self.control.as_ref().map_or(&[], |c| c.timeline.as_slice())
+    }
+
+    /// The robot's speed scale (1 without a controller).
+    pub fn speed_scale(&self) -> f64 {
+        self.control
+            .as_ref()
+            .map_or(1.0, |c| c.executor.speed_scale())
+    }
+
+    fn control_step(&mut self, t: f64, delivered: &[(usize, Delivery)]) -> Result<()> {
+        let c = self.control.as_mut().expect("checked by the caller");
+        c.controller.joint_state(t, &self.q)?;
+        for &(i, how) in delivered {
+            match how {
+                Delivery::Fresh => {
+                    let depth = &self.cameras[i].frame.depth;
+                    let _verdict = c.controller.frame(i, t, t, depth)?;
+                    match &mut c.last_delivered[i] {
+                        Some((stamp, buf)) => {
+                            *stamp = t;
+                            buf.clear();
+                            buf.extend_from_slice(depth);
+                        }
+                        slot => *slot = Some((t, depth.clone())),
+                    }
+                }
+                Delivery::Frozen => {
+                    if let Some((stamp, buf)) = &c.last_delivered[i] {
+                        let _verdict = c.controller.frame(i, t, *stamp, buf)?;
+                    }
+                }
+            }
+        }
+        let steps = c.preview.len();
+        for k in 0..steps {
+            let ahead = (k as f64 * c.preview_step).min(c.horizon);
+            let (slot_t, q) = &mut c.preview[k];
+            *slot_t = ahead;
+            c.executor.preview(ahead, q);
+        }
+        let task_done = c.executor.trajectory().is_done(c.executor.path_time());
+        let command = c.controller.tick(
+            t,
+            Motion {
+                speed_scale: c.executor.speed_scale(),
+                preview: &c.preview,
+                task_done,
+            },
+        )?;
+        c.target = command.speed_scale;
+        for tr in c.controller.drain_transitions() {
+            c.transitions += 1;
+            let camera = tr.camera.map(|k| c.camera_names[k].clone());
+            if tr.to == State::Stopping || (tr.to == State::Fault && tr.from.moves()) {
+                c.stops.push(StopRecord {
+                    t,
+                    reason: tr.reason,
+                    measured_distance: tr.min_distance,
+                    true_distance: None,
+                    min_true_distance: None,
+                    separation: tr.separation,
+                    false_stop: false,
+                });
+                c.open_stop = Some(c.stops.len() - 1);
+                if !tr.reason.is_fault()
+                    && let Some(e) = c.entry.take()
+                {
+                    c.latencies.push(t - e);
+                }
+            }
+            if tr.to.moves() {
+                c.open_stop = None;
+            }
+            self.pending.push(Event::StateChanged {
+                t,
+                from: tr.from,
+                to: tr.to,
+                reason: tr.reason,
+                min_distance: tr.min_distance,
+                link: tr.link,
+                obstacle_point: tr.point,
+                speed_scale: tr.speed_scale,
+                separation: tr.separation,
+                camera,
+            });
+        }
+        if let Some(d) = c.controller.report().min_distance {
+            c.min_measured = Some(c.min_measured.map_or(d, |m: f64| m.min(d)));
+        }
+        Ok(())
+    }
+
+    /// Scores the controller's step against the ground truth.
+    fn score(&mut self, t: f64) {
+        let dt = self.dt;
+        let c = self.control.as_mut().expect("checked by the caller");
+        let report = c.controller.report().clone();
+        let cfg = *c.controller.config();
+        let mut true_min: Option<f64> = None;
+        let mut inside = false;
+        for o in &self.obstacles {
+            let (true, Some(d)) = (o.present, o.distance) else {
+                continue;
+            };
+            true_min = Some(true_min.map_or(d, |m: f64| m.min(d)));
+            let speed =
+                (o.flow.position(t - o.start) - o.flow.position(t - dt - o.start)).norm() / dt;
+            let sep = crate::control::ssm::protective_distance(
+                &cfg.ssm,
+                &cfg.stopping,
+                &crate::control::ssm::SsmInputs {
+                    obstacle_speed: Some(speed),
+                    robot_speed_full: report.robot_speed_full,
+                    speed_scale: c.executor.speed_scale(),
+                    frame_period: 1.0
+                        / self
+                            .cameras
+                            .iter()
+                            .map(|k| k.rate)
+                            .fold(f64::INFINITY, f64::min),
+                    control_period: cfg.control_period,
+                    robot_padding: cfg.pipeline.robot_filter.padding,
+                },
+            );
+            if d < c.clearance + sep.s_p {
+                inside = true;
+            }
+        }
+        let state = c.controller.state();
+        if inside && state.moves() && c.entry.is_none() && c.executor.speed_scale() > 0.0 {
+            c.entry = Some(t);
+        }
+        if !inside && c.entry.take().is_some() {
+            c.missed += 1;
+        }
+        if let Some(k) = c.open_stop {
+            let s = &mut c.stops[k];
+            if s.true_distance.is_none() {
+                s.true_distance = true_min;
+            }
+            if let Some(d) = true_min {
+                s.min_true_distance = Some(s.min_true_distance.map_or(d, |m| m.min(d)));
+            }
+            let threshold = c.clearance + s.separation.map_or(0.0, |x| x.s_p);
+            s.false_stop =
+                !s.reason.is_fault() && s.min_true_distance.is_none_or(|m| m > threshold);
+        }
+        c.timeline.push(TimelineRow {
+            t,
+            true_distance: true_min,
+            measured_distance: report.min_distance,
+            speed_scale: c.executor.speed_scale(),
+            threshold: report.separation.map(|s| s.s_p + c.clearance),
+            state,
+        });
+    }
 }

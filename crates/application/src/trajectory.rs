@@ -129,6 +129,29 @@ impl Trajectory {
         self.cycle_time
     }
 
+    /// Fastest joint speed anywhere on the path at full scale, rad/s (or m/s).
+    pub fn peak_joint_speed(&self) -> f64 {
+        std::iter::once(&self.lead_in)
+            .chain(&self.cycle)
+            .flat_map(|s| {
+                s.from
+                    .iter()
+                    .zip(&s.to)
+                    .map(move |(a, b)| s.rate * (b - a).abs())
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether the cycle repeats.
+    pub fn is_repeating(&self) -> bool {
+        self.repeat
+    }
+
+    /// Whether the task has ended (a task that does not repeat, past its last waypoint).
+    pub fn is_done(&self, t: f64) -> bool {
+        !self.repeat && t >= self.lead_in.duration() + self.cycle_time
+    }
+
     /// Duration of the lead-in to the first waypoint, seconds.
     pub fn lead_in_time(&self) -> f64 {
         self.lead_in.duration()
@@ -184,6 +207,71 @@ impl Trajectory {
     }
 }
 
+/// Executes a [`Trajectory`] with a speed scale: path time advances at `s` times real time,
+/// and `s` moves towards its target at no more than `rate` per second (the stopping model's
+/// rate), so a stop is a deceleration ramp along the path, never a jump.
+#[derive(Debug, Clone)]
+pub struct Executor {
+    trajectory: Trajectory,
+    tau: f64,
+    scale: f64,
+    rate: f64,
+}
+
+impl Executor {
+    /// An executor at path time 0, at rest, whose scale changes at most `rate` per second.
+    pub fn new(trajectory: Trajectory, rate: f64) -> Self {
+        Self {
+            trajectory,
+            tau: 0.0,
+            scale: 0.0,
+            rate: if rate > 0.0 { rate } else { f64::INFINITY },
+        }
+    }
+
+    /// The trajectory.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// Path time reached, seconds.
+    pub fn path_time(&self) -> f64 {
+        self.tau
+    }
+
+    /// Speed scale now.
+    pub fn speed_scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Advances real time by `dt` with the scale heading for `target` (clamped to [0, 1]);
+    /// writes the joints and returns what [`Trajectory::sample`] returns.
+    pub fn advance(&mut self, dt: f64, target: f64, out: &mut [f64]) -> (u64, Option<usize>) {
+        let target = if target.is_finite() {
+            target.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let max_step = self.rate * dt;
+        let next = if (target - self.scale).abs() <= max_step {
+            target
+        } else if target > self.scale {
+            self.scale + max_step
+        } else {
+            self.scale - max_step
+        };
+        // Exact for a linear ramp of the scale.
+        self.tau += 0.5 * (self.scale + next) * dt;
+        self.scale = next;
+        self.trajectory.sample(self.tau, out)
+    }
+
+    /// Joints `ahead` seconds of path time from now, into `out`.
+    pub fn preview(&self, ahead: f64, out: &mut [f64]) {
+        self.trajectory.sample(self.tau + ahead.max(0.0), out);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -233,6 +321,34 @@ mod tests {
         assert!((q[0] - 1.0).abs() < 1e-12 && (q[1] + 0.5).abs() < 1e-12);
         let (n, _) = traj.sample(traj.lead_in_time() + 2.5 * traj.cycle_time(), &mut q);
         assert_eq!(n, 1 + 4 + 1);
+    }
+
+    #[test]
+    fn a_stop_is_a_ramp_within_the_rate() {
+        let wps = vec![("a".to_string(), vec![1.0]), ("b".to_string(), vec![-1.0])];
+        let traj = Trajectory::new(&[0.0], &wps, &[1.0], 4.0, 0.0, true);
+        let mut ex = Executor::new(traj, 2.0);
+        let mut q = vec![0.0];
+        let dt = 0.01;
+        for _ in 0..100 {
+            ex.advance(dt, 1.0, &mut q);
+        }
+        assert_eq!(ex.speed_scale(), 1.0);
+        let mut last = q[0];
+        let mut speeds = Vec::new();
+        for _ in 0..60 {
+            ex.advance(dt, 0.0, &mut q);
+            speeds.push((q[0] - last).abs() / dt);
+            last = q[0];
+        }
+        assert_eq!(ex.speed_scale(), 0.0, "at rest after 1 / rate = 0.5 s");
+        // The scale fell by 0.02 per step: no jump anywhere.
+        for w in speeds.windows(2) {
+            assert!((w[1] - w[0]).abs() <= 0.02 * 1.0 + 4.0 * dt + 1e-9, "{w:?}");
+        }
+        let tau = ex.path_time();
+        ex.advance(dt, 0.0, &mut q);
+        assert_eq!(ex.path_time(), tau, "at rest the path time stands still");
     }
 
     #[test]

@@ -117,6 +117,10 @@ pub struct RunArgs {
     /// Print the summary as one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Run without the reactive controller: the robot runs its task blindly (the old
+    /// behaviour, for comparison).
+    #[arg(long)]
+    pub no_react: bool,
 }
 
 #[derive(Debug, Args)]

@@ -37,6 +37,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let options = SimOptions {
         seed: args.seed,
         duration: args.duration,
+        react: !args.no_react,
         ..Default::default()
     };
     let mut sim = Simulation::open_with(&path, &options)?;
@@ -66,9 +67,17 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     while !sim.is_finished() {
         let step = sim.step()?;
         if let Some(report) = &mut report {
-            report.events(&sim.drain_events())?;
+            let events = sim.drain_events();
+            let stopped = events.iter().any(|e| {
+                matches!(e, reflex_app::Event::StateChanged { to, .. }
+                    if matches!(to, reflex_app::control::State::Stopping | reflex_app::control::State::Fault))
+            });
+            report.events(&events)?;
             for &camera in &step.captured {
                 report.snapshot(&sim, camera, step.t)?;
+            }
+            if stopped {
+                report.stop_snapshot(&sim, step.t)?;
             }
         } else {
             sim.drain_events();
@@ -87,6 +96,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(report) = &mut report {
         report.events(&sim.drain_events())?;
         report.finish(&summary)?;
+        if summary.control.is_some() {
+            crate::commands::plot::write_timeline_png(
+                sim.timeline(),
+                &report.dir.join("timeline.png"),
+            )?;
+        }
     }
 
     let mut out = std::io::stdout().lock();
@@ -95,6 +110,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         writeln!(out)?;
     } else {
         print_summary(&mut out, &summary, wall)?;
+        if let Some(control) = &summary.control {
+            print_control(&mut out, &summary, control, sim.controller())?;
+        }
         if let Some(report) = &report {
             writeln!(
                 out,
@@ -102,6 +120,97 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
                 report.dir.display(),
                 report.written
             )?;
+        }
+    }
+    Ok(())
+}
+
+fn print_control(
+    out: &mut impl Write,
+    s: &Summary,
+    c: &reflex_app::events::ControlSummary,
+    controller: Option<&reflex_app::control::Controller>,
+) -> std::io::Result<()> {
+    let min_true = s
+        .obstacles
+        .iter()
+        .filter_map(|o| o.min_distance)
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))));
+    let opt = |v: Option<f64>, unit: &str| match v {
+        Some(v) => format!("{v:.3} {unit}"),
+        None => "n/a".to_string(),
+    };
+    writeln!(out, "reactive controller:")?;
+    let rows = [
+        (
+            "task completed",
+            if c.task_completed {
+                "yes".to_string()
+            } else {
+                "no".to_string()
+            },
+        ),
+        (
+            "cycle time",
+            format!(
+                "{} (unobstructed {:.3} s)",
+                opt(c.cycle_time, "s"),
+                c.unobstructed_cycle_time
+            ),
+        ),
+        ("ground-truth contacts", s.contacts.to_string()),
+        ("min true separation", opt(min_true, "m")),
+        ("min measured separation", opt(c.min_measured_distance, "m")),
+        ("stops (obstacles)", c.stops.to_string()),
+        ("false stops", c.false_stops.to_string()),
+        ("protective stops (faults)", c.fault_stops.to_string()),
+        (
+            "detection latency",
+            if c.detection_latencies.is_empty() {
+                "n/a (no true entry into clearance + S_p while moving)".to_string()
+            } else {
+                let max = c
+                    .detection_latencies
+                    .iter()
+                    .copied()
+                    .fold(f64::MIN, f64::max);
+                let mean =
+                    c.detection_latencies.iter().sum::<f64>() / c.detection_latencies.len() as f64;
+                format!(
+                    "mean {mean:.3} s, max {max:.3} s over {} entries",
+                    c.detection_latencies.len()
+                )
+            },
+        ),
+        ("missed entries", c.missed_entries.to_string()),
+        ("state changes", c.transitions.to_string()),
+        ("final state", format!("{:?}", c.final_state).to_lowercase()),
+    ];
+    for (k, v) in rows {
+        writeln!(out, "  {k:<26} {v}")?;
+    }
+    if let Some(ctrl) = controller {
+        let t = ctrl.timing();
+        if t.frames > 0 {
+            let n = t.frames as f64 * 1e-3;
+            let total = t.total;
+            writeln!(
+                out,
+                "  pipeline per frame (wall)  generate {:.2} ms, robot filter {:.2} ms, static filter {:.2} ms, clusters {:.2} ms, detect {:.2} ms; worst {:.2} ms (modelled latency {:.1} ms)",
+                total.generate / n,
+                total.robot_filter / n,
+                total.static_filter / n,
+                total.clusters / n,
+                total.detect / n,
+                t.worst * 1e3,
+                c.modelled_latency * 1e3
+            )?;
+            if t.worst > c.modelled_latency {
+                writeln!(
+                    out,
+                    "  note: the slowest frame took longer than the modelled latency; raise safety.processing_latency"
+                )?;
+            }
         }
     }
     Ok(())
@@ -214,6 +323,27 @@ impl Report {
             &self.dir.join(format!("cloud_{stem}.ply")),
         )?;
         self.written += 2;
+        Ok(())
+    }
+
+    /// Writes every camera's latest frame at a stop decision (depth PNG and PLY).
+    fn stop_snapshot(&mut self, sim: &Simulation, t: f64) -> Result<(), CliError> {
+        for camera in 0..sim.camera_names().len() {
+            let (Some((frame, _)), Some(projector)) =
+                (sim.camera_frame(camera), sim.camera_projector(camera))
+            else {
+                continue;
+            };
+            let name = sim.camera_names()[camera];
+            let stem = format!("stop_{name}_t{:07.3}", t);
+            depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
+            depth_image::write_ply(
+                frame,
+                projector,
+                &self.dir.join(format!("cloud_{stem}.ply")),
+            )?;
+            self.written += 2;
+        }
         Ok(())
     }
 

@@ -1,0 +1,735 @@
+//! The host-driven controller: feed it joint states and depth frames (per camera, with
+//! timestamps), tick it, and act on its [`Command`]. No simulator needed; the simulator drives
+//! this same type.
+//!
+//! Per frame: the watchdog judges the frame; a good one runs through the perception pipeline
+//! (robot filter with the tool attached, static filter against the camera's baseline, noise
+//! clusters), and its clusters update that camera's tracks. Per tick: faults, the fused
+//! obstacles and their measured distances to the robot (links and tool), speed and separation
+//! monitoring per obstacle, the look-ahead over the robot's preview, then one step of the
+//! state machine ([`super::state::transition`]) and the command.
+
+use nalgebra::Point3;
+use reflex_core::Pose;
+use reflex_core::collision::Cluster;
+use reflex_core::pipeline::{FrameReport, Pipeline, PipelineConfig, StageTimes};
+use reflex_core::robot::{CollisionShape, RobotModel};
+use reflex_core::sensing::CameraModel;
+use serde::Serialize;
+
+use crate::control::lookahead::{self, InflatedBox, LookaheadParams, Prediction, RobotShapes};
+use crate::control::ssm::{self, Separation, SsmInputs, SsmParams, StoppingModel};
+use crate::control::state::{Input, Reason, State, transition};
+use crate::control::tracking::{Obstacle, Tracker, TrackingParams};
+use crate::control::watchdog::{Fault, Watchdog, WatchdogParams};
+use crate::error::{AppError, Result};
+
+/// Every parameter of the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// Distance to keep between robot and obstacle, metres (added to `S_p`).
+    pub clearance: f64,
+    /// The perception pipeline.
+    pub pipeline: PipelineConfig,
+    /// Speed and separation monitoring.
+    pub ssm: SsmParams,
+    /// How the robot stops.
+    pub stopping: StoppingModel,
+    /// The look-ahead.
+    pub lookahead: LookaheadParams,
+    /// Tracking.
+    pub tracking: TrackingParams,
+    /// The watchdog.
+    pub watchdog: WatchdogParams,
+    /// The path must be clear this long before the robot resumes, seconds (default 0.5).
+    pub resume_hold: f64,
+    /// How often the host ticks the controller, seconds.
+    pub control_period: f64,
+    /// Distances beyond this are not computed exactly, metres.
+    pub distance_cap: f64,
+    /// Idle with inputs not ready for this long is a fault, seconds.
+    pub start_timeout: f64,
+}
+
+impl ControllerConfig {
+    /// Defaults for a robot whose path's fastest joint moves at `reference_joint_speed` with
+    /// the task acceleration `task_acceleration` (deceleration limit twice that).
+    pub fn new(reference_joint_speed: f64, task_acceleration: f64, control_period: f64) -> Self {
+        Self {
+            clearance: 0.10,
+            pipeline: PipelineConfig::default(),
+            ssm: SsmParams::default(),
+            stopping: StoppingModel {
+                max_deceleration: 2.0 * task_acceleration,
+                task_acceleration,
+                reference_joint_speed,
+                brake_delay: 0.0,
+            },
+            lookahead: LookaheadParams::default(),
+            tracking: TrackingParams::default(),
+            watchdog: WatchdogParams::default(),
+            resume_hold: 0.5,
+            control_period,
+            distance_cap: 3.0,
+            start_timeout: 2.0,
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let bad = |name: &str, v: f64, what: &str| {
+            Err(AppError::Request(format!(
+                "controller parameter {name} = {v}: {what}"
+            )))
+        };
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        if !nonneg(self.clearance) {
+            return bad("clearance", self.clearance, "must be >= 0 m");
+        }
+        if !pos(self.control_period) {
+            return bad("control_period", self.control_period, "must be > 0 s");
+        }
+        if !nonneg(self.resume_hold) {
+            return bad("resume_hold", self.resume_hold, "must be >= 0 s");
+        }
+        if !(pos(self.lookahead.horizon) && pos(self.lookahead.step)) {
+            return bad(
+                "lookahead",
+                self.lookahead.horizon,
+                "horizon and step must be > 0 s",
+            );
+        }
+        let s = &self.stopping;
+        if !(pos(s.max_deceleration) && nonneg(s.task_acceleration) && nonneg(s.brake_delay)) {
+            return bad(
+                "stopping.max_deceleration",
+                s.max_deceleration,
+                "deceleration must be > 0, acceleration and brake delay >= 0",
+            );
+        }
+        let p = &self.ssm;
+        for (name, v) in [
+            ("ssm.unknown_speed", p.unknown_speed),
+            ("ssm.speed_margin", p.speed_margin),
+            ("ssm.intrusion", p.intrusion),
+            ("ssm.sensing_uncertainty", p.sensing_uncertainty),
+            ("ssm.robot_uncertainty", p.robot_uncertainty),
+            ("ssm.slow_band", p.slow_band),
+            ("ssm.processing_latency", p.processing_latency),
+        ] {
+            if !nonneg(v) {
+                return bad(name, v, "must be a finite number >= 0");
+            }
+        }
+        if !(p.min_scale > 0.0 && p.min_scale <= 1.0) {
+            return bad("ssm.min_scale", p.min_scale, "must be in (0, 1]");
+        }
+        Ok(())
+    }
+}
+
+/// What the host should do now.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    /// Target speed scale of the path, [0, 1]; the executor ramps to it within the stopping
+    /// model's rate.
+    pub speed_scale: f64,
+    /// Whether this is a stop (the target is 0 because of a hazard or a fault).
+    pub stop: bool,
+    /// A new path (joint configurations) to follow from here, from the planner.
+    pub new_path: Option<Vec<Vec<f64>>>,
+}
+
+/// Where the robot will be: what the host tells the controller at each tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Motion<'a> {
+    /// The executor's current speed scale.
+    pub speed_scale: f64,
+    /// The path ahead at full speed: `(seconds ahead, joints)`, the first at 0 (now).
+    pub preview: &'a [(f64, Vec<f64>)],
+    /// Whether the task has ended.
+    pub task_done: bool,
+}
+
+/// The controller's view after a tick.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ControlReport {
+    /// Time of the tick.
+    pub t: f64,
+    /// State after the tick.
+    pub state: Option<State>,
+    /// Measured separation: the nearest obstacle point to the robot, metres.
+    pub min_distance: Option<f64>,
+    /// The robot body nearest to it.
+    pub link: Option<String>,
+    /// The obstacle point.
+    pub point: Option<[f64; 3]>,
+    /// `S_p` of the nearest obstacle at the current speed, with its terms.
+    pub separation: Option<Separation>,
+    /// The speed scale the slow-down band allows.
+    pub band_scale: f64,
+    /// The commanded speed scale.
+    pub speed_scale: f64,
+    /// Fused obstacles.
+    pub obstacles: usize,
+    /// The robot's fastest point speed at full scale over the preview, m/s.
+    pub robot_speed_full: f64,
+    /// The active input fault, if any.
+    pub fault: Option<Reason>,
+    /// Seconds the path has been clear (and the inputs good).
+    pub clear_for: f64,
+    /// Time ahead of a predicted collision.
+    pub predicted_in: Option<f64>,
+}
+
+/// One state change.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    /// Time.
+    pub t: f64,
+    /// From.
+    pub from: State,
+    /// To.
+    pub to: State,
+    /// Why.
+    pub reason: Reason,
+    /// Measured separation at the time, metres.
+    pub min_distance: Option<f64>,
+    /// Nearest robot body.
+    pub link: Option<String>,
+    /// Nearest obstacle point (or the predicted obstacle's centre).
+    pub point: Option<[f64; 3]>,
+    /// The executor's speed scale at the time.
+    pub speed_scale: f64,
+    /// `S_p` and its terms for the nearest obstacle.
+    pub separation: Option<Separation>,
+    /// The camera of an input fault.
+    pub camera: Option<usize>,
+}
+
+/// What the planner is asked when the path has cleared after a stop.
+#[derive(Debug)]
+pub struct ReplanRequest<'a> {
+    /// Time.
+    pub t: f64,
+    /// The robot's joints now.
+    pub joints: &'a [f64],
+    /// The fused obstacles.
+    pub obstacles: &'a [Obstacle],
+    /// The obstacle points of each camera's last good frame (world frame).
+    pub points: Vec<&'a [[f32; 3]]>,
+}
+
+/// The planner's answer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Replan {
+    /// Resume the original path.
+    ResumeOriginal,
+    /// Follow this path (joint configurations) instead.
+    NewPath(Vec<Vec<f64>>),
+    /// No path now: wait and ask again.
+    NoPath,
+}
+
+/// The seam for the planner (issue 6): the `Replanning` state calls it.
+pub trait Replanner: Send {
+    /// Plans from the request.
+    fn replan(&mut self, request: &ReplanRequest<'_>) -> Replan;
+}
+
+/// The planner used until one is set: always resume the original path.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ResumeOriginalPath;
+
+impl Replanner for ResumeOriginalPath {
+    fn replan(&mut self, _: &ReplanRequest<'_>) -> Replan {
+        Replan::ResumeOriginal
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct CameraData {
+    points: Vec<[f32; 3]>,
+    /// Cluster index of each point (u32::MAX: none).
+    cluster_of: Vec<u32>,
+    clusters: Vec<Cluster>,
+    distances: Vec<f64>,
+    pixels: usize,
+}
+
+/// Wall-clock pipeline time (kept out of the deterministic log).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PipelineTiming {
+    /// Frames processed.
+    pub frames: u64,
+    /// Sum of the stage times, seconds.
+    pub total: StageTimes,
+    /// Slowest frame, seconds.
+    pub worst: f64,
+}
+
+/// The reactive controller (see the module docs).
+pub struct Controller {
+    config: ControllerConfig,
+    pipeline: Pipeline,
+    robot: RobotShapes,
+    cameras: Vec<CameraData>,
+    tracker: Tracker,
+    watchdog: Watchdog,
+    replanner: Box<dyn Replanner>,
+    state: State,
+    joints: Vec<f64>,
+    joint_time: Option<f64>,
+    last_tick: Option<f64>,
+    clear_for: f64,
+    target: f64,
+    obstacles: Vec<Obstacle>,
+    corners: Vec<Point3<f64>>,
+    corners_prev: Vec<Point3<f64>>,
+    report: ControlReport,
+    transitions: Vec<Transition>,
+    timing: PipelineTiming,
+    pending_path: Option<Vec<Vec<f64>>>,
+}
+
+impl std::fmt::Debug for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("state", &self.state)
+            .field("cameras", &self.cameras.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Controller {
+    /// A controller for `model` at `base`, with an optional tool `(link name, shape, name)`.
+    pub fn new(
+        model: RobotModel,
+        base: Pose,
+        tool: Option<(&str, CollisionShape, String)>,
+        config: ControllerConfig,
+    ) -> Result<Self> {
+        config.check()?;
+        let mut pipeline_config = config.pipeline;
+        pipeline_config.detection.clearance = config.clearance;
+        pipeline_config.detection.horizon = pipeline_config.detection.horizon.max(config.clearance);
+        let mut pipeline = Pipeline::new(model.clone(), base, pipeline_config)?;
+        let tool = match tool {
+            Some((link, shape, name)) => {
+                let li = model.link_index(link).ok_or_else(|| {
+                    AppError::Request(format!("tool link '{link}': the robot has no such link"))
+                })?;
+                pipeline
+                    .robot_filter_mut()
+                    .attach(&model, li, shape.clone())?;
+                Some((li, shape, name))
+            }
+            None => None,
+        };
+        let joints = model.zero_positions();
+        pipeline.set_joint_positions(&joints)?;
+        let robot = RobotShapes::new(model, base, tool)?;
+        Ok(Self {
+            tracker: Tracker::new(config.tracking, 0),
+            watchdog: Watchdog::new(config.watchdog),
+            replanner: Box::new(ResumeOriginalPath),
+            config,
+            pipeline,
+            robot,
+            cameras: Vec::new(),
+            state: State::Idle,
+            joints,
+            joint_time: None,
+            last_tick: None,
+            clear_for: 0.0,
+            target: 0.0,
+            obstacles: Vec::new(),
+            corners: Vec::new(),
+            corners_prev: Vec::new(),
+            report: ControlReport::default(),
+            transitions: Vec::new(),
+            timing: PipelineTiming::default(),
+            pending_path: None,
+        })
+    }
+
+    /// Replaces the planner (the default resumes the original path).
+    pub fn set_replanner(&mut self, replanner: Box<dyn Replanner>) {
+        self.replanner = replanner;
+    }
+
+    /// The parameters.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The state now.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The report of the last tick.
+    pub fn report(&self) -> &ControlReport {
+        &self.report
+    }
+
+    /// Wall-clock pipeline time so far (not deterministic; never logged).
+    pub fn timing(&self) -> PipelineTiming {
+        self.timing
+    }
+
+    /// The fused obstacles of the last tick.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Obstacle points of a camera's last good frame.
+    pub fn obstacle_points(&self, camera: usize) -> &[[f32; 3]] {
+        self.cameras
+            .get(camera)
+            .map_or(&[], |c| c.points.as_slice())
+    }
+
+    /// Takes the state changes since the last call.
+    pub fn drain_transitions(&mut self) -> Vec<Transition> {
+        std::mem::take(&mut self.transitions)
+    }
+
+    /// Adds a camera at `camera_to_world` delivering `rate_hz` frames per second.
+    pub fn add_camera(
+        &mut self,
+        model: CameraModel,
+        camera_to_world: Pose,
+        rate_hz: f64,
+    ) -> Result<usize> {
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(AppError::Request(format!(
+                "camera rate must be a positive number of Hz, got {rate_hz}"
+            )));
+        }
+        let pixels = model.width() as usize * model.height() as usize;
+        let id = self.pipeline.add_camera(model, camera_to_world)?;
+        self.watchdog.add_camera(rate_hz, pixels);
+        self.tracker.add_camera();
+        self.cameras.push(CameraData {
+            pixels,
+            ..Default::default()
+        });
+        Ok(id)
+    }
+
+    fn camera(&self, camera: usize) -> Result<&CameraData> {
+        self.cameras.get(camera).ok_or_else(|| {
+            AppError::Request(format!(
+                "camera {camera}: the controller has {} camera(s)",
+                self.cameras.len()
+            ))
+        })
+    }
+
+    /// Sets a camera's static baseline from frames of the cell without intruders, taken at
+    /// joint state `joints`.
+    pub fn set_baseline(&mut self, camera: usize, frames: &[&[f32]], joints: &[f64]) -> Result<()> {
+        let pixels = self.camera(camera)?.pixels;
+        if let Some(f) = frames.iter().find(|f| f.len() != pixels) {
+            return Err(AppError::Request(format!(
+                "baseline frame of camera {camera} has {} values, the camera has {pixels} pixels",
+                f.len()
+            )));
+        }
+        self.pipeline.set_joint_positions(joints)?;
+        self.pipeline.capture_baseline(camera, frames)?;
+        let valid = frames
+            .iter()
+            .map(|f| f.iter().filter(|d| d.is_finite() && **d > 0.0).count())
+            .max()
+            .unwrap_or(0);
+        self.watchdog.set_baseline_valid(camera, valid);
+        self.pipeline.set_joint_positions(&self.joints)?;
+        Ok(())
+    }
+
+    /// The robot's joint state at time `t` (checked: length, finite, limits).
+    pub fn joint_state(&mut self, t: f64, q: &[f64]) -> Result<()> {
+        if !t.is_finite() {
+            return Err(AppError::Request(format!(
+                "joint state time {t} is not finite"
+            )));
+        }
+        self.pipeline.set_joint_positions(q)?;
+        self.joints.clear();
+        self.joints.extend_from_slice(q);
+        self.joint_time = Some(t);
+        self.watchdog.joints(t);
+        Ok(())
+    }
+
+    /// A depth frame of `camera` (metres, row-major) with its timestamp `stamp`, arriving at
+    /// `now`. `Ok(Err(reason))`: the watchdog rejected it (a fault until a good frame comes).
+    pub fn frame(
+        &mut self,
+        camera: usize,
+        now: f64,
+        stamp: f64,
+        depth: &[f32],
+    ) -> Result<std::result::Result<FrameReport, Reason>> {
+        self.camera(camera)?;
+        if let Err(reason) = self.watchdog.frame(camera, now, stamp, depth) {
+            self.tracker.clear_camera(camera);
+            let c = &mut self.cameras[camera];
+            c.points.clear();
+            c.cluster_of.clear();
+            c.clusters.clear();
+            return Ok(Err(reason));
+        }
+        let report = self.pipeline.process(camera, depth)?;
+        self.timing.frames += 1;
+        let t = &mut self.timing.total;
+        t.generate += report.times.generate;
+        t.robot_filter += report.times.robot_filter;
+        t.static_filter += report.times.static_filter;
+        t.clusters += report.times.clusters;
+        t.detect += report.times.detect;
+        self.timing.worst = self.timing.worst.max(report.times.total());
+        let c = &mut self.cameras[camera];
+        c.points.clear();
+        c.points
+            .extend_from_slice(&self.pipeline.obstacle_points().points);
+        c.clusters.clear();
+        c.clusters
+            .extend_from_slice(self.pipeline.obstacle_clusters());
+        c.cluster_of.clear();
+        for p in &c.points {
+            let k = c.clusters.iter().position(|cl| {
+                (0..3).all(|a| p[a] >= cl.min[a] - 1e-4 && p[a] <= cl.max[a] + 1e-4)
+            });
+            c.cluster_of.push(k.map_or(u32::MAX, |k| k as u32));
+        }
+        self.tracker.update(camera, stamp, &c.clusters);
+        Ok(Ok(report))
+    }
+
+    /// One control step at time `t`: judge inputs and obstacles, step the state machine, and
+    /// return the command.
+    pub fn tick(&mut self, t: f64, motion: Motion<'_>) -> Result<Command> {
+        if !t.is_finite() {
+            return Err(AppError::Request(format!("tick time {t} is not finite")));
+        }
+        let cfg = self.config;
+        let dt = self
+            .last_tick
+            .map_or(cfg.control_period, |l| (t - l).max(0.0));
+        self.last_tick = Some(t);
+        let scale_now = motion.speed_scale.clamp(0.0, 1.0);
+
+        // 1. Inputs.
+        let fault: Option<Fault> = self.watchdog.check(t);
+
+        // 2. The robot's speed at full scale over the preview.
+        let mut v_full: f64 = 0.0;
+        let mut prev_t = None;
+        for (ahead, q) in motion.preview {
+            self.robot.place(q)?;
+            std::mem::swap(&mut self.corners, &mut self.corners_prev);
+            self.robot.corner_points(&mut self.corners);
+            if let Some(pt) = prev_t {
+                let step: f64 = ahead - pt;
+                if step > 1e-9 {
+                    for (a, b) in self.corners.iter().zip(&self.corners_prev) {
+                        v_full = v_full.max((a - b).norm() / step);
+                    }
+                }
+            }
+            prev_t = Some(*ahead);
+        }
+
+        // 3. Obstacles and their measured distances (robot at its joints now).
+        self.tracker.obstacles(t, &mut self.obstacles);
+        self.robot.place(&self.joints)?;
+        let cap = cfg.distance_cap;
+        for c in &mut self.cameras {
+            let _ = self.robot.closest(&c.points, cap, &mut c.distances);
+        }
+        let frame_period = self.watchdog.slowest_period();
+        let ssm_in = |speed: Option<f64>, scale: f64| SsmInputs {
+            obstacle_speed: speed,
+            robot_speed_full: v_full,
+            speed_scale: scale,
+            frame_period,
+            control_period: cfg.control_period,
+            robot_padding: cfg.pipeline.robot_filter.padding,
+        };
+        let mut hazard: Option<Reason> = None;
+        let mut path_clear = true;
+        let mut band = 1.0f64;
+        let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
+        let mut boxes = Vec::with_capacity(self.obstacles.len());
+        for o in &self.obstacles {
+            let mut best: Option<(f64, usize, Point3<f64>)> = None;
+            for &(cam, cl) in &o.members {
+                let c = &self.cameras[cam];
+                for (k, p) in c.points.iter().enumerate() {
+                    if c.cluster_of[k] as usize != cl {
+                        continue;
+                    }
+                    let d = c.distances[k];
+                    if best.is_none_or(|b| d < b.0) {
+                        let body = self.robot.point_distance(*p, cap).1;
+                        best = Some((d, body, Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)));
+                    }
+                }
+            }
+            let sep_now =
+                ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_now));
+            let sep_full = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 1.0));
+            let sep_rest = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 0.0));
+            boxes.push(InflatedBox {
+                min: o.min,
+                max: o.max,
+                speed: sep_full.obstacle_speed,
+            });
+            let Some((d, body, point)) = best else {
+                continue;
+            };
+            if d < cfg.clearance {
+                hazard = Some(Reason::NearMiss);
+            } else if d < cfg.clearance + sep_now.s_p && hazard.is_none() {
+                hazard = Some(Reason::ProtectiveDistance);
+            }
+            if d < cfg.clearance + sep_full.s_p {
+                path_clear = false;
+            }
+            band = band.min(ssm::band_scale(
+                &cfg.ssm,
+                cfg.clearance,
+                d,
+                sep_rest.s_p,
+                sep_full.s_p,
+            ));
+            if nearest.is_none_or(|n| d < n.0) {
+                nearest = Some((d, body, point, sep_now));
+            }
+        }
+        // 4. Look-ahead.
+        let prediction: Option<Prediction> =
+            lookahead::check(&mut self.robot, motion.preview, &boxes, cfg.clearance)?;
+        if prediction.is_some() {
+            path_clear = false;
+            if hazard.is_none() {
+                hazard = Some(Reason::CollisionPredicted);
+            }
+        }
+        if band <= cfg.ssm.min_scale && hazard.is_none() {
+            hazard = Some(Reason::ProtectiveDistance);
+        }
+        if fault.is_some() {
+            path_clear = false;
+        }
+        self.clear_for = if path_clear { self.clear_for + dt } else { 0.0 };
+        let held = self.clear_for + 1e-9 >= cfg.resume_hold;
+        let halted = scale_now <= 1e-9;
+
+        // 5. The state machine: the highest-priority input that applies.
+        let state = self.state;
+        let mut step: Option<(Input, Reason)> = None;
+        if let Some(f) = fault {
+            let started_long_ago = self.joint_time.is_some_and(|_| t >= cfg.start_timeout);
+            if state != State::Idle || self.watchdog.all_cameras_seen() || started_long_ago {
+                step = Some((Input::Fault, f.reason));
+            }
+        } else if state == State::Fault {
+            if held && halted {
+                step = Some((Input::Recovered, Reason::InputsRecovered));
+            }
+        } else if let Some(h) = hazard.filter(|_| transition(state, Input::Hazard).is_some()) {
+            step = Some((Input::Hazard, h));
+        } else if motion.task_done && transition(state, Input::TaskDone).is_some() {
+            step = Some((Input::TaskDone, Reason::TaskComplete));
+        } else if state == State::Stopping && halted {
+            step = Some((Input::Halted, Reason::Halted));
+        } else if matches!(state, State::Stopped | State::Waiting) && held {
+            step = Some((Input::HoldElapsed, Reason::PathClear));
+        } else if state == State::Replanning {
+            let request = ReplanRequest {
+                t,
+                joints: &self.joints,
+                obstacles: &self.obstacles,
+                points: self.cameras.iter().map(|c| c.points.as_slice()).collect(),
+            };
+            step = Some(match self.replanner.replan(&request) {
+                Replan::ResumeOriginal => (Input::PlanFound, Reason::PlanFound),
+                Replan::NewPath(p) => {
+                    self.pending_path = Some(p);
+                    (Input::PlanFound, Reason::PlanFound)
+                }
+                Replan::NoPath => (Input::NoPath, Reason::NoPath),
+            });
+        } else if state == State::Resuming && scale_now + 1e-9 >= band.min(1.0) {
+            step = Some(if band < 1.0 {
+                (Input::Slow, Reason::SlowDown)
+            } else {
+                (Input::AtSpeed, Reason::AtSpeed)
+            });
+        } else if state == State::Executing && band < 1.0 {
+            step = Some((Input::Slow, Reason::SlowDown));
+        } else if state == State::Slowed && band >= 1.0 {
+            step = Some((Input::Clear, Reason::SpeedRestored));
+        } else if state == State::Idle && self.watchdog.all_cameras_seen() {
+            step = Some((Input::Start, Reason::Start));
+        }
+        if let Some((input, reason)) = step
+            && let Some(next) = transition(state, input)
+        {
+            self.transitions.push(Transition {
+                t,
+                from: state,
+                to: next,
+                reason,
+                min_distance: nearest.map(|n| n.0),
+                link: nearest
+                    .map(|n| self.robot.body_name(n.1).to_string())
+                    .or_else(|| prediction.map(|p| self.robot.body_name(p.body).to_string())),
+                point: nearest
+                    .map(|n| [n.2.x, n.2.y, n.2.z])
+                    .or_else(|| prediction.map(|p| [p.point.x, p.point.y, p.point.z])),
+                speed_scale: scale_now,
+                separation: nearest.map(|n| n.3),
+                camera: fault.and_then(|f| f.camera),
+            });
+            self.state = next;
+        }
+
+        // 6. The command.
+        self.target = match self.state {
+            State::Executing => 1.0,
+            State::Slowed | State::Resuming => band.clamp(cfg.ssm.min_scale, 1.0),
+            _ => 0.0,
+        };
+        let stop = matches!(self.state, State::Stopping | State::Stopped | State::Fault)
+            || (self.target == 0.0 && !matches!(self.state, State::Idle | State::Completed));
+        self.report = ControlReport {
+            t,
+            state: Some(self.state),
+            min_distance: nearest.map(|n| n.0),
+            link: nearest.map(|n| self.robot.body_name(n.1).to_string()),
+            point: nearest.map(|n| [n.2.x, n.2.y, n.2.z]),
+            separation: nearest.map(|n| n.3),
+            band_scale: band,
+            speed_scale: self.target,
+            obstacles: self.obstacles.len(),
+            robot_speed_full: v_full,
+            fault: fault.map(|f| f.reason),
+            clear_for: self.clear_for,
+            predicted_in: prediction.map(|p| p.time_ahead),
+        };
+        Ok(Command {
+            speed_scale: self.target,
+            stop,
+            new_path: if self.state == State::Resuming {
+                self.pending_path.take()
+            } else {
+                None
+            },
+        })
+    }
+}
