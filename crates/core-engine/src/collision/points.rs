@@ -108,6 +108,9 @@ pub struct Detection {
 /// World-frame bounds of one link's shapes at the current joint state.
 #[derive(Debug, Clone)]
 struct LinkBounds {
+    link: usize,
+    /// AABB of the link's shapes.
+    aabb: Aabb,
     /// AABB of the link's shapes, grown by the horizon.
     reach: Aabb,
     /// The link's run in `PointDetector::shapes`.
@@ -188,12 +191,72 @@ impl PointDetector {
             let reach = aabb.loosened(horizon);
             robot.merge(&reach);
             self.bounds.push(LinkBounds {
+                link: link_index,
+                aabb,
                 reach,
                 shapes: start..self.shapes.len(),
             });
         }
         self.robot_reach = robot;
         Ok(())
+    }
+
+    /// One point against every link it may be near; returns whether it passed a broad phase.
+    #[inline]
+    fn visit(
+        &self,
+        model: &RobotModel,
+        points: &[[f32; 3]],
+        point_index: usize,
+        out: &mut Detection,
+    ) -> bool {
+        let horizon = self.params.horizon as f32;
+        let p = &points[point_index];
+        let q = array_to_parry(*p);
+        // Cheap reject: the whole robot's reach.
+        if !self.robot_reach.contains_local_point(q) {
+            return false;
+        }
+        let mut candidate = false;
+        for bounds in &self.bounds {
+            if !bounds.reach.contains_local_point(q) {
+                continue;
+            }
+            candidate = true;
+            // The link's own bounds are a lower bound for all of its shapes.
+            let link_best = (out.per_link[bounds.link].min(horizon as f64)) as f32;
+            if bounds.aabb.distance_to_local_point(q, true) > link_best {
+                continue;
+            }
+            for placed in &self.shapes[bounds.shapes.clone()] {
+                let link = placed.link;
+                // A lower bound first: the distance to the shape's AABB.
+                let best = out.per_link[link].min(horizon as f64) as f32;
+                if placed.aabb.distance_to_local_point(q, true) > best {
+                    continue;
+                }
+                let shape = &model.links()[link].shapes[placed.shape].shape;
+                let projection = shape.project_point(&placed.pose, q, true);
+                let d = if projection.is_inside {
+                    0.0
+                } else {
+                    (projection.point - q).length()
+                };
+                if d <= horizon && (d as f64) < out.per_link[link] {
+                    out.per_link[link] = d as f64;
+                    if (d as f64) < out.min_distance {
+                        out.min_distance = d as f64;
+                        out.closest = Some(ClosestPair {
+                            link,
+                            on_link: from_parry_point(projection.point),
+                            obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                            point_index,
+                        });
+                    }
+                }
+            }
+        }
+        candidate
     }
 
     /// Robot links against `points` (world frame). Writes into `out`.
@@ -204,48 +267,16 @@ impl PointDetector {
         out.closest = None;
         out.verdict = Verdict::Clear;
         out.candidates = 0;
-        let horizon = self.params.horizon as f32;
-        for (point_index, p) in points.iter().enumerate() {
-            let q = array_to_parry(*p);
-            // Cheap reject: the whole robot's reach.
-            if !self.robot_reach.contains_local_point(q) {
-                continue;
+        // A sparse first pass finds near points early, so that the full pass can skip most
+        // links and shapes by their bounds alone. The answer is the same exact minimum.
+        const STRIDE: usize = 16;
+        if points.len() > 4 * STRIDE {
+            for point_index in (0..points.len()).step_by(STRIDE) {
+                self.visit(model, points, point_index, out);
             }
-            let mut candidate = false;
-            for bounds in &self.bounds {
-                if !bounds.reach.contains_local_point(q) {
-                    continue;
-                }
-                candidate = true;
-                for placed in &self.shapes[bounds.shapes.clone()] {
-                    let link = placed.link;
-                    // A lower bound first: the distance to the shape's AABB.
-                    let best = out.per_link[link].min(horizon as f64) as f32;
-                    if placed.aabb.distance_to_local_point(q, true) > best {
-                        continue;
-                    }
-                    let shape = &model.links()[link].shapes[placed.shape].shape;
-                    let projection = shape.project_point(&placed.pose, q, true);
-                    let d = if projection.is_inside {
-                        0.0
-                    } else {
-                        (projection.point - q).length()
-                    };
-                    if d <= horizon && (d as f64) < out.per_link[link] {
-                        out.per_link[link] = d as f64;
-                        if (d as f64) < out.min_distance {
-                            out.min_distance = d as f64;
-                            out.closest = Some(ClosestPair {
-                                link,
-                                on_link: from_parry_point(projection.point),
-                                obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
-                                point_index,
-                            });
-                        }
-                    }
-                }
-            }
-            out.candidates += candidate as usize;
+        }
+        for point_index in 0..points.len() {
+            out.candidates += self.visit(model, points, point_index, out) as usize;
         }
         out.verdict = if out.min_distance <= 0.0 {
             Verdict::Collision

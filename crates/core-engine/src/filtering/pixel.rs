@@ -287,6 +287,32 @@ impl PixelBackground {
         false
     }
 
+    /// Image-space pass for a frame of this camera: writes the row-major index of every pixel
+    /// whose depth lies in `[lo, hi]` (the camera's valid range) and is not static into
+    /// `dynamic` (cleared first, capacity kept); returns the number of valid pixels. Runs
+    /// before back-projection, so only the dynamic pixels ever become points.
+    pub fn dynamic_pixels(
+        &self,
+        depth: &[f32],
+        lo: f32,
+        hi: f32,
+        dynamic: &mut Vec<u32>,
+    ) -> Result<usize> {
+        self.check_frame(depth)?;
+        dynamic.clear();
+        let mut valid = 0;
+        for (i, &d) in depth.iter().enumerate() {
+            // Also false for NaN.
+            if d >= lo && d <= hi {
+                valid += 1;
+                if !self.is_static_depth(i as u32, d) {
+                    dynamic.push(i as u32);
+                }
+            }
+        }
+        Ok(valid)
+    }
+
     /// The depth value that put world point `p` at `pixel` (`(p - origin) . ray / |ray|^2`:
     /// radial or planar, whichever the camera gives); NaN for a pixel outside the image.
     #[inline]

@@ -80,6 +80,9 @@ pub struct FrameReport {
     pub after_robot_filter: usize,
     /// Points left after the static filter.
     pub after_static_filter: usize,
+    /// Whether the static filter ran first (the per-pixel method runs on the depth image
+    /// before back-projection); the two counts above then come in that order.
+    pub static_first: bool,
     /// Points left after dropping noise clusters: the obstacle points.
     pub obstacle_points: usize,
     /// Obstacle clusters.
@@ -114,6 +117,7 @@ pub struct Pipeline {
     after_robot: PointCloud,
     after_static: PointCloud,
     obstacles: PointCloud,
+    dynamic_pixels: Vec<u32>,
     last: Detection,
 }
 
@@ -136,6 +140,7 @@ impl Pipeline {
             after_robot: PointCloud::default(),
             after_static: PointCloud::default(),
             obstacles: PointCloud::default(),
+            dynamic_pixels: Vec::new(),
             last: Detection::default(),
         };
         let zero = this.joints.clone();
@@ -267,22 +272,57 @@ impl Pipeline {
         }
         let mut times = StageTimes::default();
 
-        let t = Instant::now();
-        let stats = slot.projector.project(depth, &mut self.generated)?;
-        times.generate = t.elapsed().as_secs_f64();
+        let (points_generated, after_robot, after_static, static_first);
+        let pixel_method = slot.static_filter.method() == StaticMethod::Pixel;
+        if let Some(background) = slot
+            .static_filter
+            .pixel_background()
+            .filter(|_| pixel_method)
+        {
+            // The per-pixel method needs no 3D: run it on the depth image first, so only the
+            // few dynamic pixels are back-projected and checked against the robot.
+            static_first = true;
+            let t = Instant::now();
+            let (lo, hi) = slot.projector.valid_interval();
+            points_generated =
+                background.dynamic_pixels(depth, lo, hi, &mut self.dynamic_pixels)?;
+            times.static_filter = t.elapsed().as_secs_f64();
 
-        let t = Instant::now();
-        self.robot_filter.filter(
-            &self.generated,
-            slot.projector.origin(),
-            &mut self.after_robot,
-        );
-        times.robot_filter = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            slot.projector
+                .project_pixels(depth, &self.dynamic_pixels, &mut self.after_robot)?;
+            times.generate = t.elapsed().as_secs_f64();
+            after_static = self.after_robot.len();
 
-        let t = Instant::now();
-        slot.static_filter
-            .filter_frame(depth, &self.after_robot, &mut self.after_static)?;
-        times.static_filter = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            self.robot_filter.filter(
+                &self.after_robot,
+                slot.projector.origin(),
+                &mut self.after_static,
+            );
+            times.robot_filter = t.elapsed().as_secs_f64();
+            after_robot = self.after_static.len();
+        } else {
+            static_first = false;
+            let t = Instant::now();
+            points_generated = slot.projector.project(depth, &mut self.generated)?.valid;
+            times.generate = t.elapsed().as_secs_f64();
+
+            let t = Instant::now();
+            self.robot_filter.filter(
+                &self.generated,
+                slot.projector.origin(),
+                &mut self.after_robot,
+            );
+            times.robot_filter = t.elapsed().as_secs_f64();
+            after_robot = self.after_robot.len();
+
+            let t = Instant::now();
+            slot.static_filter
+                .filter_frame(depth, &self.after_robot, &mut self.after_static)?;
+            times.static_filter = t.elapsed().as_secs_f64();
+            after_static = self.after_static.len();
+        }
 
         let t = Instant::now();
         self.clusters
@@ -295,9 +335,10 @@ impl Pipeline {
         times.detect = t.elapsed().as_secs_f64();
 
         Ok(FrameReport {
-            points_generated: stats.valid,
-            after_robot_filter: self.after_robot.len(),
-            after_static_filter: self.after_static.len(),
+            points_generated,
+            after_robot_filter: after_robot,
+            after_static_filter: after_static,
+            static_first,
             obstacle_points: self.obstacles.len(),
             clusters: self.clusters.clusters().len(),
             detection: self.last.clone(),
@@ -316,7 +357,9 @@ impl Pipeline {
     }
 
     /// The points of each stage of the last frame: generated, after the robot filter, after
-    /// the static filter.
+    /// the static filter. With the per-pixel method the static filter runs first on the depth
+    /// image and only dynamic pixels are back-projected: the first cloud is then not updated,
+    /// the second holds the dynamic points and the third the points after both filters.
     pub fn stage_clouds(&self) -> [&PointCloud; 3] {
         [&self.generated, &self.after_robot, &self.after_static]
     }

@@ -81,9 +81,16 @@ fn an_empty_cell_is_clear_and_an_intruder_is_found_with_every_method() {
                 "{method}"
             );
         }
-        assert!(report.points_generated >= report.after_robot_filter);
-        assert!(report.after_robot_filter >= report.after_static_filter);
-        assert!(report.after_static_filter >= report.obstacle_points);
+        // Each stage only removes points, in the order the stages ran.
+        let (first, second) = if report.static_first {
+            (report.after_static_filter, report.after_robot_filter)
+        } else {
+            (report.after_robot_filter, report.after_static_filter)
+        };
+        assert_eq!(report.static_first, method == StaticMethod::Pixel);
+        assert!(
+            report.points_generated >= first && first >= second && second >= report.obstacle_points
+        );
     }
 }
 

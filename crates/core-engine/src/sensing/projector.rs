@@ -217,8 +217,34 @@ impl DepthProjector {
         })
     }
 
+    /// Back-projects only the listed pixels (row-major indices whose depths are valid, for
+    /// example the dynamic pixels of an image-space filter) into `out`, in the given order.
+    pub fn project_pixels(
+        &self,
+        depth: &[f32],
+        pixels: &[u32],
+        out: &mut PointCloud,
+    ) -> Result<()> {
+        self.check_len(depth.len())?;
+        let [ox, oy, oz] = self.origin;
+        let n = depth.len();
+        out.assign_filtered(pixels.iter().map(|&pixel| {
+            let i = pixel as usize;
+            if i >= n {
+                return ([f32::NAN; 3], pixel, false);
+            }
+            let (d, ray) = (depth[i], self.rays[i]);
+            (
+                [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]],
+                pixel,
+                true,
+            )
+        }));
+        Ok(())
+    }
+
     /// The depths that give a point: `[lo, hi]` with `lo > 0` and `hi` finite.
-    fn valid_interval(&self) -> (f32, f32) {
+    pub fn valid_interval(&self) -> (f32, f32) {
         let (min, max) = self.model.range();
         (
             (min as f32).max(f32::MIN_POSITIVE),
