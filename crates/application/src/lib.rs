@@ -10,9 +10,18 @@
 //! | [`flow`] | object flows: waypoints at a speed or with times, once or looped |
 //! | [`events`] | the event log (JSON lines) and the run summary |
 //! | [`error`] | [`AppError`], the crate's one error type |
+//! | [`control`] | the reactive controller: state machine, speed and separation monitoring, tracking, look-ahead, watchdog |
 //!
-//! Coming with later work: the reactive state machine (slow, stop, replan, resume) and the Rust
-//! orchestration API that hosts and the simulator both drive.
+//! The state machine's diagram is in [`control::state`]; its one transition table is
+//! [`control::state::transition`]. A host drives [`control::Controller`] with joint states and
+//! frames; with `SimOptions::react` the simulator drives the same controller: per captured
+//! frame it runs the perception pipeline for that camera (static baselines are rendered once at
+//! the start with the robot and every obstacle hidden, three noisy frames per camera), then
+//! ticks the controller each step, and the robot follows the commanded speed scale through
+//! [`trajectory::Executor`] (a stop is a deceleration ramp within the stopping model). The
+//! processing latency in the reaction time is a modelled constant (`safety.processing_latency`),
+//! so the event log stays deterministic; measured pipeline times are kept apart
+//! ([`control::Controller::timing`]) and never logged.
 //!
 //! Trust: this layer trusts `reflex-core` for geometry, kinematics and perception (the virtual
 //! camera, parry3d queries) and checks everything a scenario file says before handing it on.

@@ -435,7 +435,7 @@ impl Simulation {
                     edge_dropout,
                 }),
             };
-            let model_for_controller = model.clone();
+            let model_for_controller = model;
             let renderer = RayCastCamera::new(model, pose, noise)
                 .map_err(|e| invalid(format!("{at}.noise"), e.to_string()))?;
             let rate = match options.max_camera_rate_hz {
@@ -1119,7 +1119,7 @@ impl ControlLoop {
             scene.set_visible(o.scene_id, false);
         }
         for (i, c) in cameras.iter_mut().enumerate() {
-            controller.add_camera(c.model.clone(), c.pose, c.rate)?;
+            controller.add_camera(c.model, c.pose, c.rate)?;
             let mut frames = Vec::new();
             for k in 0..3u64 {
                 let mut frame = DepthFrame::new(&c.model);
