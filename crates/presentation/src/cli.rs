@@ -25,6 +25,47 @@ pub enum Command {
     /// Measure the pipeline on the synthetic bin-picking cell against the report's O(N x M)
     /// baseline filter.
     Bench(BenchArgs),
+    /// Plan a collision-free, timed path for a scenario's robot in the scene at a time.
+    Plan(PlanArgs),
+}
+
+/// Which obstacles `reflex plan` avoids.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlanObstacles {
+    /// The obstacles' exact shapes.
+    Shapes,
+    /// The points the scenario's cameras see of them.
+    Points,
+    /// Both.
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Start: comma-separated joint values (radians or metres), `home` (the task's first
+    /// waypoint, else the start joints) or a task waypoint's name.
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: String,
+    /// Goal: joint values, `home` or a task waypoint's name.
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: String,
+    /// Scene time, seconds (the simulation runs to it).
+    #[arg(long, default_value_t = 0.0)]
+    pub time: f64,
+    /// Seed of the planner.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Time budget of the query, milliseconds.
+    #[arg(long = "budget-ms", default_value_t = 1000.0)]
+    pub budget_ms: f64,
+    /// Obstacles as shapes, as camera points, or both.
+    #[arg(long, value_enum, default_value_t = PlanObstacles::Both)]
+    pub obstacles: PlanObstacles,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

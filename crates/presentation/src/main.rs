@@ -23,6 +23,7 @@ fn main() {
         cli::Command::Render(args) => commands::render::run(&args),
         cli::Command::Process(args) => commands::process::run(&args),
         cli::Command::Bench(args) => commands::bench::run(&args),
+        cli::Command::Plan(args) => commands::plan::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

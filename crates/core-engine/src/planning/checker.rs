@@ -369,15 +369,10 @@ impl Checker {
                 }
             })
             .collect();
-        // Links that never move meet the scene the same way in every configuration: test
-        // them once here (at the base pose; any joint vector gives the same poses for them),
-        // exactly, with the padding.
+        // Links that never move (the base) are not tested against the scene: they meet it
+        // the same way in every configuration, usually because the robot stands on it, and
+        // no path can change that.
         self.static_contact = None;
-        let zero = vec![0.0; self.model.dof()];
-        if self.update(&zero) {
-            self.ensure_poses();
-            self.static_contact = self.scene_contact(true, true);
-        }
     }
 
     /// Replaces the obstacle points (building the grid).

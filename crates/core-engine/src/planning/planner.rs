@@ -236,15 +236,16 @@ impl Planner {
         self.checker.checks = 0;
         self.checker.set_point_relief(0.0);
         let mut relief = 0.0f32;
-        if !self.checker.valid(from) && self.config.start_tolerance {
-            if self.checker.valid_exact_raw_points(from) {
-                let d = self.checker.point_penetration(from) + 1e-4;
-                self.checker.set_point_relief(d);
-                if self.checker.valid(from) {
-                    relief = d;
-                }
-                self.checker.set_point_relief(0.0);
+        if !self.checker.valid(from)
+            && self.config.start_tolerance
+            && self.checker.valid_exact_raw_points(from)
+        {
+            let d = self.checker.point_penetration(from) + 1e-4;
+            self.checker.set_point_relief(d);
+            if self.checker.valid(from) {
+                relief = d;
             }
+            self.checker.set_point_relief(0.0);
         }
         if relief == 0.0 && !self.checker.valid(from) {
             let detail = self

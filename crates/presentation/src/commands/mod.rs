@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod depth_image;
 pub mod inspect;
+pub mod plan;
 pub mod plot;
 pub mod process;
 pub mod render;
