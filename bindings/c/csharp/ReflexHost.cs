@@ -45,6 +45,21 @@ static class Native
         public double seconds;
     }
 
+    [StructLayout(LayoutKind.Sequential)]
+    public struct SessionStatus
+    {
+        public double time;
+        public ulong step;
+        public int state;
+        public double min_distance;
+        public double true_min_distance;
+        public ulong contacts;
+        [MarshalAs(UnmanagedType.I1)] public bool done;
+    }
+
+    [DllImport(Lib)] public static extern int reflex_session_open(string path, out IntPtr session);
+    [DllImport(Lib)] public static extern int reflex_session_step(IntPtr session, out SessionStatus status);
+    [DllImport(Lib)] public static extern void reflex_session_free(IntPtr session);
     [DllImport(Lib)] public static extern IntPtr reflex_version();
     [DllImport(Lib)] public static extern uint reflex_abi_version();
     [DllImport(Lib)] public static extern UIntPtr reflex_last_error(byte[] buf, UIntPtr len);
@@ -127,6 +142,21 @@ static class Program
             // A bad call: an unknown camera is a status and a message, not a crash.
             Check(Native.reflex_engine_process_frame(engine, 9, depth, (UIntPtr)depth.Length, out report) == 7, "unknown camera status");
             Check(Native.LastError().Contains("camera id 9"), "message");
+
+            // A scenario through a session: a second of the quiet cell.
+            IntPtr session;
+            Check(Native.reflex_session_open(root + "/scenarios/quiet_cell.ron", out session) == 0, "session_open");
+            try
+            {
+                Native.SessionStatus st = new Native.SessionStatus();
+                for (int i = 0; i < 100; i++) Check(Native.reflex_session_step(session, out st) == 0, "session_step");
+                Console.WriteLine("session: t = " + st.time.ToString("F2") + " s, step " + st.step + ", state " + st.state + ", contacts " + st.contacts);
+                Check(st.step == 100 && Math.Abs(st.time - 1.0) < 1e-9 && st.contacts == 0 && !st.done, "session status");
+            }
+            finally
+            {
+                Native.reflex_session_free(session);
+            }
         }
         catch (Exception e)
         {

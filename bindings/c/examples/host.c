@@ -3,7 +3,9 @@
  *
  *   host --urdf FILE --camera W,H,FOV_DEG,radial|planar --pose M00,...,M33
  *        --baseline FILE.f32 --frame FILE.f32 [--frame ...]
- *   host --self-test URDF        (writes its own frames to a temporary folder, then runs them)
+ *   host --self-test URDF [SCENARIO]
+ *        (writes its own frames to a temporary folder and runs them; then runs the scenario,
+ *         if given, through a session to its end)
  *
  * Depth files are raw little-endian float32 metres, row-major (what `reflex render --raw`
  * writes). Build against an installed Reflex:
@@ -133,6 +135,29 @@ static reflex_camera self_test_camera(void) {
   return c;
 }
 
+/* Runs a scenario file through a session to its end and prints where it stands. */
+static int run_session(const char *scenario) {
+  reflex_session *session = NULL;
+  reflex_status s = reflex_session_open(scenario, &session);
+  if (s != REFLEX_STATUS_OK) return fail("opening the scenario", s);
+  reflex_session_status st;
+  int stops = 0, last_state = -1;
+  do {
+    if ((s = reflex_session_step(session, &st)) != REFLEX_STATUS_OK) {
+      reflex_session_free(session);
+      return fail("stepping the scenario", s);
+    }
+    if ((int)st.state != last_state && st.state == REFLEX_STATE_STOPPING) stops++;
+    last_state = (int)st.state;
+  } while (!st.done);
+  printf("%s: %.2f s in %llu steps, final state %d, %d stop(s), %llu contact step(s), "
+         "closest true distance now %.3f m\n",
+         scenario, st.time, (unsigned long long)st.step, (int)st.state, stops, (unsigned long long)st.contacts,
+         st.true_min_distance);
+  reflex_session_free(session);
+  return 0;
+}
+
 static int self_test(const char *urdf) {
   reflex_camera c = self_test_camera();
   size_t n = (size_t)c.width * c.height;
@@ -173,7 +198,11 @@ int main(int argc, char **argv) {
     fprintf(stderr, "host: built for ABI %d, library has %u\n", REFLEX_ABI_VERSION, reflex_abi_version());
     return 1;
   }
-  if (argc == 3 && strcmp(argv[1], "--self-test") == 0) return self_test(argv[2]);
+  if ((argc == 3 || argc == 4) && strcmp(argv[1], "--self-test") == 0) {
+    int rc = self_test(argv[2]);
+    if (rc == 0 && argc == 4) rc = run_session(argv[3]);
+    return rc;
+  }
 
   const char *urdf = NULL, *baseline = NULL, *frames[64];
   int nframes = 0;
@@ -206,7 +235,7 @@ int main(int argc, char **argv) {
   }
   if (urdf == NULL || baseline == NULL || nframes == 0 || !have_camera || !have_pose) {
     fprintf(stderr, "usage: host --urdf FILE --camera W,H,FOV_DEG,radial|planar --pose M00,...,M33 "
-                    "--baseline FILE.f32 --frame FILE.f32 [--frame ...]\n       host --self-test URDF\n");
+                    "--baseline FILE.f32 --frame FILE.f32 [--frame ...]\n       host --self-test URDF [SCENARIO]\n");
     return 2;
   }
   int near = 0;

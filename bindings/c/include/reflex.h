@@ -109,6 +109,57 @@ typedef enum reflex_detection {
 } reflex_detection;
 
 /**
+ * The controller's state.
+ */
+typedef enum reflex_state {
+  /**
+   * Not started: inputs not ready yet.
+   */
+  REFLEX_STATE_IDLE = 0,
+  /**
+   * Following the path at full speed.
+   */
+  REFLEX_STATE_EXECUTING = 1,
+  /**
+   * Following the path at a reduced speed.
+   */
+  REFLEX_STATE_SLOWED = 2,
+  /**
+   * Decelerating to a stop.
+   */
+  REFLEX_STATE_STOPPING = 3,
+  /**
+   * Stopped, waiting for the path ahead to clear.
+   */
+  REFLEX_STATE_STOPPED = 4,
+  /**
+   * Asking the planner for a way on.
+   */
+  REFLEX_STATE_REPLANNING = 5,
+  /**
+   * Blocked: no path yet; retried when clear.
+   */
+  REFLEX_STATE_WAITING = 6,
+  /**
+   * Accelerating back onto the path.
+   */
+  REFLEX_STATE_RESUMING = 7,
+  /**
+   * The task is done.
+   */
+  REFLEX_STATE_COMPLETED = 8,
+  /**
+   * An input went bad (camera stale, frames frozen or garbage, joints missing): protective
+   * stop until the inputs recover.
+   */
+  REFLEX_STATE_FAULT = 9,
+  /**
+   * The scenario runs without a controller.
+   */
+  REFLEX_STATE_UNCONTROLLED = 10,
+} reflex_state;
+
+/**
  * The static-environment filter method.
  */
 typedef enum reflex_static_method {
@@ -172,6 +223,11 @@ typedef struct reflex_engine reflex_engine;
  * with `reflex_path_free`.
  */
 typedef struct reflex_path reflex_path;
+
+/**
+ * A running scenario. Opaque; create with `reflex_session_open`.
+ */
+typedef struct reflex_session reflex_session;
 
 /**
  * Parameters of a new engine. Fill with `reflex_engine_config_default`, then set `urdf_path`.
@@ -305,6 +361,42 @@ typedef struct reflex_report {
    */
   double seconds;
 } reflex_report;
+
+/**
+ * Where a session stands after a step.
+ */
+typedef struct reflex_session_status {
+  /**
+   * Simulated time, seconds.
+   */
+  double time;
+  /**
+   * Steps taken.
+   */
+  uint64_t step;
+  /**
+   * The controller's state.
+   */
+  enum reflex_state state;
+  /**
+   * Smallest distance between the robot and an obstacle as the cameras measured it,
+   * metres; INFINITY when no obstacle is seen.
+   */
+  double min_distance;
+  /**
+   * Smallest true distance between the robot and an obstacle (simulator ground truth,
+   * never seen by the controller), metres; INFINITY when no obstacle is present.
+   */
+  double true_min_distance;
+  /**
+   * Ground-truth contacts so far (steps in contact).
+   */
+  uint64_t contacts;
+  /**
+   * Whether the scenario has reached its end.
+   */
+  bool done;
+} reflex_session_status;
 
 #ifdef __cplusplus
 extern "C" {
@@ -517,6 +609,36 @@ enum reflex_status reflex_path_sample(const struct reflex_path *path,
  * `path` must be NULL or a path from `reflex_engine_plan` not freed before.
  */
 void reflex_path_free(struct reflex_path *path);
+
+/**
+ * Opens a scenario file (RON, as in `scenarios/`) at time 0, with the reactive controller
+ * driving the robot (as `reflex run`). On success `*out` holds a new
+ * session to free with `reflex_session_free`; on failure `*out` is NULL and the message
+ * gives the file, line, column and field.
+ *
+ * # Safety
+ * `scenario_path` must be NULL or a NUL-terminated string; `out` NULL or writable.
+ */
+enum reflex_status reflex_session_open(const char *scenario_path, struct reflex_session **out);
+
+/**
+ * Advances the session by one time step (obstacles move, the robot moves, cameras capture
+ * at their rates, the controller decides) and fills `*out`. Stepping a finished session is
+ * allowed and changes nothing.
+ *
+ * # Safety
+ * `session` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_session_step(struct reflex_session *session,
+                                       struct reflex_session_status *out);
+
+/**
+ * Frees a session. NULL is accepted and ignored.
+ *
+ * # Safety
+ * `session` must be NULL or a session from `reflex_session_open` not freed before.
+ */
+void reflex_session_free(struct reflex_session *session);
 
 #ifdef __cplusplus
 }  // extern "C"

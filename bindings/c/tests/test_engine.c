@@ -204,6 +204,43 @@ static void test_planning(reflex_engine *engine) {
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, outside, 6, 1.0, &path));
 }
 
+static void test_sessions(void) {
+  char path[1024];
+  reflex_session *session = (reflex_session *)0x1;
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_session_open(NULL, &session));
+  CHECK(session == NULL);
+  EXPECT_STATUS(REFLEX_STATUS_IO, reflex_session_open("/no/such/scenario.ron", &session));
+  CHECK(last_error_contains("/no/such/scenario.ron"));
+  FILE *bad = fopen("/tmp/reflex-bad-scenario.ron", "w");
+  CHECK(bad != NULL);
+  if (bad != NULL) {
+    fputs("(\n  name: \"x\",\n  robto: 1,\n)\n", bad);
+    fclose(bad);
+    EXPECT_STATUS(REFLEX_STATUS_SCENARIO, reflex_session_open("/tmp/reflex-bad-scenario.ron", &session));
+    CHECK(last_error_contains("reflex-bad-scenario.ron:"));
+    remove("/tmp/reflex-bad-scenario.ron");
+  }
+
+  snprintf(path, sizeof path, "%s/scenarios/quiet_cell.ron", root_dir());
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_session_open(path, &session));
+  if (session == NULL) return;
+  reflex_session_status status;
+  double last = -1.0;
+  for (int i = 0; i < 30; i++) {
+    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_session_step(session, &status));
+    CHECK(status.time > last);
+    last = status.time;
+    CHECK(status.step == (uint64_t)(i + 1));
+    CHECK(status.state <= REFLEX_STATE_UNCONTROLLED);
+    CHECK(status.contacts == 0);
+    CHECK(!status.done);
+  }
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_session_step(session, NULL));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_session_step(NULL, &status));
+  reflex_session_free(session);
+  reflex_session_free(NULL);
+}
+
 static void test_panic_poisons_the_engine(void) {
   reflex_engine *engine = new_engine();
   CHECK(engine != NULL);
@@ -228,6 +265,7 @@ int main(void) {
     test_planning(engine);
     reflex_engine_free(engine);
   }
+  test_sessions();
   test_panic_poisons_the_engine();
   if (failures) {
     fprintf(stderr, "test_engine: %d check(s) failed\n", failures);

@@ -23,6 +23,7 @@ mod status;
 
 pub mod engine;
 pub mod path;
+pub mod session;
 
 pub use status::reflex_status;
 
