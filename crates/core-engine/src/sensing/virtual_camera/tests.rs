@@ -333,7 +333,6 @@ fn bad_inputs_are_refused() {
 
 #[test]
 fn analytic_cylinders_agree_with_parry() {
-    use parry3d::query::RayCast;
     use parry3d::shape::Cylinder;
     let cam = model(DepthKind::Radial);
     let shape = SharedShape::new(Cylinder::new(0.25, 0.12));
@@ -373,7 +372,7 @@ fn analytic_cylinders_agree_with_parry() {
                     "pixel {i}: exact {exact}, analytic {d}"
                 );
             }
-            (None, d) if d == 0.0 => {}
+            (None, 0.0) => {}
             _ => disagree += 1, // grazing rays at the silhouette
         }
     }
