@@ -136,6 +136,9 @@ pub struct BenchArgs {
     /// Only the Kinect v2 resolution (512 x 424), not 1280 x 720 as well.
     #[arg(long)]
     pub quick: bool,
+    /// Measure the planner instead, on a problem set built from the shipped scenarios.
+    #[arg(long)]
+    pub planning: bool,
 }
 
 #[derive(Debug, Args)]

@@ -253,3 +253,18 @@ fn bench_prints_every_stage_and_the_reference() {
             > reference["sample_ms"].as_f64().unwrap()
     );
 }
+
+#[test]
+fn planning_bench_reports_success_times_and_checks() {
+    let out = reflex(&["bench", "--planning", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "obstacles as shapes and as points");
+    for row in rows {
+        assert!(row["problems"].as_u64().unwrap() > 10);
+        assert!(row["success_rate"].as_f64().unwrap() > 0.9, "{row}");
+        assert!(row["median_ms"].as_f64().unwrap() > 0.0);
+    }
+    assert!(v["random_configuration_checks_per_second"].as_f64().unwrap() > 1000.0);
+}

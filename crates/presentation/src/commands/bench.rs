@@ -39,6 +39,9 @@ struct Reference {
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    if args.planning {
+        return crate::commands::bench_planning::run(args);
+    }
     if args.frames == 0 {
         return Err(CliError::Input("--frames must be at least 1".into()));
     }

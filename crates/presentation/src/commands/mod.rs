@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod bench_planning;
 pub mod depth_image;
 pub mod inspect;
 pub mod plan;

@@ -49,6 +49,23 @@ pub fn scene_at(
     while sim.time() + 1e-9 < time && !sim.is_finished() {
         sim.step()?;
     }
+    let (scene, obstacle_shapes, points) = collect_scene(&sim)?;
+    let clearance = sim.scenario().safety.clearance;
+    Ok(PlanScene {
+        sim,
+        scene,
+        obstacle_shapes,
+        points,
+        clearance,
+    })
+}
+
+/// The scene of a running simulation as the planner sees it: static shapes, the visible
+/// obstacles' shapes, and the points the cameras' last frames see of the obstacles.
+#[allow(clippy::type_complexity)]
+pub fn collect_scene(
+    sim: &Simulation,
+) -> Result<(Vec<SceneShape>, Vec<SceneShape>, Vec<[f32; 3]>), CliError> {
     let labels = sim.labels().to_vec();
     let kind_of = |id: u16| {
         labels
@@ -57,7 +74,7 @@ pub fn scene_at(
             .map(|l| (l.kind, l.name.clone()))
     };
     let render = sim.render_scene();
-    let scene = render
+    let scene: Vec<SceneShape> = render
         .statics()
         .iter()
         .filter(|b| b.visible)
@@ -69,7 +86,7 @@ pub fn scene_at(
             shape: b.shape.clone(),
         })
         .collect();
-    let obstacle_shapes = render
+    let obstacle_shapes: Vec<SceneShape> = render
         .dynamics()
         .iter()
         .filter(|b| b.visible && matches!(kind_of(b.label), Some((LabelKind::Obstacle, _))))
@@ -94,14 +111,7 @@ pub fn scene_at(
             }
         }
     }
-    let clearance = sim.scenario().safety.clearance;
-    Ok(PlanScene {
-        sim,
-        scene,
-        obstacle_shapes,
-        points,
-        clearance,
-    })
+    Ok((scene, obstacle_shapes, points))
 }
 
 /// `q` (comma-separated values), `home`, or a task waypoint's name.

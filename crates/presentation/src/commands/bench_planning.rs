@@ -1,0 +1,226 @@
+//! `reflex bench --planning`: the planner on problems built from the shipped scenarios.
+//!
+//! For each scenario with an intruder, the scene is taken at several times while the
+//! obstacle is in the cell (static shapes, the obstacle's shape, and the points the
+//! scenario's cameras see of it). Each pair of consecutive task waypoints is a problem, solved
+//! twice: around the obstacle as a shape, and around its camera points (the grid build from a
+//! new cloud included in the time). One core, a 50 ms budget per query.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use reflex_app::{SimOptions, Simulation};
+use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
+use serde_json::json;
+
+use crate::cli::BenchArgs;
+use crate::commands::plan::{collect_scene, resolve_joints};
+use crate::error::CliError;
+
+const SCENARIOS: [&str; 3] = ["bin_picking", "two_cameras", "drone_flyover"];
+const BUDGET: Duration = Duration::from_millis(50);
+const CHECK_SAMPLES: usize = 2000;
+
+#[derive(Default)]
+struct Results {
+    /// Problems whose start or goal is itself in collision (no path can exist): not counted.
+    infeasible: usize,
+    attempts: usize,
+    successes: usize,
+    times: Vec<f64>,
+    lengths: Vec<f64>,
+    checks: u64,
+    check_time: f64,
+}
+
+impl Results {
+    fn record(
+        &mut self,
+        outcome: reflex_core::Result<reflex_core::planning::PlannedPath>,
+        seconds: f64,
+    ) {
+        match outcome {
+            Err(reflex_core::CoreError::ConfigurationInCollision { .. }) => self.infeasible += 1,
+            Err(_) => self.attempts += 1,
+            Ok(path) => {
+                self.attempts += 1;
+                self.successes += 1;
+                self.times.push(seconds);
+                self.lengths.push(path.stats.length);
+                self.checks += path.stats.planning_checks + path.stats.validation_checks;
+                self.check_time += path.stats.total_time;
+            }
+        }
+    }
+}
+
+fn percentile(values: &[f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let root = Path::new("scenarios");
+    if !root.is_dir() {
+        return Err(CliError::Input(
+            "reflex bench --planning reads scenarios/ from the current folder: run it from the repository root".into(),
+        ));
+    }
+    let mut shapes = Results::default();
+    let mut points = Results::default();
+    let mut checks_per_second = Vec::new();
+    let mut problems = 0;
+    for name in SCENARIOS {
+        let path = root.join(format!("{name}.ron"));
+        let mut sim = Simulation::open_with(&path, &SimOptions::default())?;
+        let waypoints: Vec<String> = sim
+            .scenario()
+            .task
+            .waypoints
+            .iter()
+            .map(|w| w.name.clone())
+            .collect();
+        let dt = sim.scenario().simulation.time_step;
+        let end = sim.total_steps() as f64 * dt;
+        let config = PlannerConfig {
+            checker: CheckerConfig {
+                base: *sim.robot_base(),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut planner = Planner::new(sim.robot().clone(), config)?;
+        let mut next_snapshot = 0.0;
+        while !sim.is_finished() && sim.time() < end {
+            sim.step()?;
+            if sim.time() + 1e-9 < next_snapshot {
+                continue;
+            }
+            let (scene, obstacles, cloud) = collect_scene(&sim)?;
+            if obstacles.is_empty() || cloud.is_empty() {
+                next_snapshot = sim.time() + dt;
+                continue;
+            }
+            next_snapshot = sim.time() + 0.5;
+            let clearance = sim.scenario().safety.clearance as f32;
+            let queries: Vec<(Vec<f64>, Vec<f64>)> = waypoints
+                .windows(2)
+                .map(|w| {
+                    Ok((
+                        resolve_joints(&sim, &w[0], "from")?,
+                        resolve_joints(&sim, &w[1], "to")?,
+                    ))
+                })
+                .collect::<Result<_, CliError>>()?;
+            for (from, to) in &queries {
+                problems += 1;
+                // Around the obstacle's shape.
+                let mut with_shape = scene.clone();
+                with_shape.extend(obstacles.iter().cloned());
+                planner.set_scene(&with_shape);
+                planner.set_obstacle_points(&[], clearance)?;
+                let t = Instant::now();
+                let outcome = planner.plan(from, to, BUDGET);
+                let seconds = t.elapsed().as_secs_f64();
+                shapes.record(outcome, seconds);
+                // Around its camera points: a new cloud, so the grid build counts.
+                planner.set_scene(&scene);
+                let t = Instant::now();
+                planner.set_obstacle_points(&cloud, clearance)?;
+                let outcome = planner.plan(from, to, BUDGET);
+                let seconds = t.elapsed().as_secs_f64();
+                points.record(outcome, seconds);
+            }
+            // Configuration checks per second against this cloud, random configurations.
+            let (lower, upper): (Vec<f64>, Vec<f64>) = sim
+                .robot()
+                .independent_joints()
+                .map(|j| (j.limits.lower.max(-3.1), j.limits.upper.min(3.1)))
+                .unzip();
+            let mut state = 0x9e37_79b9_7f4a_7c15u64;
+            let mut next = || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let configs: Vec<Vec<f64>> = (0..CHECK_SAMPLES)
+                .map(|_| {
+                    lower
+                        .iter()
+                        .zip(&upper)
+                        .map(|(lo, hi)| lo + (hi - lo) * next())
+                        .collect()
+                })
+                .collect();
+            let t = Instant::now();
+            for q in &configs {
+                let _ = planner.is_valid(q)?;
+            }
+            checks_per_second.push(CHECK_SAMPLES as f64 / t.elapsed().as_secs_f64());
+        }
+    }
+    let ms = |s: f64| s * 1e3;
+    let row = |name: &str, r: &Results| {
+        json!({
+            "obstacles_as": name,
+            "problems": r.attempts,
+            "infeasible_skipped": r.infeasible,
+            "success_rate": r.successes as f64 / r.attempts.max(1) as f64,
+            "median_ms": ms(percentile(&r.times, 0.5)),
+            "p95_ms": ms(percentile(&r.times, 0.95)),
+            "median_length_rad": percentile(&r.lengths, 0.5),
+            "checks_per_second_while_planning": r.checks as f64 / r.check_time.max(1e-12),
+        })
+    };
+    let cps = percentile(&checks_per_second, 0.5);
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        let doc = json!({
+            "scenarios": SCENARIOS,
+            "budget_ms": ms(BUDGET.as_secs_f64()),
+            "rows": [row("shapes", &shapes), row("points", &points)],
+            "random_configuration_checks_per_second": cps,
+        });
+        writeln!(out, "{doc}")?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "reflex bench --planning: {problems} problems from {} (consecutive task waypoints, scene every 0.5 s while the obstacle is in the cell), {} ms budget, one core",
+        SCENARIOS.join(", "),
+        BUDGET.as_millis()
+    )?;
+    writeln!(out)?;
+    writeln!(
+        out,
+        "| obstacles as | success | infeasible (skipped) | median ms | p95 ms | median length rad | checks/s while planning |"
+    )?;
+    writeln!(out, "| --- | ---: | ---: | ---: | ---: | ---: | ---: |")?;
+    for (name, r) in [
+        ("shapes", &shapes),
+        ("camera points (grid build included)", &points),
+    ] {
+        writeln!(
+            out,
+            "| {name} | {}/{} | {} | {:.2} | {:.2} | {:.3} | {:.0} |",
+            r.successes,
+            r.attempts,
+            r.infeasible,
+            ms(percentile(&r.times, 0.5)),
+            ms(percentile(&r.times, 0.95)),
+            percentile(&r.lengths, 0.5),
+            r.checks as f64 / r.check_time.max(1e-12)
+        )?;
+    }
+    writeln!(
+        out,
+        "\nInfeasible: the start or goal waypoint itself lies in the obstacle's clearance at that moment.\nrandom configuration checks against the camera points: {cps:.0} per second (median over scenes)"
+    )?;
+    Ok(())
+}
