@@ -152,6 +152,8 @@ pub struct Engine {
     pub(crate) pipeline: Pipeline,
     /// Created at the first planning call.
     pub(crate) planner: Option<reflex_core::planning::Planner>,
+    /// Reused between frames: processing a frame allocates nothing.
+    report: reflex_core::pipeline::FrameReport,
 }
 
 /// An engine: one robot model and its cameras. Opaque; create with `reflex_engine_new`.
@@ -302,6 +304,7 @@ pub unsafe extern "C" fn reflex_engine_new(
                 inner: Engine {
                     pipeline,
                     planner: None,
+                    report: Default::default(),
                 },
                 poisoned: false,
             },
@@ -553,12 +556,15 @@ pub unsafe extern "C" fn reflex_engine_process_frame(
             let out = out_arg(out, "out")?;
             let camera = camera_index(e, camera)?;
             let depth = slice_arg(depth, len, "depth")?;
-            let report = e.pipeline.process(camera, depth).map_err(|err| match err {
-                CoreError::StaticFilter(m) if m.contains("no static baseline") => {
-                    FfiError::new(reflex_status::NoBaseline, m)
-                }
-                other => other.into(),
-            })?;
+            e.pipeline
+                .process_into(camera, depth, &mut e.report)
+                .map_err(|err| match err {
+                    CoreError::StaticFilter(m) if m.contains("no static baseline") => {
+                        FfiError::new(reflex_status::NoBaseline, m)
+                    }
+                    other => other.into(),
+                })?;
+            let report = &e.report;
             let d = &report.detection;
             let closest = d.closest;
             *out = reflex_report {

@@ -118,7 +118,6 @@ pub struct Pipeline {
     after_static: PointCloud,
     obstacles: PointCloud,
     dynamic_pixels: Vec<u32>,
-    last: Detection,
 }
 
 impl Pipeline {
@@ -141,7 +140,6 @@ impl Pipeline {
             after_static: PointCloud::default(),
             obstacles: PointCloud::default(),
             dynamic_pixels: Vec::new(),
-            last: Detection::default(),
         };
         let zero = this.joints.clone();
         this.set_joint_positions(&zero)?;
@@ -258,8 +256,22 @@ impl Pipeline {
         rebuild_baseline(slot, frames)
     }
 
-    /// Runs one depth frame (metres, row-major) of a camera through every stage.
+    /// Runs one depth frame (metres, row-major) of a camera through every stage. Returns a
+    /// report of its own; [`Pipeline::process_into`] reuses the caller's (no allocation).
     pub fn process(&mut self, camera: usize, depth: &[f32]) -> Result<FrameReport> {
+        let mut report = FrameReport::default();
+        self.process_into(camera, depth, &mut report)?;
+        Ok(report)
+    }
+
+    /// Like [`Pipeline::process`], writing into `out`, whose buffers are reused: the hot
+    /// path of a host that processes frame after frame allocates nothing.
+    pub fn process_into(
+        &mut self,
+        camera: usize,
+        depth: &[f32],
+        out: &mut FrameReport,
+    ) -> Result<()> {
         let count = self.cameras.len();
         let slot = self
             .cameras
@@ -331,19 +343,17 @@ impl Pipeline {
 
         let t = Instant::now();
         self.detector
-            .detect(&self.model, &self.obstacles.points, &mut self.last);
+            .detect(&self.model, &self.obstacles.points, &mut out.detection);
         times.detect = t.elapsed().as_secs_f64();
 
-        Ok(FrameReport {
-            points_generated,
-            after_robot_filter: after_robot,
-            after_static_filter: after_static,
-            static_first,
-            obstacle_points: self.obstacles.len(),
-            clusters: self.clusters.clusters().len(),
-            detection: self.last.clone(),
-            times,
-        })
+        out.points_generated = points_generated;
+        out.after_robot_filter = after_robot;
+        out.after_static_filter = after_static;
+        out.static_first = static_first;
+        out.obstacle_points = self.obstacles.len();
+        out.clusters = self.clusters.clusters().len();
+        out.times = times;
+        Ok(())
     }
 
     /// The obstacle points of the last frame (world frame, with their pixels).
