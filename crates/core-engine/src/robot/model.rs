@@ -45,6 +45,24 @@ pub struct RobotModel {
 }
 
 impl RobotModel {
+    /// A copy of the model with `shape` (in the link frame) added to link `link`, for a tool
+    /// or a carried part that the planner must keep clear too; the link's bounding box grows
+    /// to hold it. An index past the links is an error.
+    pub fn with_attached_shape(&self, link: usize, shape: CollisionShape) -> Result<RobotModel> {
+        let count = self.links.len();
+        let mut model = self.clone();
+        let Some(l) = model.links.get_mut(link) else {
+            return Err(CoreError::Parameter {
+                name: "link",
+                value: link as f64,
+                message: format!("the robot has {count} links"),
+            });
+        };
+        l.shapes.push(shape);
+        l.obb = Obb::enclosing(&l.shapes);
+        Ok(model)
+    }
+
     /// The URDF `<robot name>`.
     pub fn name(&self) -> &str {
         &self.name
