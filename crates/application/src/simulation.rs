@@ -17,6 +17,7 @@ use std::path::Path;
 use nalgebra::Translation3;
 use parry3d::shape::SharedShape;
 use reflex_core::Pose;
+use reflex_core::collision::SceneShape;
 use reflex_core::math::parry_seam::to_parry_pose;
 use reflex_core::robot::{CollisionShape, LoadOptions, MeshMode, PackageRoots, RobotModel};
 use reflex_core::sensing::virtual_camera::DynamicId;
@@ -26,7 +27,9 @@ use reflex_core::sensing::{
     Intrinsics, KinectNoise, NoiseModel, RayCastCamera, RenderScene,
 };
 
-use crate::control::{Controller, ControllerConfig, Motion, State};
+use crate::control::{
+    Controller, ControllerConfig, Motion, PlanningReplanner, ReplanConfig, State,
+};
 use crate::error::{AppError, Result};
 use crate::events::{
     CameraSummary, ControlSummary, Event, LabelInfo, LabelKind, ObstacleSummary, StopRecord,
@@ -1109,6 +1112,33 @@ impl ControlLoop {
             .as_ref()
             .map(|(l, s, n)| (l.as_str(), s.clone(), n.clone()));
         let mut controller = Controller::new(model.clone(), base, tool_ref, cfg)?;
+        // The planner behind Replanning: the static scene, the tool, the task's limits.
+        let statics: Vec<SceneShape> = scene
+            .statics()
+            .iter()
+            .filter(|b| b.visible)
+            .map(|b| SceneShape {
+                name: "static".into(),
+                pose: b.pose,
+                shape: b.shape.clone(),
+            })
+            .collect();
+        let planner_tool = tool
+            .as_ref()
+            .and_then(|(l, s, _)| model.link_index(l).map(|li| (li, s.clone())));
+        let replan_config = ReplanConfig {
+            seed,
+            velocity_scale: task.velocity_scale.clamp(1e-3, 1.0),
+            acceleration: task.acceleration,
+            ..Default::default()
+        };
+        controller.set_replanner(Box::new(PlanningReplanner::new(
+            model,
+            base,
+            planner_tool,
+            &statics,
+            replan_config,
+        )?));
 
         // Baselines: the empty cell, rendered with the robot and every obstacle hidden, three
         // noisy frames per camera (seeds apart from every frame's).
@@ -1245,16 +1275,24 @@ impl Simulation {
             *slot_t = ahead;
             c.executor.preview(ahead, q);
         }
-        let task_done = c.executor.trajectory().is_done(c.executor.path_time());
+        let task_done =
+            !c.executor.on_detour() && c.executor.trajectory().is_done(c.executor.path_time());
+        let goal = c.executor.goal();
         let command = c.controller.tick(
             t,
             Motion {
                 speed_scale: c.executor.speed_scale(),
                 preview: &c.preview,
                 task_done,
+                goal: goal.map(|g| g.0),
+                previous: goal.map(|g| g.1),
+                parked: c.executor.is_parked(),
             },
         )?;
         c.target = command.speed_scale;
+        if let Some(path) = &command.new_path {
+            c.executor.follow(&path.waypoints, path.rejoin);
+        }
         for tr in c.controller.drain_transitions() {
             c.transitions += 1;
             let camera = tr.camera.map(|k| c.camera_names[k].clone());

@@ -81,6 +81,10 @@ impl Segment {
 #[derive(Debug, Clone)]
 pub struct Trajectory {
     names: Vec<String>,
+    joints: Vec<Vec<f64>>,
+    start: Vec<f64>,
+    velocity: Vec<f64>,
+    acceleration: f64,
     lead_in: Segment,
     cycle: Vec<Segment>,
     cycle_time: f64,
@@ -117,6 +121,10 @@ impl Trajectory {
         let cycle_time = cycle.iter().map(Segment::duration).sum();
         Self {
             names,
+            joints: waypoints.iter().map(|(_, q)| q.clone()).collect(),
+            start: start.to_vec(),
+            velocity: velocity.to_vec(),
+            acceleration,
             lead_in,
             cycle,
             cycle_time,
@@ -160,6 +168,87 @@ impl Trajectory {
     /// Names of the waypoints.
     pub fn waypoint_names(&self) -> &[String] {
         &self.names
+    }
+
+    /// Joints of waypoint `k`.
+    pub fn waypoint(&self, k: usize) -> Option<&[f64]> {
+        self.joints.get(k).map(Vec::as_slice)
+    }
+
+    /// The joints the task starts from (before the lead-in).
+    pub fn start(&self) -> &[f64] {
+        &self.start
+    }
+
+    /// Total duration: lead-in plus one cycle (the end of a task that does not repeat).
+    pub fn duration(&self) -> f64 {
+        self.lead_in.duration() + self.cycle_time
+    }
+
+    /// A single pass through `path` (its first entry is where it starts) with this task's
+    /// velocity and acceleration limits and no dwell: the timing of a planned detour, so the
+    /// stopping model, built from the same limits, holds on it too. `None` for fewer than two
+    /// configurations.
+    pub fn detour(&self, path: &[Vec<f64>]) -> Option<Trajectory> {
+        if path.len() < 2 {
+            return None;
+        }
+        let wps: Vec<(String, Vec<f64>)> = path[1..]
+            .iter()
+            .map(|q| ("detour".to_string(), q.clone()))
+            .collect();
+        Some(Trajectory::new(
+            &path[0],
+            &wps,
+            &self.velocity,
+            self.acceleration,
+            0.0,
+            false,
+        ))
+    }
+
+    /// Where the task is heading at path time `tau`: the waypoint it moves to (during a dwell:
+    /// the next one), the waypoint it came from (`None` on the lead-in) and the path time of the
+    /// arrival. `None` when a task that does not repeat has ended.
+    pub fn target_at(&self, tau: f64) -> Option<TaskTarget> {
+        let tau = tau.max(0.0);
+        if tau < self.lead_in.motion {
+            return Some(TaskTarget {
+                target: 0,
+                previous: None,
+                arrival: self.lead_in.motion,
+            });
+        }
+        if self.cycle.is_empty() {
+            return None;
+        }
+        let mut base = self.lead_in.duration();
+        let after = (tau - base).max(0.0);
+        if self.repeat {
+            let laps = (after / self.cycle_time).floor();
+            base += laps * self.cycle_time;
+        } else if after >= self.cycle_time {
+            return None;
+        }
+        let tc = tau - base;
+        let n = self.cycle.len();
+        let laps = if self.repeat { 2 } else { 1 };
+        let mut start = 0.0;
+        let mut previous = 0;
+        for k in 0..n * laps {
+            let seg = &self.cycle[k % n];
+            // The motion of this segment is ahead (or under way).
+            if tc < start + seg.motion {
+                return Some(TaskTarget {
+                    target: seg.target,
+                    previous: Some(previous),
+                    arrival: base + start + seg.motion,
+                });
+            }
+            start += seg.duration();
+            previous = seg.target;
+        }
+        None
     }
 
     /// Joint vector at time `t` into `out`; returns how many waypoint arrivals happened up to
@@ -207,6 +296,27 @@ impl Trajectory {
     }
 }
 
+/// Where a task is heading ([`Trajectory::target_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskTarget {
+    /// Index of the waypoint the task moves to.
+    pub target: usize,
+    /// Index of the waypoint it came from (`None` on the lead-in: it came from the start).
+    pub previous: Option<usize>,
+    /// Path time at which the task arrives at `target`.
+    pub arrival: f64,
+}
+
+/// A planned path the executor follows instead of the task for a while.
+#[derive(Debug, Clone)]
+struct Detour {
+    trajectory: Trajectory,
+    tau: f64,
+    /// Task path time to continue from at its end (the arrival at the task's target), or
+    /// `None`: hold at its end (a retreat; a new plan takes the robot back to the task).
+    join: Option<f64>,
+}
+
 /// Executes a [`Trajectory`] with a speed scale: path time advances at `s` times real time,
 /// and `s` moves towards its target at no more than `rate` per second (the stopping model's
 /// rate), so a stop is a deceleration ramp along the path, never a jump.
@@ -216,6 +326,8 @@ pub struct Executor {
     tau: f64,
     scale: f64,
     rate: f64,
+    detour: Option<Detour>,
+    scratch: Vec<f64>,
 }
 
 impl Executor {
@@ -226,7 +338,62 @@ impl Executor {
             tau: 0.0,
             scale: 0.0,
             rate: if rate > 0.0 { rate } else { f64::INFINITY },
+            detour: None,
+            scratch: Vec::new(),
         }
+    }
+
+    /// Follows `path` (starting at the robot's joints now) from here, at the current speed
+    /// scale, timed by [`Trajectory::detour`]. With `rejoin` the task continues at the end
+    /// of the path from its current target's arrival (the path must end at that waypoint);
+    /// without, the robot holds at the path's end ([`Executor::is_parked`]) until the next
+    /// detour. Returns false (and changes nothing) for a path of fewer than two entries.
+    pub fn follow(&mut self, path: &[Vec<f64>], rejoin: bool) -> bool {
+        let Some(trajectory) = self.trajectory.detour(path) else {
+            return false;
+        };
+        let join = if rejoin {
+            self.detour
+                .as_ref()
+                .and_then(|d| d.join)
+                .or_else(|| self.trajectory.target_at(self.tau).map(|t| t.arrival))
+        } else {
+            None
+        };
+        self.detour = Some(Detour {
+            trajectory,
+            tau: 0.0,
+            join,
+        });
+        true
+    }
+
+    /// Whether the robot is on a planned detour.
+    pub fn on_detour(&self) -> bool {
+        self.detour.is_some()
+    }
+
+    /// Whether the robot holds at the end of a detour that does not rejoin the task.
+    pub fn is_parked(&self) -> bool {
+        self.detour
+            .as_ref()
+            .is_some_and(|d| d.join.is_none() && d.tau >= d.trajectory.duration())
+    }
+
+    /// The waypoint the task heads for (or will rejoin at), and the one it came from (the
+    /// task's start on the lead-in); `None` when the task has ended.
+    pub fn goal(&self) -> Option<(&[f64], &[f64])> {
+        let tau = match &self.detour {
+            Some(Detour { join: Some(j), .. }) => *j - 1e-9,
+            _ => self.tau,
+        };
+        let t = self.trajectory.target_at(tau)?;
+        let target = self.trajectory.waypoint(t.target)?;
+        let previous = match t.previous {
+            Some(k) => self.trajectory.waypoint(k)?,
+            None => self.trajectory.start(),
+        };
+        Some((target, previous))
     }
 
     /// The trajectory.
@@ -261,14 +428,46 @@ impl Executor {
             self.scale - max_step
         };
         // Exact for a linear ramp of the scale.
-        self.tau += 0.5 * (self.scale + next) * dt;
+        let step = 0.5 * (self.scale + next) * dt;
         self.scale = next;
+        if let Some(d) = &mut self.detour {
+            d.tau += step;
+            let end = d.trajectory.duration();
+            if d.tau < end || d.join.is_none() {
+                d.trajectory.sample(d.tau.min(end), out);
+                self.scratch.resize(out.len(), 0.0);
+                return self.trajectory.sample(self.tau, &mut self.scratch);
+            }
+            // The end of the detour: the task continues from the target's arrival.
+            let rest = d.tau - end;
+            self.tau = d.join.unwrap_or(self.tau) + rest;
+            self.detour = None;
+        } else {
+            self.tau += step;
+        }
         self.trajectory.sample(self.tau, out)
     }
 
-    /// Joints `ahead` seconds of path time from now, into `out`.
+    /// Joints `ahead` seconds of path time from now, into `out` (along a detour, then the
+    /// task after it rejoins).
     pub fn preview(&self, ahead: f64, out: &mut [f64]) {
-        self.trajectory.sample(self.tau + ahead.max(0.0), out);
+        let ahead = ahead.max(0.0);
+        match &self.detour {
+            Some(d) => {
+                let end = d.trajectory.duration();
+                match d.join {
+                    Some(j) if d.tau + ahead > end => {
+                        self.trajectory.sample(j + (d.tau + ahead - end), out);
+                    }
+                    _ => {
+                        d.trajectory.sample((d.tau + ahead).min(end), out);
+                    }
+                }
+            }
+            None => {
+                self.trajectory.sample(self.tau + ahead, out);
+            }
+        }
     }
 }
 

@@ -49,6 +49,17 @@ pub struct ControllerConfig {
     pub distance_cap: f64,
     /// Idle with inputs not ready for this long is a fault, seconds.
     pub start_timeout: f64,
+    /// Evasion: how far ahead a stopped robot looks for an obstacle that will reach it along
+    /// its tracked velocity, seconds (default 1.5).
+    pub evade_horizon: f64,
+    /// Evasion: obstacles slower than this are not expected to reach a standing robot, m/s
+    /// (default 0.1).
+    pub evade_min_speed: f64,
+    /// Evasion: an approaching obstacle that would come closer than this to a moving part of
+    /// the standing robot is a threat, and a retreat keeps this far from its swept path,
+    /// metres (default 0.05; below the clearance, since a retreat that cannot keep the full
+    /// clearance from an obstacle driving past still beats a contact).
+    pub evade_clearance: f64,
 }
 
 impl ControllerConfig {
@@ -72,6 +83,9 @@ impl ControllerConfig {
             control_period,
             distance_cap: 3.0,
             start_timeout: 2.0,
+            evade_horizon: 1.5,
+            evade_min_speed: 0.1,
+            evade_clearance: 0.05,
         }
     }
 
@@ -88,6 +102,16 @@ impl ControllerConfig {
         }
         if !pos(self.control_period) {
             return bad("control_period", self.control_period, "must be > 0 s");
+        }
+        if !(nonneg(self.evade_horizon)
+            && nonneg(self.evade_min_speed)
+            && nonneg(self.evade_clearance))
+        {
+            return bad(
+                "evade_horizon",
+                self.evade_horizon,
+                "evade_horizon, evade_min_speed and evade_clearance must be >= 0",
+            );
         }
         if !nonneg(self.resume_hold) {
             return bad("resume_hold", self.resume_hold, "must be >= 0 s");
@@ -136,8 +160,18 @@ pub struct Command {
     pub speed_scale: f64,
     /// Whether this is a stop (the target is 0 because of a hazard or a fault).
     pub stop: bool,
-    /// A new path (joint configurations) to follow from here, from the planner.
-    pub new_path: Option<Vec<Vec<f64>>>,
+    /// A new path to follow from here, from the planner.
+    pub new_path: Option<NewPath>,
+}
+
+/// A path from the planner for the host to follow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewPath {
+    /// Joint configurations, the robot's joints at the request first.
+    pub waypoints: Vec<Vec<f64>>,
+    /// Whether it ends at the task's target and the task continues from there (a detour);
+    /// false for a retreat, after which the robot holds and reports [`Motion::parked`].
+    pub rejoin: bool,
 }
 
 /// Where the robot will be: what the host tells the controller at each tick.
@@ -149,6 +183,12 @@ pub struct Motion<'a> {
     pub preview: &'a [(f64, Vec<f64>)],
     /// Whether the task has ended.
     pub task_done: bool,
+    /// The task waypoint the robot heads for (the planner's goal), if any.
+    pub goal: Option<&'a [f64]>,
+    /// The task waypoint the robot came from (a retreat candidate), if any.
+    pub previous: Option<&'a [f64]>,
+    /// Whether the robot holds at the end of a retreat, off the task's path.
+    pub parked: bool,
 }
 
 /// The controller's view after a tick.
@@ -218,6 +258,26 @@ pub struct ReplanRequest<'a> {
     pub obstacles: &'a [Obstacle],
     /// The obstacle points of each camera's last good frame (world frame).
     pub points: Vec<&'a [[f32; 3]]>,
+    /// Per camera and point: the index of its cluster in that camera's frame (`u32::MAX`:
+    /// none); an obstacle's `members` name these clusters.
+    pub cluster_of: Vec<&'a [u32]>,
+    /// The task waypoint to reach (the goal of a detour).
+    pub goal: Option<&'a [f64]>,
+    /// The task waypoint the robot came from (a retreat candidate).
+    pub previous: Option<&'a [f64]>,
+    /// An evasion: an obstacle keeps approaching the standing robot; plan a retreat.
+    pub evade: bool,
+    /// The controller's clearance, metres.
+    pub clearance: f64,
+    /// The evasion horizon, seconds.
+    pub evade_horizon: f64,
+    /// Distance a retreat keeps from an obstacle's swept path, metres.
+    pub evade_clearance: f64,
+    /// The robot's shapes (links and tool) at its joints now, for the retreat's checks.
+    pub robot: &'a RobotShapes,
+    /// Whether the original path ahead has been clear for the hold time (and the robot is on
+    /// it): resuming it needs no new path.
+    pub original_clear: bool,
 }
 
 /// The planner's answer.
@@ -225,8 +285,10 @@ pub struct ReplanRequest<'a> {
 pub enum Replan {
     /// Resume the original path.
     ResumeOriginal,
-    /// Follow this path (joint configurations) instead.
+    /// Follow this path (joint configurations, ending at the goal) instead.
     NewPath(Vec<Vec<f64>>),
+    /// Move away along this path and hold at its end (an evasion).
+    Retreat(Vec<Vec<f64>>),
     /// No path now: wait and ask again.
     NoPath,
 }
@@ -235,6 +297,13 @@ pub enum Replan {
 pub trait Replanner: Send {
     /// Plans from the request.
     fn replan(&mut self, request: &ReplanRequest<'_>) -> Replan;
+
+    /// Whether it plans around the obstacles (default false: it only resumes the original
+    /// path). When true, the robot replans once its surroundings are clear, even while the
+    /// original path stays blocked (see [`super::state`]).
+    fn plans_around(&self) -> bool {
+        false
+    }
 }
 
 /// The planner used until one is set: always resume the original path.
@@ -289,7 +358,15 @@ pub struct Controller {
     report: ControlReport,
     transitions: Vec<Transition>,
     timing: PipelineTiming,
-    pending_path: Option<Vec<Vec<f64>>>,
+    pending_path: Option<NewPath>,
+    /// Seconds the robot's surroundings have been clear (for a planner that plans around).
+    near_clear_for: f64,
+    /// Frames since the last planner call.
+    frames_since_plan: u64,
+    /// An evasion is under way: `Some(measured distance when it began)`.
+    evading: Option<f64>,
+    /// The next Replanning asks for a retreat.
+    evade_request: bool,
 }
 
 impl std::fmt::Debug for Controller {
@@ -350,7 +427,41 @@ impl Controller {
             transitions: Vec::new(),
             timing: PipelineTiming::default(),
             pending_path: None,
+            near_clear_for: 0.0,
+            frames_since_plan: 0,
+            evading: None,
+            evade_request: false,
         })
+    }
+
+    /// Whether an obstacle, its box moved along its tracked velocity for up to the evasion
+    /// horizon, comes within the evasion clearance of a moving part of the robot as placed now, and closer than it is
+    /// now: stopping alone would not avoid it.
+    fn threat(&self) -> bool {
+        let cfg = &self.config;
+        if cfg.evade_horizon <= 0.0 {
+            return false;
+        }
+        let step = 0.1f64;
+        let n = (cfg.evade_horizon / step).ceil() as usize;
+        for o in &self.obstacles {
+            let Some(speed) = o.speed else { continue };
+            if speed < cfg.evade_min_speed {
+                continue;
+            }
+            let now = self.robot.box_distance_moving(&o.min, &o.max).0;
+            for k in 1..=n {
+                let dt = (k as f64 * step).min(cfg.evade_horizon);
+                let shift = o.velocity * dt;
+                let min = [o.min[0] + shift.x, o.min[1] + shift.y, o.min[2] + shift.z];
+                let max = [o.max[0] + shift.x, o.max[1] + shift.y, o.max[2] + shift.z];
+                let d = self.robot.box_distance_moving(&min, &max).0;
+                if d < cfg.evade_clearance && d < now - 0.01 {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Replaces the planner (the default resumes the original path).
@@ -506,6 +617,7 @@ impl Controller {
             c.cluster_of.push(k.map_or(u32::MAX, |k| k as u32));
         }
         self.tracker.update(camera, stamp, &c.clusters);
+        self.frames_since_plan += 1;
         Ok(Ok(report))
     }
 
@@ -561,6 +673,7 @@ impl Controller {
         };
         let mut hazard: Option<Reason> = None;
         let mut path_clear = true;
+        let mut near_clear = true;
         let mut band = 1.0f64;
         let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
         let mut boxes = Vec::with_capacity(self.obstacles.len());
@@ -599,6 +712,9 @@ impl Controller {
             if d < cfg.clearance + sep_full.s_p {
                 path_clear = false;
             }
+            if d < cfg.clearance + sep_rest.s_p {
+                near_clear = false;
+            }
             band = band.min(ssm::band_scale(
                 &cfg.ssm,
                 cfg.clearance,
@@ -624,10 +740,49 @@ impl Controller {
         }
         if fault.is_some() {
             path_clear = false;
+            near_clear = false;
+        }
+        let halted = scale_now <= 1e-9;
+        // 4b. Evasion: would an obstacle reach the standing robot?
+        let threat = if halted && matches!(self.state, State::Stopped | State::Waiting) {
+            self.robot.place(&self.joints)?;
+            self.threat()
+        } else {
+            false
+        };
+        if threat {
+            near_clear = false;
         }
         self.clear_for = if path_clear { self.clear_for + dt } else { 0.0 };
-        let held = self.clear_for + 1e-9 >= cfg.resume_hold;
-        let halted = scale_now <= 1e-9;
+        self.near_clear_for = if near_clear {
+            self.near_clear_for + dt
+        } else {
+            0.0
+        };
+        let plans_around = self.replanner.plans_around();
+        let held = if plans_around && matches!(self.state, State::Stopped | State::Waiting) {
+            self.near_clear_for + 1e-9 >= cfg.resume_hold
+                && (self.state == State::Stopped || self.frames_since_plan > 0)
+        } else {
+            self.clear_for + 1e-9 >= cfg.resume_hold
+        };
+        // While a retreat is under way, stopping cannot help (the obstacle comes on): only a
+        // retreat that loses ground stops the robot.
+        if let (Some(start), Some(h)) = (self.evading, hazard)
+            && !h.is_fault()
+        {
+            let losing = nearest.is_some_and(|n| n.0 < start.min(cfg.evade_clearance) - 0.02);
+            if !losing {
+                hazard = None;
+            }
+        }
+        // Nor does slowing a retreat down.
+        if self.evading.is_some() {
+            band = 1.0;
+        }
+        if motion.parked && self.state.moves() {
+            hazard = Some(Reason::RetreatEnded);
+        }
 
         // 5. The state machine: the highest-priority input that applies.
         let state = self.state;
@@ -641,13 +796,20 @@ impl Controller {
             if held && halted {
                 step = Some((Input::Recovered, Reason::InputsRecovered));
             }
-        } else if let Some(h) = hazard.filter(|_| transition(state, Input::Hazard).is_some()) {
+        } else if let Some(h) = hazard.filter(|_| {
+            transition(state, Input::Hazard).is_some()
+                && !(plans_around && state == State::Replanning)
+        }) {
             step = Some((Input::Hazard, h));
         } else if motion.task_done && transition(state, Input::TaskDone).is_some() {
             step = Some((Input::TaskDone, Reason::TaskComplete));
         } else if state == State::Stopping && halted {
             step = Some((Input::Halted, Reason::Halted));
+        } else if threat && (state == State::Stopped || self.frames_since_plan > 0) {
+            self.evade_request = true;
+            step = Some((Input::Threatened, Reason::ObstacleApproaching));
         } else if matches!(state, State::Stopped | State::Waiting) && held {
+            self.evade_request = false;
             step = Some((Input::HoldElapsed, Reason::PathClear));
         } else if state == State::Replanning {
             let request = ReplanRequest {
@@ -655,15 +817,46 @@ impl Controller {
                 joints: &self.joints,
                 obstacles: &self.obstacles,
                 points: self.cameras.iter().map(|c| c.points.as_slice()).collect(),
+                cluster_of: self
+                    .cameras
+                    .iter()
+                    .map(|c| c.cluster_of.as_slice())
+                    .collect(),
+                goal: motion.goal,
+                previous: motion.previous,
+                evade: self.evade_request,
+                clearance: cfg.clearance,
+                evade_horizon: cfg.evade_horizon,
+                evade_clearance: cfg.evade_clearance,
+                robot: &self.robot,
+                original_clear: self.clear_for + 1e-9 >= cfg.resume_hold && !motion.parked,
             };
-            step = Some(match self.replanner.replan(&request) {
+            self.frames_since_plan = 0;
+            let answer = self.replanner.replan(&request);
+            let evade = self.evade_request;
+            self.evade_request = false;
+            step = Some(match answer {
                 Replan::ResumeOriginal => (Input::PlanFound, Reason::PlanFound),
                 Replan::NewPath(p) => {
-                    self.pending_path = Some(p);
+                    self.pending_path = Some(NewPath {
+                        waypoints: p,
+                        rejoin: true,
+                    });
+                    (Input::PlanFound, Reason::PlanFound)
+                }
+                Replan::Retreat(p) => {
+                    self.pending_path = Some(NewPath {
+                        waypoints: p,
+                        rejoin: false,
+                    });
+                    self.evading = Some(nearest.map_or(f64::INFINITY, |n| n.0));
                     (Input::PlanFound, Reason::PlanFound)
                 }
                 Replan::NoPath => (Input::NoPath, Reason::NoPath),
             });
+            if !evade {
+                self.evading = None;
+            }
         } else if state == State::Resuming && scale_now + 1e-9 >= band.min(1.0) {
             step = Some(if band < 1.0 {
                 (Input::Slow, Reason::SlowDown)
@@ -697,6 +890,9 @@ impl Controller {
                 camera: fault.and_then(|f| f.camera),
             });
             self.state = next;
+            if matches!(next, State::Stopping | State::Stopped | State::Fault) {
+                self.evading = None;
+            }
         }
 
         // 6. The command.

@@ -13,7 +13,7 @@ use reflex_core::Pose;
 use reflex_core::math::parry_seam::{
     array_to_parry, from_parry_point, to_parry_pose, to_parry_vec,
 };
-use reflex_core::robot::{CollisionShape, RobotModel};
+use reflex_core::robot::{CollisionShape, JointKind, RobotModel};
 
 use crate::error::{AppError, Result};
 
@@ -35,8 +35,11 @@ impl Default for LookaheadParams {
     }
 }
 
+#[derive(Clone)]
 struct Body {
     link: usize,
+    /// Whether some movable joint lies between the body and the root.
+    moves: bool,
     local: Pose,
     shape: SharedShape,
     name: String,
@@ -71,6 +74,7 @@ pub struct Prediction {
 }
 
 /// The robot's shapes placed at joint states.
+#[derive(Clone)]
 pub struct RobotShapes {
     model: RobotModel,
     base: Pose,
@@ -100,6 +104,9 @@ impl RobotShapes {
                 bodies.push(body(li, s, format!("robot/{}", link.name)));
             }
         }
+        for b in &mut bodies {
+            b.moves = link_moves(&model, b.link);
+        }
         if let Some((link, shape, name)) = tool {
             if link >= model.links().len() {
                 return Err(AppError::Request(format!(
@@ -107,7 +114,9 @@ impl RobotShapes {
                     model.links().len()
                 )));
             }
-            bodies.push(body(link, &shape, name));
+            let mut b = body(link, &shape, name);
+            b.moves = link_moves(&model, link);
+            bodies.push(b);
         }
         Ok(Self {
             link_poses: model.pose_buffer(),
@@ -204,6 +213,39 @@ impl RobotShapes {
         best
     }
 
+    /// As [`RobotShapes::box_distance`], over the bodies that can move only (a base fixed to
+    /// its table cannot get out of the way).
+    pub fn box_distance_moving(&self, min: &[f64; 3], max: &[f64; 3]) -> (f64, usize) {
+        let half = Vector3::new(
+            (max[0] - min[0]) * 0.5,
+            (max[1] - min[1]) * 0.5,
+            (max[2] - min[2]) * 0.5,
+        )
+        .map(|h| h.max(1e-4));
+        let centre = Vector3::new(
+            (max[0] + min[0]) * 0.5,
+            (max[1] + min[1]) * 0.5,
+            (max[2] + min[2]) * 0.5,
+        );
+        let cuboid = Cuboid::new(to_parry_vec(&half));
+        let pose = parry3d::math::Pose::from_translation(to_parry_vec(&centre));
+        let mut best = (f64::INFINITY, usize::MAX);
+        for (k, (b, bp)) in self.bodies.iter().zip(&self.placed).enumerate() {
+            if !b.moves {
+                continue;
+            }
+            if let Ok(d) = parry3d::query::distance(bp, &*b.shape, &pose, &cuboid) {
+                let d = d.distance as f64;
+                if d < best.0 {
+                    best = (d, k);
+                }
+            }
+        }
+        best
+    }
+
+    /// The closest of `points` to the placed robot (capped at `cap`), and for each point its
+    /// distance into `distances` (same order).
     /// The closest of `points` to the placed robot (capped at `cap`), and for each point its
     /// distance into `distances` (same order).
     pub fn closest(
@@ -229,6 +271,18 @@ impl RobotShapes {
     }
 }
 
+fn link_moves(model: &RobotModel, link: usize) -> bool {
+    let mut l = link;
+    while let Some(j) = model.links().get(l).and_then(|x| x.parent_joint) {
+        let joint = &model.joints()[j];
+        if joint.kind != JointKind::Fixed {
+            return true;
+        }
+        l = joint.parent;
+    }
+    false
+}
+
 fn body(link: usize, s: &CollisionShape, name: String) -> Body {
     let aabb = s.shape.compute_local_aabb();
     let (lo, hi) = (from_parry_point(aabb.mins), from_parry_point(aabb.maxs));
@@ -242,6 +296,7 @@ fn body(link: usize, s: &CollisionShape, name: String) -> Body {
     }
     Body {
         link,
+        moves: true,
         local: s.pose,
         shape: s.shape.clone(),
         name,

@@ -10,16 +10,19 @@
 //! | [`lookahead`] | robot geometry (links and tool), measured separation, the look-ahead |
 //! | [`watchdog`] | stale, frozen, wrong-size and blind frames, missing joint states |
 //! | [`controller`] | the [`Controller`] itself, its [`Command`] and the planner seam |
+//! | [`replan`] | [`PlanningReplanner`]: detours and retreats planned around the obstacles |
 
 pub mod controller;
 pub mod lookahead;
+pub mod replan;
 pub mod ssm;
 pub mod state;
 pub mod tracking;
 pub mod watchdog;
 
 pub use controller::{
-    Command, ControlReport, Controller, ControllerConfig, Motion, Replan, ReplanRequest, Replanner,
-    ResumeOriginalPath, Transition,
+    Command, ControlReport, Controller, ControllerConfig, Motion, NewPath, Replan, ReplanRequest,
+    Replanner, ResumeOriginalPath, Transition,
 };
+pub use replan::{PlanningReplanner, ReplanConfig, ReplanStats};
 pub use state::{Input, Reason, State};

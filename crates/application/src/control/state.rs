@@ -5,20 +5,30 @@
 //!                    │   ╲──slow──────────▶│
 //!                    │ hazard              │ hazard
 //!                    ▼                     ▼
-//!  Resuming ──hazard──▶ Stopping ──halted──▶ Stopped ──hold_elapsed──▶ Replanning
-//!     ▲  │                                     ▲                        │   │   │
-//!     │  ├─at_speed──▶ Executing               └────────hazard──────────┘   │   │
-//!     │  └─slow──────▶ Slowed                                                │   │
-//!     └────────────────────────────plan_found─────────────────────────────────┘   │
-//!                                 Waiting ◀──────────────no_path────────────────────┘
-//!                                 Waiting ──hold_elapsed──▶ Replanning
+//!  Resuming ──hazard──▶ Stopping ──halted──▶ Stopped ──hold_elapsed | threatened──▶ Replanning
+//!     ▲  │                                     ▲                                     │   │   │
+//!     │  ├─at_speed──▶ Executing               └──────────────hazard─────────────────┘   │   │
+//!     │  └─slow──────▶ Slowed                                                             │   │
+//!     └────────────────────────────plan_found──────────────────────────────────────────────┘   │
+//!                                 Waiting ◀──────────────no_path─────────────────────────────────┘
+//!                                 Waiting ──hold_elapsed | threatened──▶ Replanning
 //!  Executing | Slowed ──task_done──▶ Completed
 //!  every state but Completed and Fault ──fault──▶ Fault ──recovered──▶ Stopped
 //! ```
 //!
 //! Which [`Input`] applies in a control tick is decided by the controller, highest priority
-//! first: `fault`, `recovered`, `hazard`, `task_done`, `halted`, `hold_elapsed`, the planner's
-//! answer, `at_speed`, `slow`, `clear`, `start`. One transition at most per tick.
+//! first: `fault`, `recovered`, `hazard`, `task_done`, `halted`, `threatened`, `hold_elapsed`,
+//! the planner's answer, `at_speed`, `slow`, `clear`, `start`. One transition at most per tick.
+//!
+//! `threatened` is the evasive path: the robot is at rest (stopped or waiting for a path) and
+//! an obstacle's box, moved along its tracked velocity, would reach the standing robot within
+//! the evasion horizon, so stopping cannot avoid the contact; the planner is asked for a
+//! retreat away from the obstacle's predicted path. A retreat ends away from the task's path:
+//! the controller stops there (`hazard`, reason `retreat_ended`) and plans the way back to the
+//! task when the obstacle has passed. With a planner that plans around obstacles
+//! ([`super::Replanner::plans_around`]), `hold_elapsed` needs only the robot's surroundings
+//! (no obstacle within the clearance plus `S_p` at rest, no threat, good inputs) to have been
+//! clear for the hold time, not the original path, and `Waiting` retries on the next frame.
 
 use serde::Serialize;
 
@@ -107,6 +117,9 @@ pub enum Input {
     NoPath,
     /// The robot is back at its target speed.
     AtSpeed,
+    /// Stopped (or waiting) while an obstacle keeps approaching: stopping alone cannot avoid
+    /// the contact, so the planner is asked for a retreat.
+    Threatened,
     /// The task is done.
     TaskDone,
     /// An input went bad.
@@ -117,7 +130,7 @@ pub enum Input {
 
 impl Input {
     /// Every input, in declaration order.
-    pub const ALL: [Input; 12] = [
+    pub const ALL: [Input; 13] = [
         Input::Start,
         Input::Slow,
         Input::Clear,
@@ -127,6 +140,7 @@ impl Input {
         Input::PlanFound,
         Input::NoPath,
         Input::AtSpeed,
+        Input::Threatened,
         Input::TaskDone,
         Input::Fault,
         Input::Recovered,
@@ -175,6 +189,10 @@ pub enum Reason {
     JointsStale,
     /// Inputs are good again and the path is clear.
     InputsRecovered,
+    /// An obstacle keeps approaching the stopped robot: retreat.
+    ObstacleApproaching,
+    /// A retreat ended away from the task's path: stop there and plan the way back.
+    RetreatEnded,
 }
 
 impl Reason {
@@ -200,6 +218,8 @@ impl Reason {
             Reason::DepthInvalid => "depth_invalid",
             Reason::JointsStale => "joints_stale",
             Reason::InputsRecovered => "inputs_recovered",
+            Reason::ObstacleApproaching => "obstacle_approaching",
+            Reason::RetreatEnded => "retreat_ended",
         }
     }
 
@@ -228,7 +248,7 @@ pub fn transition(state: State, input: Input) -> Option<State> {
         (S::Executing | S::Slowed | S::Resuming, I::Hazard) => Some(S::Stopping),
         (S::Executing | S::Slowed, I::TaskDone) => Some(S::Completed),
         (S::Stopping, I::Halted) => Some(S::Stopped),
-        (S::Stopped | S::Waiting, I::HoldElapsed) => Some(S::Replanning),
+        (S::Stopped | S::Waiting, I::HoldElapsed | I::Threatened) => Some(S::Replanning),
         (S::Replanning, I::PlanFound) => Some(S::Resuming),
         (S::Replanning, I::NoPath) => Some(S::Waiting),
         (S::Replanning, I::Hazard) => Some(S::Stopped),
@@ -261,12 +281,14 @@ mod tests {
         (State::Stopping, Input::Halted, State::Stopped),
         (State::Stopping, Input::Fault, State::Fault),
         (State::Stopped, Input::HoldElapsed, State::Replanning),
+        (State::Stopped, Input::Threatened, State::Replanning),
         (State::Stopped, Input::Fault, State::Fault),
         (State::Replanning, Input::PlanFound, State::Resuming),
         (State::Replanning, Input::NoPath, State::Waiting),
         (State::Replanning, Input::Hazard, State::Stopped),
         (State::Replanning, Input::Fault, State::Fault),
         (State::Waiting, Input::HoldElapsed, State::Replanning),
+        (State::Waiting, Input::Threatened, State::Replanning),
         (State::Waiting, Input::Fault, State::Fault),
         (State::Resuming, Input::Hazard, State::Stopping),
         (State::Resuming, Input::AtSpeed, State::Executing),
@@ -292,6 +314,11 @@ mod tests {
     fn a_walk_visits_every_transition_and_every_state() {
         // A path through the machine that takes every documented edge at least once.
         let walk = [
+            (Input::Fault, State::Fault),
+            (Input::Recovered, State::Stopped),
+            (Input::Threatened, State::Replanning),
+            (Input::NoPath, State::Waiting),
+            (Input::Threatened, State::Replanning),
             (Input::Fault, State::Fault),
             (Input::Recovered, State::Stopped),
             (Input::Fault, State::Fault),

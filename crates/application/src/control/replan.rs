@@ -1,0 +1,401 @@
+//! The planner behind the controller's `Replanning` state: [`PlanningReplanner`], a
+//! [`Replanner`] backed by [`reflex_core::planning::Planner`].
+//!
+//! A request carries the robot's joints, the fused obstacles with the points of their
+//! clusters, and the task's goal (the waypoint the robot heads for) and previous waypoint.
+//!
+//! - **Detour** (the usual case): plan from the joints now to the goal around the static scene
+//!   shapes and every obstacle's points, each kept `clearance + margin + v T` away
+//!   ([`ObstacleGroup::moving`]: `v` the obstacle's tracked speed, `T` the path's duration,
+//!   first assumed [`ReplanConfig::assumed_duration`], then, when the planned path takes
+//!   longer, its own duration in a second query). The answer is [`Replan::NewPath`]; the host
+//!   follows it and the task continues from the goal.
+//! - **Retreat** (an obstacle keeps approaching the standing robot): a retreat configuration is
+//!   chosen that is clear of every obstacle's *swept* path (its points moved along its tracked
+//!   velocity over the evasion horizon plus the assumed duration): the previous waypoint, the
+//!   goal, else the nearest of [`ReplanConfig::retreat_samples`] seeded random configurations.
+//!   The path to it is planned against the points now, inflated by their speed times the
+//!   path's duration (so during the retreat no obstacle can reach it), starting inside the
+//!   clearance if need be (the planner's start tolerance: the first edge never comes closer to
+//!   the points). The answer is [`Replan::Retreat`].
+//!
+//! - **Resume**: when the original path ahead has been clear for the hold time (and the robot
+//!   is on it), [`Replan::ResumeOriginal`]: no detour is needed.
+//!
+//! No path: [`Replan::NoPath`] (the controller waits and asks again on the next frame).
+//!
+//! Determinism: each query is seeded from [`ReplanConfig::seed`] and a call counter, and the
+//! search ends on its iteration cap ([`ReplanConfig::max_iterations`]), never on the clock:
+//! the wall-clock limit handed to the planner is [`ReplanConfig::budget`] times
+//! [`WALL_CLOCK_SAFETY`], a safety net only, so the same seed gives the same path bit for bit.
+//! The nominal budget (50 ms by default) is what the iteration cap is sized for (a query here
+//! takes about 15 ms median); queries over it are counted in [`ReplanStats`] (wall clock,
+//! kept out of the event log).
+
+use std::time::{Duration, Instant};
+
+use reflex_core::Pose;
+use reflex_core::collision::SceneShape;
+use reflex_core::planning::{CheckerConfig, ObstacleGroup, Planner, PlannerConfig, Rng};
+use reflex_core::robot::{CollisionShape, RobotModel};
+
+use crate::control::controller::{Replan, ReplanRequest, Replanner};
+use crate::control::tracking::Obstacle;
+use crate::error::Result;
+
+/// One obstacle's points, its speed (m/s) and velocity.
+type PointSet = (Vec<[f32; 3]>, f64, [f64; 3]);
+
+/// The wall-clock limit handed to the planner is the nominal budget times this (a safety net:
+/// the iteration cap ends searches first).
+pub const WALL_CLOCK_SAFETY: u32 = 40;
+
+/// Parameters of the planning replanner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplanConfig {
+    /// Nominal planning budget per query (default 50 ms); see the module docs.
+    pub budget: Duration,
+    /// Iteration cap of the tree search (default 1500): what ends a failing search.
+    pub max_iterations: usize,
+    /// Distance kept from obstacle points beyond the clearance, metres (default 0.05): room
+    /// for the controller's protective distance on the new path.
+    pub margin: f64,
+    /// Path duration assumed for the first query's motion inflation, seconds (default 1.0).
+    pub assumed_duration: f64,
+    /// Random retreat candidates tried when neither waypoint is clear (default 300).
+    pub retreat_samples: usize,
+    /// Random retreat candidates lie within this of the joints now, radians (default 1.2).
+    pub retreat_range: f64,
+    /// The retreat's path keeps the evasion clearance plus the obstacles' travel over this
+    /// long from their points now, seconds (default 0.2).
+    pub retreat_reaction: f64,
+    /// Seed of the queries (the scenario's seed).
+    pub seed: u64,
+    /// Fraction of the joints' velocity limits the paths use (the task's), in (0, 1].
+    pub velocity_scale: f64,
+    /// Acceleration limit of every joint (the task's), rad/s^2.
+    pub acceleration: f64,
+}
+
+impl Default for ReplanConfig {
+    fn default() -> Self {
+        Self {
+            budget: Duration::from_millis(50),
+            max_iterations: 1500,
+            margin: 0.05,
+            assumed_duration: 1.0,
+            retreat_samples: 300,
+            retreat_range: 1.2,
+            retreat_reaction: 0.2,
+            seed: 1,
+            velocity_scale: 1.0,
+            acceleration: 4.0,
+        }
+    }
+}
+
+/// Wall-clock statistics of the planner calls (not deterministic; never logged).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReplanStats {
+    /// Planner calls (queries, a detour may take two).
+    pub queries: u64,
+    /// Successful answers.
+    pub found: u64,
+    /// Queries slower than the nominal budget.
+    pub over_budget: u64,
+    /// Slowest query, seconds.
+    pub worst: f64,
+}
+
+/// A [`Replanner`] that plans around the obstacles (see the module docs).
+pub struct PlanningReplanner {
+    planner: Planner,
+    config: ReplanConfig,
+    calls: u64,
+    stats: ReplanStats,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl std::fmt::Debug for PlanningReplanner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanningReplanner")
+            .field("calls", &self.calls)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PlanningReplanner {
+    /// A replanner for `model` at `base` with an optional tool `(link index, shape)` (planned
+    /// around like a link) among the static `scene` shapes.
+    pub fn new(
+        model: &RobotModel,
+        base: Pose,
+        tool: Option<(usize, CollisionShape)>,
+        scene: &[SceneShape],
+        config: ReplanConfig,
+    ) -> Result<Self> {
+        let model = match tool {
+            Some((link, shape)) => model.with_attached_shape(link, shape)?,
+            None => model.clone(),
+        };
+        let mut pc = PlannerConfig {
+            checker: CheckerConfig {
+                base,
+                ..Default::default()
+            },
+            seed: config.seed,
+            ..Default::default()
+        };
+        pc.rrt.max_iterations = config.max_iterations.max(1);
+        pc.timing.velocity_scale = config.velocity_scale;
+        pc.timing.accelerations = Some(vec![config.acceleration; model.dof()]);
+        let (lower, upper): (Vec<f64>, Vec<f64>) = model
+            .independent_joints()
+            .map(|j| {
+                let (lo, hi) = (j.limits.lower, j.limits.upper);
+                if lo.is_finite() && hi.is_finite() {
+                    (lo, hi)
+                } else {
+                    (-std::f64::consts::PI, std::f64::consts::PI)
+                }
+            })
+            .unzip();
+        let mut planner = Planner::new(model, pc)?;
+        planner.set_scene(scene);
+        Ok(Self {
+            planner,
+            config,
+            calls: 0,
+            stats: ReplanStats::default(),
+            lower,
+            upper,
+        })
+    }
+
+    /// Wall-clock statistics so far.
+    pub fn stats(&self) -> ReplanStats {
+        self.stats
+    }
+
+    fn query(&mut self, from: &[f64], to: &[f64]) -> Option<(Vec<Vec<f64>>, f64)> {
+        let seed = self
+            .config
+            .seed
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .wrapping_add(self.calls);
+        self.calls += 1;
+        self.planner.set_seed(seed);
+        let t0 = Instant::now();
+        let result = self
+            .planner
+            .plan(from, to, self.config.budget * WALL_CLOCK_SAFETY);
+        let spent = t0.elapsed();
+        self.stats.queries += 1;
+        self.stats.worst = self.stats.worst.max(spent.as_secs_f64());
+        if spent > self.config.budget {
+            self.stats.over_budget += 1;
+        }
+        let path = result.ok()?;
+        let duration = path.trajectory.duration();
+        Some((path.waypoints, duration))
+    }
+
+    /// Sets the obstacles: each obstacle's points (or, with `sweep`, its points moved along
+    /// its velocity over `sweep` seconds), kept `clearance + margin + speed * time_ahead` away.
+    fn set_obstacles(
+        &mut self,
+        sets: &[PointSet],
+        inflation: f64,
+        time_ahead: f64,
+        sweep: Option<f64>,
+    ) -> Result<()> {
+        let mut swept: Vec<Vec<[f32; 3]>> = Vec::new();
+        if let Some(horizon) = sweep {
+            for (points, speed, v) in sets {
+                let steps = ((speed * horizon) / 0.04).ceil().clamp(0.0, 200.0) as usize;
+                let mut out = Vec::with_capacity(points.len() * (steps + 1));
+                for k in 0..=steps {
+                    let t = if steps == 0 {
+                        0.0
+                    } else {
+                        horizon * k as f64 / steps as f64
+                    };
+                    let s = [(v[0] * t) as f32, (v[1] * t) as f32, (v[2] * t) as f32];
+                    out.extend(
+                        points
+                            .iter()
+                            .map(|p| [p[0] + s[0], p[1] + s[1], p[2] + s[2]]),
+                    );
+                }
+                swept.push(out);
+            }
+        }
+        let groups: Vec<ObstacleGroup<'_>> = if sweep.is_some() {
+            swept
+                .iter()
+                .map(|p| ObstacleGroup::moving(p, inflation as f32, 0.0, 0.0))
+                .collect()
+        } else {
+            sets.iter()
+                .map(|(p, speed, _)| {
+                    ObstacleGroup::moving(p, inflation as f32, *speed as f32, time_ahead as f32)
+                })
+                .collect()
+        };
+        self.planner.set_obstacle_groups(&groups)?;
+        Ok(())
+    }
+
+    fn detour(
+        &mut self,
+        request: &ReplanRequest<'_>,
+        sets: &[PointSet],
+        goal: &[f64],
+    ) -> Result<Replan> {
+        let inflation = request.clearance + self.config.margin;
+        let mut assumed = self.config.assumed_duration;
+        for _ in 0..2 {
+            self.set_obstacles(sets, inflation, assumed, None)?;
+            let Some((path, duration)) = self.query(request.joints, goal) else {
+                return Ok(Replan::NoPath);
+            };
+            let moving = sets.iter().any(|s| s.1 > 1e-3);
+            if duration <= assumed + 1e-9 || !moving {
+                self.stats.found += 1;
+                return Ok(Replan::NewPath(path));
+            }
+            assumed = duration;
+        }
+        Ok(Replan::NoPath)
+    }
+
+    fn retreat(&mut self, request: &ReplanRequest<'_>, sets: &[PointSet]) -> Result<Replan> {
+        let clearance = request.evade_clearance;
+        let horizon = request.evade_horizon + self.config.assumed_duration;
+        // The path: against the points now, inflated by what they travel in the first
+        // moments of the retreat (the rest is the goal's job: clear of the swept path).
+        self.set_obstacles(sets, clearance, self.config.retreat_reaction, None)?;
+        let mut shapes_at = request.robot.clone();
+        let mut clear_of_sweep = |q: &[f64]| -> bool {
+            if shapes_at.place(q).is_err() {
+                return false;
+            }
+            request.obstacles.iter().all(|o| {
+                let n = ((o.speed.unwrap_or(0.0) * horizon) / 0.05)
+                    .ceil()
+                    .clamp(0.0, 100.0) as usize;
+                (0..=n).all(|k| {
+                    let t = if n == 0 {
+                        0.0
+                    } else {
+                        horizon * k as f64 / n as f64
+                    };
+                    let s = o.velocity * t;
+                    let min = [o.min[0] + s.x, o.min[1] + s.y, o.min[2] + s.z];
+                    let max = [o.max[0] + s.x, o.max[1] + s.y, o.max[2] + s.z];
+                    shapes_at.box_distance_moving(&min, &max).0 >= clearance
+                })
+            })
+        };
+        let mut goal: Option<Vec<f64>> = None;
+        for c in [request.previous, request.goal].into_iter().flatten() {
+            if c.len() == request.joints.len()
+                && self.planner.is_valid(c).unwrap_or(false)
+                && clear_of_sweep(c)
+            {
+                goal = Some(c.to_vec());
+                break;
+            }
+        }
+        if goal.is_none() {
+            let mut rng = Rng::new(self.config.seed ^ 0x5eed_0fe7_a5e0 ^ self.calls);
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for _ in 0..self.config.retreat_samples {
+                // Near the joints now: a short retreat.
+                let q: Vec<f64> = (0..request.joints.len())
+                    .map(|k| {
+                        let r = self.config.retreat_range;
+                        let lo = self.lower[k].max(request.joints[k] - r);
+                        let hi = self.upper[k].min(request.joints[k] + r);
+                        rng.uniform(lo, hi.max(lo))
+                    })
+                    .collect();
+                let d: f64 = q
+                    .iter()
+                    .zip(request.joints)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
+                if best.as_ref().is_some_and(|b| b.0 <= d) {
+                    continue;
+                }
+                if self.planner.is_valid(&q).unwrap_or(false) && clear_of_sweep(&q) {
+                    best = Some((d, q));
+                }
+            }
+            goal = best.map(|b| b.1);
+        }
+        let Some(goal) = goal else {
+            return Ok(Replan::NoPath);
+        };
+        match self.query(request.joints, &goal) {
+            Some((path, _)) => {
+                self.stats.found += 1;
+                Ok(Replan::Retreat(path))
+            }
+            None => Ok(Replan::NoPath),
+        }
+    }
+
+    fn answer(&mut self, request: &ReplanRequest<'_>) -> Result<Replan> {
+        let sets: Vec<PointSet> = request
+            .obstacles
+            .iter()
+            .map(|o| obstacle_points(request, o))
+            .collect();
+        if request.evade {
+            return self.retreat(request, &sets);
+        }
+        if request.original_clear {
+            return Ok(Replan::ResumeOriginal);
+        }
+        match request.goal {
+            Some(goal) => {
+                let goal = goal.to_vec();
+                self.detour(request, &sets, &goal)
+            }
+            None => Ok(Replan::ResumeOriginal),
+        }
+    }
+}
+
+/// An obstacle's points (from its clusters), its speed (0 while unknown: the controller's
+/// look-ahead covers a new obstacle with the unknown-speed default) and velocity.
+fn obstacle_points(request: &ReplanRequest<'_>, o: &Obstacle) -> PointSet {
+    let mut points = Vec::new();
+    for &(cam, cl) in &o.members {
+        let (Some(pts), Some(of)) = (request.points.get(cam), request.cluster_of.get(cam)) else {
+            continue;
+        };
+        for (p, c) in pts.iter().zip(of.iter()) {
+            if *c as usize == cl {
+                points.push(*p);
+            }
+        }
+    }
+    let v = o.velocity;
+    (points, o.speed.unwrap_or(0.0), [v.x, v.y, v.z])
+}
+
+impl Replanner for PlanningReplanner {
+    fn replan(&mut self, request: &ReplanRequest<'_>) -> Replan {
+        // A request the planner rejects (a joint outside its limits, a start in collision)
+        // has no path now.
+        self.answer(request).unwrap_or(Replan::NoPath)
+    }
+
+    fn plans_around(&self) -> bool {
+        true
+    }
+}
