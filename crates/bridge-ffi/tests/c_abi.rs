@@ -13,9 +13,35 @@ fn root() -> PathBuf {
 }
 
 /// The folder holding libreflex.{a,so}: the profile folder this test binary was built into.
+/// `cargo test` builds only the rlib of this crate for its tests, so the C libraries are
+/// built here (an incremental `cargo build` of this one package, same profile and folder).
 fn lib_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    exe.parent().and_then(Path::parent).unwrap().to_path_buf()
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let exe = std::env::current_exe().unwrap();
+            let profile_dir = exe.parent().and_then(Path::parent).unwrap().to_path_buf();
+            let target_dir = profile_dir.parent().unwrap();
+            let release = profile_dir.file_name().is_some_and(|n| n == "release");
+            let mut cargo = Command::new(env!("CARGO"));
+            cargo
+                .args(["build", "-p", "reflex-ffi", "--lib"])
+                .arg("--manifest-path")
+                .arg(root().join("Cargo.toml"))
+                .arg("--target-dir")
+                .arg(target_dir);
+            if release {
+                cargo.arg("--release");
+            }
+            let out = cargo.output().expect("cargo runs");
+            assert!(
+                out.status.success(),
+                "building libreflex failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            profile_dir
+        })
+        .clone()
 }
 
 #[test]
