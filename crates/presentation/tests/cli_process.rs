@@ -257,7 +257,11 @@ fn bench_prints_every_stage_and_the_reference() {
 #[test]
 fn planning_bench_reports_success_times_and_checks() {
     let out = reflex(&["bench", "--planning", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 2, "obstacles as shapes and as points");
@@ -266,5 +270,10 @@ fn planning_bench_reports_success_times_and_checks() {
         assert!(row["success_rate"].as_f64().unwrap() > 0.9, "{row}");
         assert!(row["median_ms"].as_f64().unwrap() > 0.0);
     }
-    assert!(v["random_configuration_checks_per_second"].as_f64().unwrap() > 1000.0);
+    assert!(
+        v["random_configuration_checks_per_second"]
+            .as_f64()
+            .unwrap()
+            > 1000.0
+    );
 }
