@@ -86,12 +86,13 @@ fn quiet_cell_records_no_contact() {
 }
 
 #[test]
-fn the_drone_never_touches_the_arm_and_the_kinect_sees_it() {
+fn the_drone_hits_the_blind_arm_and_the_kinect_sees_it() {
     let mut sim = Simulation::open_with(&scenario("drone_flyover.ron"), &quick(Some(6.0))).unwrap();
     let summary = sim.run_to_end().unwrap();
     let drone = &summary.obstacles[0];
-    assert_eq!(drone.contacts, 0, "{drone:?}");
-    assert!(drone.min_distance.unwrap() > 0.05);
+    // Its flight line crosses the space the arm sweeps over the bin: without a controller the
+    // drone meets the arm.
+    assert!(drone.contacts >= 1, "{drone:?}");
     assert!(summary.cameras[0].frames_with_obstacle > 0, "{summary:?}");
 }
 

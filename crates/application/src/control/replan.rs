@@ -105,6 +105,8 @@ pub struct ReplanStats {
     pub over_budget: u64,
     /// Slowest query, seconds.
     pub worst: f64,
+    /// Detours refused because the start touches the static scene.
+    pub start_blocked: u64,
 }
 
 /// A [`Replanner`] that plans around the obstacles (see the module docs).
@@ -112,6 +114,8 @@ pub struct PlanningReplanner {
     planner: Planner,
     config: ReplanConfig,
     calls: u64,
+    /// The last query failed because its start touches the static scene (or an obstacle).
+    start_blocked: bool,
     stats: ReplanStats,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -168,6 +172,7 @@ impl PlanningReplanner {
             planner,
             config,
             calls: 0,
+            start_blocked: false,
             stats: ReplanStats::default(),
             lower,
             upper,
@@ -186,6 +191,7 @@ impl PlanningReplanner {
             .wrapping_mul(0x9e37_79b9_7f4a_7c15)
             .wrapping_add(self.calls);
         self.calls += 1;
+        self.start_blocked = false;
         self.planner.set_seed(seed);
         let t0 = Instant::now();
         let result = self
@@ -197,13 +203,22 @@ impl PlanningReplanner {
         if spent > self.config.budget {
             self.stats.over_budget += 1;
         }
-        let path = result.ok()?;
+        let path = match result {
+            Ok(path) => path,
+            Err(reflex_core::CoreError::ConfigurationInCollision { which: "start", .. }) => {
+                self.start_blocked = true;
+                return None;
+            }
+            Err(_) => return None,
+        };
         let duration = path.trajectory.duration();
         Some((path.waypoints, duration))
     }
 
-    /// Sets the obstacles: each obstacle's points (or, with `sweep`, its points moved along
-    /// its velocity over `sweep` seconds), kept `clearance + margin + speed * time_ahead` away.
+    /// Sets the obstacles: each obstacle's points (with `sweep`, also its points moved along
+    /// its tracked velocity over `sweep` seconds), kept `inflation + speed * time_ahead` away
+    /// (`time_ahead`: the whole path's duration without a sweep; with one, only the margin
+    /// for the velocity's uncertainty).
     fn set_obstacles(
         &mut self,
         sets: &[PointSet],
@@ -235,7 +250,10 @@ impl PlanningReplanner {
         let groups: Vec<ObstacleGroup<'_>> = if sweep.is_some() {
             swept
                 .iter()
-                .map(|p| ObstacleGroup::moving(p, inflation as f32, 0.0, 0.0))
+                .zip(sets)
+                .map(|(p, (_, speed, _))| {
+                    ObstacleGroup::moving(p, inflation as f32, *speed as f32, time_ahead as f32)
+                })
                 .collect()
         } else {
             sets.iter()
@@ -257,8 +275,20 @@ impl PlanningReplanner {
         let inflation = request.clearance + self.config.margin;
         let mut assumed = self.config.assumed_duration;
         for _ in 0..2 {
-            self.set_obstacles(sets, inflation, assumed, None)?;
+            // A moving obstacle is kept away from where its tracked velocity takes it over
+            // the path's duration (its swept path), not from a sphere of radius `v T` around
+            // it: an obstacle passing by or moving away leaves a path, where the sphere would
+            // swallow the standing robot and the goal until it is metres away (a fast drone:
+            // 1.5 m/s x 1 s), and every retry would fail.
+            self.set_obstacles(sets, inflation, self.config.retreat_reaction, Some(assumed))?;
             let Some((path, duration)) = self.query(request.joints, goal) else {
+                if self.start_blocked {
+                    // The robot stands touching the static scene (the tool at a part in the
+                    // bin: a grasp): no planned path leaves such a start, the task's own path
+                    // does. Wait until that path is clear (the controller then asks with
+                    // `original_clear`: resume it).
+                    self.stats.start_blocked += 1;
+                }
                 return Ok(Replan::NoPath);
             };
             let moving = sets.iter().any(|s| s.1 > 1e-3);
@@ -275,8 +305,15 @@ impl PlanningReplanner {
         let clearance = request.evade_clearance;
         let horizon = request.evade_horizon + self.config.assumed_duration;
         // The path: against the points now, inflated by what they travel in the first
-        // moments of the retreat (the rest is the goal's job: clear of the swept path).
-        self.set_obstacles(sets, clearance, self.config.retreat_reaction, None)?;
+        // moments of the retreat, and clear of their swept paths over its assumed duration
+        // (the start may lie inside them: the planner's start tolerance lets the first edge
+        // move away, never closer); the goal is clear of the longer sweep.
+        self.set_obstacles(
+            sets,
+            clearance,
+            self.config.retreat_reaction,
+            Some(self.config.assumed_duration),
+        )?;
         let mut shapes_at = request.robot.clone();
         let mut clear_of_sweep = |q: &[f64]| -> bool {
             if shapes_at.place(q).is_err() {
