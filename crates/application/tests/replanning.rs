@@ -1,0 +1,76 @@
+//! Issue 5 and 6 end to end: the drone, a box parked across the path to the tray (stop, plan
+//! around it) and a box that leaves no path (wait, resume when it leaves). Reduced camera size.
+
+use std::path::PathBuf;
+
+use reflex_app::control::{Reason, State};
+use reflex_app::{Event, SimOptions, Simulation, Summary};
+
+fn scenario(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name)
+}
+
+fn small(react: bool) -> SimOptions {
+    SimOptions {
+        camera_size: Some((256, 212)),
+        react,
+        ..Default::default()
+    }
+}
+
+fn run(name: &str, react: bool) -> (Summary, Vec<(f64, State, State, Reason)>) {
+    let mut sim = Simulation::open_with(&scenario(name), &small(react)).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let tr = sim
+        .drain_events()
+        .iter()
+        .filter_map(|e| match e {
+            Event::StateChanged {
+                t,
+                from,
+                to,
+                reason,
+                ..
+            } => Some((*t, *from, *to, *reason)),
+            _ => None,
+        })
+        .collect();
+    (summary, tr)
+}
+
+#[test]
+fn the_drone_hits_the_blind_arm_and_never_the_controlled_one() {
+    let (blind, _) = run("drone_flyover.ron", false);
+    assert!(blind.contacts >= 1, "{:?}", blind.obstacles);
+    let (summary, tr) = run("drone_flyover.ron", true);
+    let c = summary.control.as_ref().unwrap();
+    assert_eq!(summary.contacts, 0, "{:?} {tr:?}", summary.obstacles);
+    assert!(c.task_completed, "{c:?} {tr:?}");
+    assert!(c.stops >= 1, "{c:?}");
+}
+
+#[test]
+fn a_box_leaving_no_path_makes_the_robot_wait_then_resume_when_it_leaves() {
+    let (summary, tr) = run("bin_picking_blocked.ron", true);
+    let c = summary.control.as_ref().unwrap();
+    assert_eq!(summary.contacts, 0, "{:?} {tr:?}", summary.obstacles);
+    assert!(c.task_completed, "{c:?} {tr:?}");
+    assert!(tr.iter().any(|x| x.2 == State::Replanning), "{tr:?}");
+    // While the box stands on the tray (until 10 s) no path reaches the place position.
+    let waited = tr
+        .iter()
+        .find(|x| x.2 == State::Waiting && x.3 == Reason::NoPath && x.0 < 10.0)
+        .unwrap_or_else(|| panic!("no wait: {tr:?}"));
+    // The robot completes its cycle only after the box has left.
+    let last_wait = tr
+        .iter()
+        .filter(|x| x.2 == State::Waiting)
+        .map(|x| x.0)
+        .fold(0.0, f64::max);
+    assert!(last_wait >= 10.0, "waited until {last_wait}: {tr:?}");
+    assert!(waited.0 < last_wait);
+    let cycle = c.cycle_time.unwrap();
+    assert!(cycle > 10.0, "{cycle}");
+}
