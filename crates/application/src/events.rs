@@ -234,6 +234,8 @@ pub struct ControlSummary {
     pub missed_entries: u64,
     /// State changes.
     pub transitions: u64,
+    /// Entries into `Replanning` (planner calls).
+    pub replans: u64,
     /// State at the end.
     pub final_state: crate::control::State,
     /// Modelled processing latency used in the reaction time, seconds.

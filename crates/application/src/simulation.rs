@@ -1067,6 +1067,7 @@ struct ControlLoop {
     latencies: Vec<f64>,
     missed: u64,
     transitions: u64,
+    replans: u64,
     min_measured: Option<f64>,
     first_waypoint_arrivals: Vec<f64>,
     camera_names: Vec<String>,
@@ -1189,6 +1190,7 @@ impl ControlLoop {
             latencies: Vec::new(),
             missed: 0,
             transitions: 0,
+            replans: 0,
             min_measured: None,
             first_waypoint_arrivals: Vec::new(),
             camera_names: scenario.cameras.iter().map(|c| c.name.clone()).collect(),
@@ -1220,6 +1222,7 @@ impl ControlLoop {
             detection_latencies: self.latencies.clone(),
             missed_entries: self.missed,
             transitions: self.transitions,
+            replans: self.replans,
             final_state: self.controller.state(),
             modelled_latency: self.controller.config().ssm.processing_latency,
         }
@@ -1295,6 +1298,9 @@ impl Simulation {
         }
         for tr in c.controller.drain_transitions() {
             c.transitions += 1;
+            if tr.to == State::Replanning {
+                c.replans += 1;
+            }
             let camera = tr.camera.map(|k| c.camera_names[k].clone());
             if tr.to == State::Stopping || (tr.to == State::Fault && tr.from.moves()) {
                 c.stops.push(StopRecord {

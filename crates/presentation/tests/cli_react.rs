@@ -29,6 +29,7 @@ fn run_prints_the_controller_table_and_no_react_leaves_it_out() {
         "ground-truth contacts",
         "false stops",
         "detection latency",
+        "replans",
     ] {
         assert!(text.contains(row), "{row}: {text}");
     }

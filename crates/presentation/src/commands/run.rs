@@ -184,6 +184,7 @@ fn print_control(
         ),
         ("missed entries", c.missed_entries.to_string()),
         ("state changes", c.transitions.to_string()),
+        ("replans", c.replans.to_string()),
         ("final state", format!("{:?}", c.final_state).to_lowercase()),
     ];
     for (k, v) in rows {
