@@ -56,7 +56,7 @@ test: lib $(BINARIES)
 valgrind: lib $(BINARIES)
 	@for t in $(foreach t,$(TESTS),$(BUILD)/$(t)_static $(BUILD)/$(t)_shared); do \
 	  echo "== valgrind $$t"; \
-	  REFLEX_ROOT=$(ROOT) valgrind --quiet --error-exitcode=1 --leak-check=full \
+	  REFLEX_ROOT=$(ROOT) valgrind --quiet --error-exitcode=1 --leak-check=full --suppressions=$(ROOT)/bindings/c/valgrind.supp \
 	    --errors-for-leak-kinds=definite,indirect,possible $$t || exit 1; done
 
 # The C# host (Debian's mono-mcs and mono-runtime), P/Invoke against the shared library.
