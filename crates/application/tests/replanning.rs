@@ -74,3 +74,19 @@ fn a_box_leaving_no_path_makes_the_robot_wait_then_resume_when_it_leaves() {
     let cycle = c.cycle_time.unwrap();
     assert!(cycle > 10.0, "{cycle}");
 }
+
+#[test]
+fn the_agv_scenarios_keep_zero_contacts_and_complete_with_the_controller() {
+    for name in ["bin_picking.ron", "two_cameras.ron"] {
+        let (blind, _) = run(name, false);
+        assert!(blind.contacts >= 1, "{name}: {:?}", blind.obstacles);
+        let (summary, tr) = run(name, true);
+        let c = summary.control.as_ref().unwrap();
+        assert_eq!(
+            summary.contacts, 0,
+            "{name}: {:?} {tr:?}",
+            summary.obstacles
+        );
+        assert!(c.task_completed, "{name}: {c:?}");
+    }
+}

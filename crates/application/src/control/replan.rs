@@ -305,15 +305,10 @@ impl PlanningReplanner {
         let clearance = request.evade_clearance;
         let horizon = request.evade_horizon + self.config.assumed_duration;
         // The path: against the points now, inflated by what they travel in the first
-        // moments of the retreat, and clear of their swept paths over its assumed duration
-        // (the start may lie inside them: the planner's start tolerance lets the first edge
-        // move away, never closer); the goal is clear of the longer sweep.
-        self.set_obstacles(
-            sets,
-            clearance,
-            self.config.retreat_reaction,
-            Some(self.config.assumed_duration),
-        )?;
+        // moments of the retreat (the rest is the goal's job: clear of the swept path).
+        // (Keeping the path itself off the swept path too was tried: the retreats then
+        // failed and the AGV of `bin_picking` reached the standing arm.)
+        self.set_obstacles(sets, clearance, self.config.retreat_reaction, None)?;
         let mut shapes_at = request.robot.clone();
         let mut clear_of_sweep = |q: &[f64]| -> bool {
             if shapes_at.place(q).is_err() {
