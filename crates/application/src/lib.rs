@@ -1,6 +1,8 @@
 //! # reflex-app: the application layer of Reflex
 //!
-//! This crate owns what turns the engine into a running cell, with no C in sight:
+//! This crate owns what turns the engine into a running cell, with no C in sight. It trusts
+//! `reflex-core` for geometry, perception and planning, and adds time, state, scenario files
+//! and the event log:
 //!
 //! | module | owns |
 //! | --- | --- |
@@ -10,7 +12,7 @@
 //! | [`flow`] | object flows: waypoints at a speed or with times, once or looped |
 //! | [`events`] | the event log (JSON lines) and the run summary |
 //! | [`error`] | [`AppError`], the crate's one error type |
-//! | [`control`] | the reactive controller: state machine, speed and separation monitoring, tracking, look-ahead, watchdog |
+//! | [`control`] | the reactive controller: state machine, speed and separation monitoring, tracking, look-ahead, watchdog, replanning through the core planner |
 //!
 //! The state machine's diagram is in [`control::state`]; its one transition table is
 //! [`control::state::transition`]. A host drives [`control::Controller`] with joint states and
