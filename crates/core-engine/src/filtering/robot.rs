@@ -64,6 +64,9 @@ pub struct AttachedObject {
     pub link: usize,
     /// Its shape, posed in that link's frame.
     pub shape: CollisionShape,
+    /// Its bounding box in the link frame, fitted once when attached (fitting is far too
+    /// slow to repeat at every joint update).
+    pub obb: Option<Obb>,
 }
 
 /// One box in the world, ready for the point test.
@@ -276,7 +279,8 @@ impl RobotFilter {
                 message: format!("the robot has {} links", model.links().len()),
             });
         }
-        self.attached.push(AttachedObject { link, shape });
+        let obb = Obb::enclosing(std::slice::from_ref(&shape));
+        self.attached.push(AttachedObject { link, shape, obb });
         Ok(())
     }
 
@@ -310,10 +314,8 @@ impl RobotFilter {
             if let Some(obb) = link.obb {
                 self.boxes.push(WorldBox::new(&obb.transformed(pose)));
             }
-            for object in attached.clone() {
-                if let Some(obb) = Obb::enclosing(std::slice::from_ref(&object.shape)) {
-                    self.boxes.push(WorldBox::new(&obb.transformed(pose)));
-                }
+            for obb in attached.clone().filter_map(|object| object.obb) {
+                self.boxes.push(WorldBox::new(&obb.transformed(pose)));
             }
             for shape in link.shapes.iter().chain(attached.map(|a| &a.shape)) {
                 let placed = PlacedShape {
