@@ -188,34 +188,16 @@ impl RobotShapes {
 
     /// Distance from the placed robot to an axis-aligned box (closest body).
     pub fn box_distance(&self, min: &[f64; 3], max: &[f64; 3]) -> (f64, usize) {
-        let half = Vector3::new(
-            (max[0] - min[0]) * 0.5,
-            (max[1] - min[1]) * 0.5,
-            (max[2] - min[2]) * 0.5,
-        )
-        .map(|h| h.max(1e-4));
-        let centre = Vector3::new(
-            (max[0] + min[0]) * 0.5,
-            (max[1] + min[1]) * 0.5,
-            (max[2] + min[2]) * 0.5,
-        );
-        let cuboid = Cuboid::new(to_parry_vec(&half));
-        let pose = parry3d::math::Pose::from_translation(to_parry_vec(&centre));
-        let mut best = (f64::INFINITY, usize::MAX);
-        for (k, (b, bp)) in self.bodies.iter().zip(&self.placed).enumerate() {
-            if let Ok(d) = parry3d::query::distance(bp, &*b.shape, &pose, &cuboid) {
-                let d = d.distance as f64;
-                if d < best.0 {
-                    best = (d, k);
-                }
-            }
-        }
-        best
+        self.box_distance_over(min, max, false)
     }
 
     /// As [`RobotShapes::box_distance`], over the bodies that can move only (a base fixed to
     /// its table cannot get out of the way).
     pub fn box_distance_moving(&self, min: &[f64; 3], max: &[f64; 3]) -> (f64, usize) {
+        self.box_distance_over(min, max, true)
+    }
+
+    fn box_distance_over(&self, min: &[f64; 3], max: &[f64; 3], moving_only: bool) -> (f64, usize) {
         let half = Vector3::new(
             (max[0] - min[0]) * 0.5,
             (max[1] - min[1]) * 0.5,
@@ -231,7 +213,7 @@ impl RobotShapes {
         let pose = parry3d::math::Pose::from_translation(to_parry_vec(&centre));
         let mut best = (f64::INFINITY, usize::MAX);
         for (k, (b, bp)) in self.bodies.iter().zip(&self.placed).enumerate() {
-            if !b.moves {
+            if moving_only && !b.moves {
                 continue;
             }
             if let Ok(d) = parry3d::query::distance(bp, &*b.shape, &pose, &cuboid) {
@@ -244,8 +226,6 @@ impl RobotShapes {
         best
     }
 
-    /// The closest of `points` to the placed robot (capped at `cap`), and for each point its
-    /// distance into `distances` (same order).
     /// The closest of `points` to the placed robot (capped at `cap`), and for each point its
     /// distance into `distances` (same order).
     pub fn closest(

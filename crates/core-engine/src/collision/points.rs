@@ -159,13 +159,7 @@ impl PointDetector {
 
     /// Takes the robot's link poses (world frame, from forward kinematics).
     pub fn update(&mut self, model: &RobotModel, poses: &[Pose]) -> Result<()> {
-        if poses.len() != model.links().len() {
-            return Err(CoreError::WrongLength {
-                what: "link poses",
-                expected: model.links().len(),
-                actual: poses.len(),
-            });
-        }
+        model.check_link_poses(poses)?;
         self.bounds.clear();
         self.shapes.clear();
         self.link_count = model.links().len();

@@ -296,13 +296,7 @@ impl RobotFilter {
 
     /// Places the robot's geometry at its link poses (world frame).
     pub fn update(&mut self, model: &RobotModel, poses: &[Pose]) -> Result<()> {
-        if poses.len() != model.links().len() {
-            return Err(CoreError::WrongLength {
-                what: "link poses",
-                expected: model.links().len(),
-                actual: poses.len(),
-            });
-        }
+        model.check_link_poses(poses)?;
         self.links.clear();
         self.boxes.clear();
         self.shapes.clear();

@@ -12,6 +12,18 @@ impl RobotModel {
         vec![Pose::identity(); self.links.len()]
     }
 
+    /// Checks that `poses` has one pose per link (what every query over placed links takes).
+    pub fn check_link_poses(&self, poses: &[Pose]) -> Result<()> {
+        if poses.len() != self.links.len() {
+            return Err(CoreError::WrongLength {
+                what: "link poses",
+                expected: self.links.len(),
+                actual: poses.len(),
+            });
+        }
+        Ok(())
+    }
+
     /// Poses of every link (tree order, as [`RobotModel::links`]) in the frame of the root link.
     pub fn forward_kinematics(&self, q: &[f64], poses: &mut [Pose]) -> Result<()> {
         self.forward_kinematics_from(&Pose::identity(), q, poses)
