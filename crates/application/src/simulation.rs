@@ -572,6 +572,12 @@ impl Simulation {
         self.total_steps
     }
 
+    /// Ground-truth contact steps so far (what [`Simulation::summary`] reports, without
+    /// building the summary).
+    pub fn contacts(&self) -> u64 {
+        self.contacts
+    }
+
     /// Whether the run has reached its duration.
     pub fn is_finished(&self) -> bool {
         self.step >= self.total_steps

@@ -176,7 +176,7 @@ fn status_of(sim: &Simulation) -> reflex_session_status {
         state,
         min_distance: measured,
         true_min_distance: true_min,
-        contacts: sim.summary().contacts,
+        contacts: sim.contacts(),
         done: sim.is_finished(),
     }
 }
