@@ -310,13 +310,21 @@ impl Report {
         while self.pending[camera].first().is_some_and(|&s| t + 1e-9 >= s) {
             self.pending[camera].remove(0);
         }
+        self.write_frame(
+            sim,
+            camera,
+            &format!("{}_t{:07.3}", sim.camera_names()[camera], t),
+        )
+    }
+
+    /// Writes a camera's latest frame as `depth_STEM.png` and `cloud_STEM.ply` (nothing when
+    /// the camera has no frame yet).
+    fn write_frame(&mut self, sim: &Simulation, camera: usize, stem: &str) -> Result<(), CliError> {
         let (Some((frame, _)), Some(projector)) =
             (sim.camera_frame(camera), sim.camera_projector(camera))
         else {
             return Ok(());
         };
-        let name = sim.camera_names()[camera];
-        let stem = format!("{name}_t{:07.3}", t);
         depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
         depth_image::write_ply(
             frame,
@@ -330,20 +338,8 @@ impl Report {
     /// Writes every camera's latest frame at a stop decision (depth PNG and PLY).
     fn stop_snapshot(&mut self, sim: &Simulation, t: f64) -> Result<(), CliError> {
         for camera in 0..sim.camera_names().len() {
-            let (Some((frame, _)), Some(projector)) =
-                (sim.camera_frame(camera), sim.camera_projector(camera))
-            else {
-                continue;
-            };
-            let name = sim.camera_names()[camera];
-            let stem = format!("stop_{name}_t{:07.3}", t);
-            depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
-            depth_image::write_ply(
-                frame,
-                projector,
-                &self.dir.join(format!("cloud_{stem}.ply")),
-            )?;
-            self.written += 2;
+            let stem = format!("stop_{}_t{:07.3}", sim.camera_names()[camera], t);
+            self.write_frame(sim, camera, &stem)?;
         }
         Ok(())
     }
