@@ -33,6 +33,7 @@ use crate::robot::RobotModel;
 
 use super::fast_fk::{Affine32, FK_SLACK, FastFk};
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
+use super::self_proxy::{ShapeProxy, WorldProxy, apart};
 use super::spheres::SphereModel;
 
 /// Parameters of collision checking.
@@ -146,6 +147,14 @@ pub struct Checker {
     link_bounding: Vec<Option<([f32; 3], f32)>>,
     /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides.
     sphere_pairs: Vec<(usize, usize)>,
+    /// Per shape (link by link, in the links' shape order): the cheap `f32` bounds that
+    /// settle most self-collision pairs before parry; `link_proxies[l]` is link `l`'s run.
+    proxies: Vec<ShapeProxy>,
+    link_proxies: Vec<std::ops::Range<usize>>,
+    /// The proxies placed for the current configuration, per link on first use (as the
+    /// spheres: `proxy_stamp[l] == stamp`).
+    world_proxies: Vec<WorldProxy>,
+    proxy_stamp: Vec<u32>,
     motion_radii: Vec<f64>,
     scene: Vec<PlacedScene>,
     /// Per link: whether a movable joint lies between it and the root.
@@ -158,6 +167,11 @@ pub struct Checker {
     point_relief: f32,
     // Scratch (no allocation per check).
     pose32: Vec<Affine32>,
+    /// World sphere centres are computed per link on first use: `link_stamp[l] == stamp`
+    /// when link `l`'s run of `wx`/`wy`/`wz` belongs to the current configuration (most
+    /// checks never look at most links' fine spheres).
+    stamp: u32,
+    link_stamp: Vec<u32>,
     wx: Vec<f32>,
     wy: Vec<f32>,
     wz: Vec<f32>,
@@ -259,6 +273,14 @@ impl Checker {
             .copied()
             .filter(|&(a, b)| link_bounding[a].is_some() && link_bounding[b].is_some())
             .collect();
+        let mut proxies = Vec::new();
+        let mut link_proxies = Vec::new();
+        for link in model.links() {
+            let start = proxies.len();
+            let axes = link.obb.as_ref().map(|o| o.pose.rotation);
+            proxies.extend(link.shapes.iter().map(|s| ShapeProxy::new(s, axes)));
+            link_proxies.push(start..proxies.len());
+        }
         let fk = FastFk::new(&model, &config.base);
         let poses = model.pose_buffer();
         let n = sphere_link.len();
@@ -266,6 +288,12 @@ impl Checker {
         Ok(Self {
             fk,
             pose32: vec![Affine32::IDENTITY; model.links().len()],
+            stamp: 1,
+            link_stamp: vec![0; model.links().len()],
+            proxy_stamp: vec![0; model.links().len()],
+            world_proxies: vec![WorldProxy::default(); proxies.len()],
+            proxies,
+            link_proxies,
             model,
             config,
             spheres,
@@ -391,17 +419,49 @@ impl Checker {
         }
         self.q_cur.copy_from_slice(q);
         self.poses_fresh = false;
-        for (l, range) in self.link_range.iter().enumerate() {
-            let p = &self.pose32[l];
-            let r = &p.r;
-            for i in range.clone() {
-                let (x, y, z) = (self.lx[i], self.ly[i], self.lz[i]);
-                self.wx[i] = r[0] * x + r[1] * y + r[2] * z + p.t[0];
-                self.wy[i] = r[3] * x + r[4] * y + r[5] * z + p.t[1];
-                self.wz[i] = r[6] * x + r[7] * y + r[8] * z + p.t[2];
-            }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.link_stamp.fill(0);
+            self.proxy_stamp.fill(0);
+            self.stamp = 1;
         }
         true
+    }
+
+    /// World centres of link `l`'s fine spheres for the current configuration.
+    #[inline]
+    fn ensure_link(&mut self, l: usize) {
+        if self.link_stamp[l] == self.stamp {
+            return;
+        }
+        self.link_stamp[l] = self.stamp;
+        let p = &self.pose32[l];
+        let r = &p.r;
+        for i in self.link_range[l].clone() {
+            let (x, y, z) = (self.lx[i], self.ly[i], self.lz[i]);
+            self.wx[i] = r[0] * x + r[1] * y + r[2] * z + p.t[0];
+            self.wy[i] = r[3] * x + r[4] * y + r[5] * z + p.t[1];
+            self.wz[i] = r[6] * x + r[7] * y + r[8] * z + p.t[2];
+        }
+    }
+
+    /// Link `l`'s proxies placed for the current configuration.
+    #[inline]
+    fn ensure_proxies(&mut self, l: usize) {
+        if self.proxy_stamp[l] == self.stamp {
+            return;
+        }
+        self.proxy_stamp[l] = self.stamp;
+        for i in self.link_proxies[l].clone() {
+            self.world_proxies[i] = self.proxies[i].place(&self.pose32[l]);
+        }
+    }
+
+    /// Every link's world sphere centres (for the rare paths that scan them all).
+    fn ensure_all_links(&mut self) {
+        for l in 0..self.link_range.len() {
+            self.ensure_link(l);
+        }
     }
 
     fn ensure_poses(&mut self) {
@@ -436,10 +496,12 @@ impl Checker {
         if !self.update(q) {
             return false;
         }
-        self.self_spheres().is_none() && self.scene_spheres().is_none() && self.points_clear()
+        // Cheapest first: the scene (a few boxes), the points (one distance read per link),
+        // then self-collision.
+        self.scene_spheres().is_none() && self.points_clear() && self.self_spheres().is_none()
     }
 
-    fn points_clear(&self) -> bool {
+    fn points_clear(&mut self) -> bool {
         if self.grid.is_empty() {
             return true;
         }
@@ -451,6 +513,7 @@ impl Checker {
             if !self.grid.may_hit(&c, r - relief) {
                 continue;
             }
+            self.ensure_link(l);
             for i in self.link_range[l].clone() {
                 if self
                     .grid
@@ -478,10 +541,11 @@ impl Checker {
                 let Some((c, r)) = self.bounding_world(l) else {
                     continue;
                 };
-                let s = &self.scene[si];
-                if !s.sphere_meets(c, r) {
+                if !self.scene[si].sphere_meets(c, r) {
                     continue;
                 }
+                self.ensure_link(l);
+                let s = &self.scene[si];
                 let near = self.link_range[l]
                     .clone()
                     .any(|i| s.sphere_meets(self.world(i), self.sphere_radius[i]));
@@ -532,6 +596,7 @@ impl Checker {
                 if self.moves[l] == static_links {
                     continue;
                 }
+                self.ensure_link(l);
                 let s = &self.scene[si];
                 let pad = if padded { self.pad } else { 0.0 };
                 let near = self.link_range[l]
@@ -553,30 +618,87 @@ impl Checker {
         self.scene_contact(false, false)
     }
 
-    /// The planning self-collision test: the first SRDF pair whose padded spheres overlap
-    /// (each sphere grown by half the edge resolution, so shapes closer than the resolution
-    /// count as touching) and whose exact shapes are closer than the edge resolution.
+    /// The planning self-collision test: the first SRDF pair whose shapes are closer than
+    /// the edge resolution (each shape grown by half of it, like the spheres).
     ///
     /// Spheres alone would be too coarse here: a box covered by spheres bulges by a few
     /// centimetres, and a folded elbow brings the wrist that close to the upper arm in
-    /// common poses. Where the spheres say "maybe", the exact parry distance decides.
+    /// common poses. So: bounding spheres first, then the cheap `f32` box and capsule bounds
+    /// ([`super::self_proxy`]) per shape pair, then the fine spheres, and parry only for the
+    /// shape pairs none of them settled.
     fn self_spheres(&mut self) -> Option<(usize, usize)> {
+        let gap = 2.0 * self.pad;
         for k in 0..self.sphere_pairs.len() {
             let (a, b) = self.sphere_pairs[k];
-            if self.pair_spheres_overlap(a, b) && self.pair_exact(a, b, 2.0 * self.pad) {
+            if self.pair_collides(a, b, gap, true) {
                 return Some((a, b));
             }
         }
         None
     }
 
-    /// Exact parry test of a link pair: closer than `gap` (intersecting when `gap` is 0).
-    fn pair_exact(&mut self, a: usize, b: usize, gap: f32) -> bool {
+    /// Whether links `a` and `b` are closer than `gap` (`padded`: the planning test, spheres
+    /// grown by the padding; else the exact test, `gap` 0, touching counts).
+    fn pair_collides(&mut self, a: usize, b: usize, gap: f32, padded: bool) -> bool {
+        let (Some((ca, ra)), Some((cb, rb))) = (self.bounding_world(a), self.bounding_world(b))
+        else {
+            return false;
+        };
+        // The bounding radii carry the padding; for the exact test they are merely loose.
+        let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
+        if d2 > (ra + rb) * (ra + rb) {
+            return false;
+        }
+        // Cheap bounds per shape pair; `open` counts the pairs they could not separate.
+        self.ensure_proxies(a);
+        self.ensure_proxies(b);
+        let (pa, pb) = (self.link_proxies[a].clone(), self.link_proxies[b].clone());
+        let mut open = 0u64;
+        for (ia, i) in pa.clone().enumerate() {
+            for (ib, j) in pb.clone().enumerate() {
+                if !apart(&self.world_proxies[i], &self.world_proxies[j], gap) {
+                    // At most 64 shape pairs are tracked; beyond, every pair goes to parry.
+                    let bit = ia * pb.len() + ib;
+                    open |= if bit < 64 { 1 << bit } else { u64::MAX };
+                }
+            }
+        }
+        if open == 0 {
+            return false;
+        }
+        self.ensure_link(a);
+        self.ensure_link(b);
+        let radius = if padded {
+            &self.sphere_radius
+        } else {
+            &self.exact_radius
+        };
+        if !runs_overlap(
+            &self.wx,
+            &self.wy,
+            &self.wz,
+            radius,
+            self.link_range[a].clone(),
+            self.link_range[b].clone(),
+        ) {
+            return false;
+        }
+        self.pair_exact(a, b, gap, open)
+    }
+
+    /// Exact parry test of a link pair: closer than `gap` (intersecting when `gap` is 0),
+    /// only for the shape pairs set in `open` (bit `ia * shapes_of_b + ib`).
+    fn pair_exact(&mut self, a: usize, b: usize, gap: f32, open: u64) -> bool {
         self.ensure_poses();
         let links = self.model.links();
-        for sa in &links[a].shapes {
+        let nb = links[b].shapes.len();
+        for (ia, sa) in links[a].shapes.iter().enumerate() {
             let pa = sa.parry_pose(&self.poses[a]);
-            for sb in &links[b].shapes {
+            for (ib, sb) in links[b].shapes.iter().enumerate() {
+                let bit = ia * nb + ib;
+                if bit < 64 && open & (1 << bit) == 0 {
+                    continue;
+                }
                 let pb = sb.parry_pose(&self.poses[b]);
                 let hit = if gap > 0.0 {
                     query::distance(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
@@ -595,62 +717,65 @@ impl Checker {
         false
     }
 
+    /// Whether links `a` and `b` are closer than `gap` by parry alone, every shape pair (the
+    /// reference for the tests of the cheap bounds); `None` for a wrong-length `q`.
+    pub fn pair_closer_than_exact(
+        &mut self,
+        q: &[f64],
+        a: usize,
+        b: usize,
+        gap: f32,
+    ) -> Option<bool> {
+        if !self.update(q) {
+            return None;
+        }
+        Some(self.pair_exact(a, b, gap, u64::MAX))
+    }
+
+    /// Whether links `a` and `b` are closer than `gap` by the checker's layered test
+    /// (bounding spheres, cheap bounds, fine spheres, parry); `None` for a wrong-length `q`.
+    pub fn pair_closer_than(&mut self, q: &[f64], a: usize, b: usize, gap: f32) -> Option<bool> {
+        if !self.update(q) {
+            return None;
+        }
+        Some(self.pair_collides(a, b, gap, gap > 0.0))
+    }
+
+    /// The self-collision pairs the checker tests (SRDF and adjacent pairs removed).
+    pub fn self_pairs(&self) -> &[(usize, usize)] {
+        &self.sphere_pairs
+    }
+
     /// The sphere-only self-collision test: the first SRDF pair whose padded spheres overlap
     /// (conservative: tested against the exact shapes).
     pub fn self_collision_spheres(&mut self, q: &[f64]) -> Option<(usize, usize)> {
         if !self.update(q) {
             return None;
         }
-        self.sphere_pairs
-            .iter()
-            .copied()
-            .find(|&(a, b)| self.pair_spheres_overlap(a, b))
-    }
-
-    /// Whether the padded spheres of links `a` and `b` overlap (bounding spheres first).
-    fn pair_spheres_overlap(&self, a: usize, b: usize) -> bool {
-        let (Some((ca, ra)), Some((cb, rb))) = (self.bounding_world(a), self.bounding_world(b))
-        else {
-            return false;
-        };
-        let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
-        if d2 > (ra + rb) * (ra + rb) {
-            return false;
-        }
-        // Only the spheres of `a` that reach `b`'s bounding sphere can touch one of its spheres.
-        self.link_range[a].clone().any(|i| {
-            let t = self.sphere_radius[i] + rb;
-            let d2 = (self.wx[i] - cb[0]).powi(2)
-                + (self.wy[i] - cb[1]).powi(2)
-                + (self.wz[i] - cb[2]).powi(2);
-            d2 <= t * t
-                && runs_overlap(
-                    &self.wx,
-                    &self.wy,
-                    &self.wz,
-                    &self.sphere_radius,
-                    i..i + 1,
-                    self.link_range[b].clone(),
-                )
-        })
-    }
-
-    /// The exact self-collision test: parry intersection tests for the pairs whose (unpadded)
-    /// spheres overlap.
-    fn self_exact(&mut self) -> Option<(usize, usize)> {
         for k in 0..self.sphere_pairs.len() {
             let (a, b) = self.sphere_pairs[k];
-            if !runs_overlap(
+            self.ensure_link(a);
+            self.ensure_link(b);
+            if runs_overlap(
                 &self.wx,
                 &self.wy,
                 &self.wz,
-                &self.exact_radius,
+                &self.sphere_radius,
                 self.link_range[a].clone(),
                 self.link_range[b].clone(),
             ) {
-                continue;
+                return Some((a, b));
             }
-            if self.pair_exact(a, b, 0.0) {
+        }
+        None
+    }
+
+    /// The exact self-collision test: parry intersection tests for the pairs the cheap
+    /// bounds and the (unpadded) spheres do not settle.
+    fn self_exact(&mut self) -> Option<(usize, usize)> {
+        for k in 0..self.sphere_pairs.len() {
+            let (a, b) = self.sphere_pairs[k];
+            if self.pair_collides(a, b, 0.0, false) {
                 return Some((a, b));
             }
         }
@@ -688,6 +813,7 @@ impl Checker {
         if !self.update(q) {
             return 0.0;
         }
+        self.ensure_all_links();
         let mut worst = 0.0f32;
         for i in 0..self.wx.len() {
             let c = self.world(i);
@@ -720,6 +846,7 @@ impl Checker {
             if !self.grid.may_hit(&c, r - relief) {
                 continue;
             }
+            self.ensure_link(l);
             let mut found = None;
             for i in self.link_range[l].clone() {
                 let c = self.world(i);
@@ -757,6 +884,7 @@ impl Checker {
         if !self.update(q) {
             return Some("the joint vector has the wrong length".into());
         }
+        self.ensure_all_links();
         let point_link = if padded {
             let relief = self.point_relief;
             (0..self.wx.len())

@@ -9,6 +9,7 @@
 //! | --- | --- |
 //! | [`spheres`] | the robot as conservative spheres per link (VAMP style), the Lipschitz radii of the edge resolution bound |
 //! | [`obstacles`] | obstacle points in a flat grid (SoA, counting sort, distance-transform lower bounds), per-group inflation for clearance and predicted motion |
+//! | [`self_proxy`] | cheap `f32` self-collision bounds (boxes, capsules) that settle most pairs before parry |
 //! | [`checker`] | configuration and edge validity: spheres vs. points, exact parry tests vs. scene shapes and for self-collision (SRDF pairs), exact validation |
 //! | [`rrt_connect`] | the seeded, deterministic bidirectional tree search |
 //! | [`shortcut`] | pruning, random shortcuts, smoothing |
@@ -46,6 +47,7 @@ pub mod planner;
 pub mod problems;
 pub mod rng;
 pub mod rrt_connect;
+pub mod self_proxy;
 pub mod shortcut;
 pub mod spheres;
 pub mod time_param;

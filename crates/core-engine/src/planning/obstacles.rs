@@ -55,7 +55,8 @@ pub struct ObstacleGrid {
     ys: Vec<f32>,
     zs: Vec<f32>,
     ws: Vec<f32>,
-    /// Per cell: no point is closer than this to any position in the cell.
+    /// Per cell: no point is closer than this to the cell's centre (the query subtracts its
+    /// distance from the centre, tighter than a bound for the whole cell).
     lower_bound: Vec<f32>,
     max_inflation: f32,
     /// Bounds of the points themselves.
@@ -215,7 +216,10 @@ impl ObstacleGrid {
 
     #[inline]
     fn axis_cell(&self, v: f32, k: usize) -> i64 {
-        ((v - self.origin[k]) * self.inv_h).floor() as i64
+        // floor by truncation and a correction: `f32::floor` is a libm call without SSE4.1.
+        let x = (v - self.origin[k]) * self.inv_h;
+        let i = x as i64;
+        i - (x < i as f32) as i64
     }
 
     fn cell_index_clamped(&self, p: &[f32; 3]) -> usize {
@@ -224,18 +228,24 @@ impl ObstacleGrid {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
     }
 
-    /// The cell holding `c`, if inside the grid.
+    /// The cell holding `c`, if inside the grid, and the distance from `c` to its centre.
     #[inline]
-    fn cell_of(&self, c: &[f32; 3]) -> Option<usize> {
+    fn cell_of(&self, c: &[f32; 3]) -> Option<(usize, f32)> {
         let mut idx = [0usize; 3];
+        let mut d2 = 0.0f32;
         for k in 0..3 {
             let i = self.axis_cell(c[k], k);
             if i < 0 || i >= self.dims[k] as i64 {
                 return None;
             }
             idx[k] = i as usize;
+            let e = c[k] - (self.origin[k] + (i as f32 + 0.5) * self.h);
+            d2 += e * e;
         }
-        Some(idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2]))
+        Some((
+            idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2]),
+            d2.sqrt(),
+        ))
     }
 
     /// Distance from `c` to the box of the points.
@@ -258,7 +268,7 @@ impl ObstacleGrid {
         }
         let rr = r + self.max_inflation;
         match self.cell_of(c) {
-            Some(k) => self.lower_bound[k] <= rr,
+            Some((k, off)) => self.lower_bound[k] - off <= rr,
             None => self.distance_to_bounds(c) <= rr,
         }
     }
@@ -381,7 +391,9 @@ impl ObstacleGrid {
     }
 
     /// Per-cell lower bounds from the squared Euclidean distance transform of the occupied
-    /// cells (in cell units), then `h * (sqrt(d2) - sqrt 3)`.
+    /// cells (in cell units): the nearest occupied cell's centre is `h * sqrt(d2)` from this
+    /// cell's centre and its points lie within `h * sqrt(3) / 2` of it, so no point is
+    /// closer to the centre than `h * (sqrt(d2) - sqrt(3) / 2)`.
     fn distance_bounds(&self) -> Vec<f32> {
         let [nx, ny, nz] = self.dims;
         let cells = nx * ny * nz;
@@ -427,10 +439,11 @@ impl ObstacleGrid {
                 }
             }
         }
-        let sqrt3 = 3.0f32.sqrt();
-        // A small relative slack keeps the bound a bound despite f32 rounding.
+        let half_diagonal = 0.5 * 3.0f32.sqrt();
+        // A small slack keeps the bound a bound despite f32 rounding (of the bound and of
+        // the query's distance to the centre). Not clamped at 0: the query subtracts.
         d2.iter()
-            .map(|&d| (self.h * (d.sqrt() - sqrt3) * 0.999).max(0.0))
+            .map(|&d| self.h * (d.sqrt() - half_diagonal) * 0.999 - 1e-5)
             .collect()
     }
 }

@@ -203,6 +203,30 @@ fn principal_axes(shape: &CollisionShape) -> Option<Rotation3<f64>> {
     Some(UnitQuaternion::from_rotation_matrix(&r).to_rotation_matrix())
 }
 
+/// A box that contains `shape` (link frame): axes, centre, half extents. Candidate
+/// orientations: the shape's own frame (exact for boxes and cylinders), the link's OBB, the
+/// mesh's principal axes; the smallest box wins.
+pub(crate) fn bounding_box(
+    shape: &CollisionShape,
+    link_axes: Option<UnitQuaternion<f64>>,
+) -> (Rotation3<f64>, Vector3<f64>, Vector3<f64>) {
+    let mut candidates = vec![shape.pose.rotation.to_rotation_matrix()];
+    if let Some(q) = link_axes {
+        candidates.push(q.to_rotation_matrix());
+    }
+    if let Some(r) = principal_axes(shape) {
+        candidates.push(r);
+    }
+    candidates
+        .into_iter()
+        .map(|axes| {
+            let (c, h) = fit_box(shape, &axes);
+            (axes, c, h)
+        })
+        .min_by(|a, b| (a.2.x * a.2.y * a.2.z).total_cmp(&(b.2.x * b.2.y * b.2.z)))
+        .expect("at least one candidate")
+}
+
 /// Appends the spheres of one shape (link frame).
 fn shape_spheres(
     shape: &CollisionShape,
@@ -238,23 +262,7 @@ fn shape_spheres(
         }
         _ => {}
     }
-    // Candidate orientations: the shape's own frame (exact for boxes and cylinders), the
-    // link's OBB, the mesh's principal axes. Keep the smallest box.
-    let mut candidates = vec![shape.pose.rotation.to_rotation_matrix()];
-    if let Some(q) = link_axes {
-        candidates.push(q.to_rotation_matrix());
-    }
-    if let Some(r) = principal_axes(shape) {
-        candidates.push(r);
-    }
-    let (axes, center, half) = candidates
-        .into_iter()
-        .map(|axes| {
-            let (c, h) = fit_box(shape, &axes);
-            (axes, c, h)
-        })
-        .min_by(|a, b| (a.2.x * a.2.y * a.2.z).total_cmp(&(b.2.x * b.2.y * b.2.z)))
-        .expect("at least one candidate");
+    let (axes, center, half) = bounding_box(shape, link_axes);
     let h_max = half.max().max(1e-6);
     let h_min = half.min().max(1e-6);
     // Near-cubic cells no thinner than the box's thinnest side; grow until the count fits.

@@ -1,0 +1,443 @@
+//! Cheap `f32` self-collision tests: each collision shape of a link is bounded by an oriented
+//! box (exact for boxes) and, for spheres, capsules and cylinders, also by a capsule (exact for
+//! the first two, the cylinder's axis with its radius otherwise). Two shapes are proven apart
+//! when some bound of one is separated from some bound of the other by more than the gap;
+//! since the bounds contain the shapes, "apart" is never wrong. Only shape pairs these tests
+//! cannot separate go to parry, so a folded elbow (spheres overlapping, shapes centimetres
+//! apart) costs a few dozen flops instead of a GJK run.
+//!
+//! Separations are lower bounds of the true distance: the box pair by the 15 axes of the
+//! separating axis theorem (each axis' gap bounds the distance), capsule pairs by the exact
+//! segment distance, capsule vs. box by the box's face axes, then a ternary search on the convex distance
+//! along the segment, corrected by its Lipschitz constant.
+
+use nalgebra::UnitQuaternion;
+
+use crate::robot::{CollisionShape, ShapeKind};
+
+use super::fast_fk::Affine32;
+use super::spheres::bounding_box;
+
+/// Slack subtracted from every separation, metres: the `f32` FK rounding of both links
+/// (see [`super::fast_fk::FK_SLACK`]) and the `f32` arithmetic of the tests, with a margin.
+pub const PROXY_SLACK: f32 = 2e-4;
+
+/// Ternary search steps of the capsule vs. box test (the bracket shrinks to (2/3)^n).
+const TERNARY_STEPS: usize = 24;
+
+/// The bounds of one collision shape, in its link's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeProxy {
+    /// Box frame in the link frame: rotation columns are the box axes, translation its centre.
+    pub frame: Affine32,
+    /// Half extents of the box along its axes.
+    pub half: [f32; 3],
+    /// A capsule containing the shape: segment ends (link frame) and radius.
+    pub capsule: Option<([f32; 3], [f32; 3], f32)>,
+}
+
+/// A shape's bounds placed in the world (by the link's `f32` pose).
+#[derive(Debug, Clone, Copy)]
+pub struct WorldProxy {
+    /// Box centre.
+    pub c: [f32; 3],
+    /// Box axes as rows (`axes[i]` is axis `i`).
+    pub axes: [[f32; 3]; 3],
+    /// Half extents.
+    pub half: [f32; 3],
+    /// Capsule segment ends and radius.
+    pub capsule: Option<([f32; 3], [f32; 3], f32)>,
+    /// Radius of the box's circumscribed sphere (about `c`), the first test.
+    pub radius: f32,
+}
+
+impl Default for WorldProxy {
+    fn default() -> Self {
+        Self {
+            c: [0.0; 3],
+            axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            half: [0.0; 3],
+            capsule: None,
+            radius: 0.0,
+        }
+    }
+}
+
+fn v32(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+impl ShapeProxy {
+    /// The bounds of `shape` (`link_axes`: the link OBB's orientation, a candidate box frame).
+    pub fn new(shape: &CollisionShape, link_axes: Option<UnitQuaternion<f64>>) -> Self {
+        let (axes, center, half) = bounding_box(shape, link_axes);
+        let m = axes.matrix();
+        let mut r = [0.0f32; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                r[3 * i + j] = m[(i, j)] as f32;
+            }
+        }
+        // Rounded up a hair so the f32 box still contains the f64 one.
+        let grow = |h: f64| (h as f32) * (1.0 + 1e-6) + 1e-6;
+        let frame = Affine32 { r, t: v32(&center) };
+        let end = |local: nalgebra::Vector3<f64>| {
+            v32(&(shape.pose * nalgebra::Point3::from(local)).coords)
+        };
+        let capsule = match shape.kind {
+            ShapeKind::Sphere { radius } => {
+                let c = v32(&shape.pose.translation.vector);
+                Some((c, c, radius as f32))
+            }
+            ShapeKind::Capsule { .. } => shape.shape.as_capsule().map(|cap| {
+                let a = cap.segment.a;
+                let b = cap.segment.b;
+                (
+                    end(nalgebra::Vector3::new(a.x as f64, a.y as f64, a.z as f64)),
+                    end(nalgebra::Vector3::new(b.x as f64, b.y as f64, b.z as f64)),
+                    cap.radius,
+                )
+            }),
+            // The cylinder lies within its axis grown by its radius (parry's cylinders run
+            // along their local Y).
+            ShapeKind::Cylinder { .. } => shape.shape.as_cylinder().map(|cyl| {
+                let h = cyl.half_height as f64;
+                (
+                    end(nalgebra::Vector3::new(0.0, -h, 0.0)),
+                    end(nalgebra::Vector3::new(0.0, h, 0.0)),
+                    cyl.radius,
+                )
+            }),
+            _ => None,
+        };
+        Self {
+            frame,
+            half: [grow(half.x), grow(half.y), grow(half.z)],
+            capsule: capsule.map(|(a, b, r)| (a, b, r * (1.0 + 1e-6) + 1e-6)),
+        }
+    }
+
+    /// The bounds placed by the link pose `link`.
+    #[inline]
+    pub fn place(&self, link: &Affine32) -> WorldProxy {
+        let f = link.compose(&self.frame);
+        let r = &f.r;
+        WorldProxy {
+            c: f.t,
+            // Columns of the rotation are the axes.
+            axes: [[r[0], r[3], r[6]], [r[1], r[4], r[7]], [r[2], r[5], r[8]]],
+            half: self.half,
+            capsule: self
+                .capsule
+                .map(|(a, b, rad)| (link.apply(a), link.apply(b), rad)),
+            radius: (self.half[0] * self.half[0]
+                + self.half[1] * self.half[1]
+                + self.half[2] * self.half[2])
+                .sqrt(),
+        }
+    }
+}
+
+#[inline(always)]
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Whether the two shapes are proven farther apart than `gap` (never true for shapes closer
+/// than `gap`).
+#[inline]
+pub fn apart(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
+    let need = gap + PROXY_SLACK;
+    let t = sub(a.c, b.c);
+    let reach = need + a.radius + b.radius;
+    if dot(t, t) > reach * reach {
+        return true;
+    }
+    if let (Some(ca), Some(cb)) = (a.capsule, b.capsule)
+        && segment_distance(ca.0, ca.1, cb.0, cb.1) - ca.2 - cb.2 > need
+    {
+        return true;
+    }
+    if box_separation(a, b) > need {
+        return true;
+    }
+    if let Some(ca) = a.capsule
+        && segment_box_apart(ca.0, ca.1, b, need + ca.2)
+    {
+        return true;
+    }
+    if let Some(cb) = b.capsule
+        && segment_box_apart(cb.0, cb.1, a, need + cb.2)
+    {
+        return true;
+    }
+    false
+}
+
+/// A lower bound of the distance between two boxes: the largest gap along the 15 axes of the
+/// separating axis theorem (negative when they overlap).
+pub fn box_separation(a: &WorldProxy, b: &WorldProxy) -> f32 {
+    let t = sub(b.c, a.c);
+    let ta = [dot(t, a.axes[0]), dot(t, a.axes[1]), dot(t, a.axes[2])];
+    let mut rm = [[0.0f32; 3]; 3];
+    let mut ar = [[0.0f32; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            rm[i][j] = dot(a.axes[i], b.axes[j]);
+            ar[i][j] = rm[i][j].abs();
+        }
+    }
+    let (ea, eb) = (a.half, b.half);
+    let mut best = f32::NEG_INFINITY;
+    for i in 0..3 {
+        let rb = eb[0] * ar[i][0] + eb[1] * ar[i][1] + eb[2] * ar[i][2];
+        best = best.max(ta[i].abs() - ea[i] - rb);
+    }
+    for j in 0..3 {
+        let ra = ea[0] * ar[0][j] + ea[1] * ar[1][j] + ea[2] * ar[2][j];
+        let d = ta[0] * rm[0][j] + ta[1] * rm[1][j] + ta[2] * rm[2][j];
+        best = best.max(d.abs() - ra - eb[j]);
+    }
+    for i in 0..3 {
+        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
+        for j in 0..3 {
+            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
+            // |a_i x b_j| for unit axes; near-parallel axes give no usable direction.
+            let len2 = 1.0 - rm[i][j] * rm[i][j];
+            if len2 < 1e-6 {
+                continue;
+            }
+            let ra = ea[i1] * ar[i2][j] + ea[i2] * ar[i1][j];
+            let rb = eb[j1] * ar[i][j2] + eb[j2] * ar[i][j1];
+            let d = (ta[i2] * rm[i1][j] - ta[i1] * rm[i2][j]).abs();
+            best = best.max((d - ra - rb) / len2.sqrt());
+        }
+    }
+    best
+}
+
+/// Distance between segments `p0 p1` and `q0 q1` (closest points by clamped parameters,
+/// Ericson's Real-Time Collision Detection 5.1.9).
+pub fn segment_distance(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f32 {
+    let d1 = sub(p1, p0);
+    let d2 = sub(q1, q0);
+    let r = sub(p0, q0);
+    let a = dot(d1, d1);
+    let e = dot(d2, d2);
+    let f = dot(d2, r);
+    const EPS: f32 = 1e-12;
+    let (s, t) = if a <= EPS && e <= EPS {
+        (0.0, 0.0)
+    } else if a <= EPS {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = dot(d1, r);
+        if e <= EPS {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = dot(d1, d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > EPS {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    let cp = [p0[0] + d1[0] * s, p0[1] + d1[1] * s, p0[2] + d1[2] * s];
+    let cq = [q0[0] + d2[0] * t, q0[1] + d2[1] * t, q0[2] + d2[2] * t];
+    let d = sub(cp, cq);
+    dot(d, d).sqrt()
+}
+
+/// Whether segment `p0 p1` is farther than `need` from box `b`. The distance along the
+/// segment is convex, so a ternary search brackets its minimum; the value at the bracket's
+/// middle less the Lipschitz constant (the segment's length) times half the bracket is a
+/// lower bound. Stops as soon as that bound exceeds `need` (apart) or a sampled distance is
+/// within `need` (not apart).
+pub fn segment_box_apart(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, need: f32) -> bool {
+    let local = |p: [f32; 3]| {
+        let d = sub(p, b.c);
+        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
+    };
+    let (a, e) = (local(p0), local(p1));
+    let h = b.half;
+    // Face axes of the box first: the segment's extent along each against the box's.
+    let mut face = f32::NEG_INFINITY;
+    for k in 0..3 {
+        let (lo, hi) = (a[k].min(e[k]), a[k].max(e[k]));
+        face = face.max(lo - h[k]).max(-h[k] - hi);
+    }
+    if face > need {
+        return true;
+    }
+    let d = sub(e, a);
+    let f = |t: f32| {
+        let mut s = 0.0f32;
+        for k in 0..3 {
+            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
+            s += x * x;
+        }
+        s.sqrt()
+    };
+    let len = dot(d, d).sqrt();
+    let (mut lo, mut hi) = (0.0f32, 1.0f32);
+    for _ in 0..TERNARY_STEPS {
+        let m = 0.5 * (lo + hi);
+        let fm = f(m);
+        if fm <= need {
+            return false;
+        }
+        if fm - len * 0.5 * (hi - lo) > need {
+            return true;
+        }
+        let m1 = lo + (hi - lo) / 3.0;
+        let m2 = hi - (hi - lo) / 3.0;
+        let (f1, f2) = (f(m1), f(m2));
+        if f1 <= need || f2 <= need {
+            return false;
+        }
+        if f1 < f2 {
+            hi = m2;
+        } else if f1 > f2 {
+            lo = m1;
+        } else {
+            lo = m1;
+            hi = m2;
+        }
+    }
+    false
+}
+
+/// A lower bound of the distance from segment `p0 p1` to box `b` within `1e-6` of the
+/// truth (bisection on [`segment_box_apart`]; for tests and diagnostics).
+pub fn segment_box_distance(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
+    let (mut lo, mut hi) = (0.0f32, 10.0f32);
+    if !segment_box_apart(p0, p1, b, 0.0) {
+        return 0.0;
+    }
+    while hi - lo > 1e-6 {
+        let m = 0.5 * (lo + hi);
+        if segment_box_apart(p0, p1, b, m) {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    lo
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Pose;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use proptest::prelude::*;
+
+    /// A primitive from a kind index and sizes (full sizes as the URDF gives them).
+    fn shape(kind: u8, dims: [f64; 3], pose: Pose) -> CollisionShape {
+        let (a, b, c) = (dims[0], dims[1], dims[2]);
+        match kind % 4 {
+            0 => CollisionShape::cuboid(pose, [2.0 * a, 2.0 * b, 2.0 * c]),
+            1 => CollisionShape::sphere(pose, a),
+            2 => CollisionShape::cylinder(pose, a, 2.0 * b),
+            _ => CollisionShape::capsule(pose, a, 2.0 * b),
+        }
+    }
+
+    fn pose(xyz: [f64; 3], axis: [f64; 3], angle: f64) -> Pose {
+        let axis = Vector3::new(axis[0], axis[1], axis[2]);
+        let rot = if axis.norm() > 1e-3 {
+            UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle)
+        } else {
+            UnitQuaternion::identity()
+        };
+        Pose::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rot)
+    }
+
+    fn parry_distance(a: &CollisionShape, pa: &Pose, b: &CollisionShape, pb: &Pose) -> f32 {
+        parry3d::query::distance(
+            &a.parry_pose(pa),
+            a.shape.as_ref(),
+            &b.parry_pose(pb),
+            b.shape.as_ref(),
+        )
+        .expect("supported shapes")
+        .distance
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// The cheap test never calls "apart" two shapes that parry finds within the gap.
+        #[test]
+        fn apart_never_contradicts_parry(
+            ka in 0u8..4, kb in 0u8..4,
+            da in prop::array::uniform3(0.01f64..0.25),
+            db in prop::array::uniform3(0.01f64..0.25),
+            sa in prop::array::uniform3(-0.1f64..0.1), sb in prop::array::uniform3(-0.1f64..0.1),
+            ra in prop::array::uniform3(-1.0f64..1.0), rb in prop::array::uniform3(-1.0f64..1.0),
+            aa in -3.2f64..3.2, ab in -3.2f64..3.2,
+            la in prop::array::uniform3(-0.5f64..0.5), lb in prop::array::uniform3(-0.5f64..0.5),
+            lra in prop::array::uniform3(-1.0f64..1.0), lrb in prop::array::uniform3(-1.0f64..1.0),
+            laa in -3.2f64..3.2, lab in -3.2f64..3.2,
+            gap in prop::sample::select(vec![0.0f32, 0.01]),
+        ) {
+            let a = shape(ka, da, pose(sa, ra, aa));
+            let b = shape(kb, db, pose(sb, rb, ab));
+            let (pa, pb) = (pose(la, lra, laa), pose(lb, lrb, lab));
+            let (xa, xb) = (ShapeProxy::new(&a, None), ShapeProxy::new(&b, None));
+            let (wa, wb) = (xa.place(&Affine32::from_pose(&pa)), xb.place(&Affine32::from_pose(&pb)));
+            let d = parry_distance(&a, &pa, &b, &pb);
+            if apart(&wa, &wb, gap) {
+                prop_assert!(d > gap, "apart but parry distance {d} <= gap {gap}");
+            }
+        }
+    }
+
+    #[test]
+    fn apart_decides_clear_cases() {
+        // Two unit boxes 5 cm apart face to face; a capsule beside a box; crossed capsules.
+        let bx = shape(0, [0.1, 0.1, 0.1], Pose::identity());
+        let near = pose([0.25, 0.0, 0.0], [0.0, 0.0, 1.0], 0.3);
+        let far = Affine32::from_pose(&pose([0.0; 3], [0.0; 3], 0.0));
+        let a = ShapeProxy::new(&bx, None).place(&far);
+        let b = ShapeProxy::new(&bx, None).place(&Affine32::from_pose(&near));
+        let d = parry_distance(&bx, &Pose::identity(), &bx, &near);
+        assert!(d > 0.01);
+        // The SAT bound is exact for face contacts.
+        assert!(
+            (box_separation(&a, &b) - d).abs() < 1e-3,
+            "{} vs {d}",
+            box_separation(&a, &b)
+        );
+        assert!(apart(&a, &b, 0.01));
+        let cap = shape(
+            3,
+            [0.03, 0.1, 0.0],
+            pose([0.0, 0.25, 0.0], [1.0, 0.0, 0.0], 1.0),
+        );
+        let c = ShapeProxy::new(&cap, None).place(&far);
+        let dc = parry_distance(&bx, &Pose::identity(), &cap, &Pose::identity());
+        let lower = segment_box_distance(c.capsule.unwrap().0, c.capsule.unwrap().1, &a)
+            - c.capsule.unwrap().2;
+        assert!(dc > 0.02);
+        assert!(lower <= dc + 1e-5 && lower > dc - 1e-3, "{lower} vs {dc}");
+        assert!(apart(&a, &c, dc - 0.002));
+        assert!(!apart(&a, &c, dc + 0.001));
+    }
+}
