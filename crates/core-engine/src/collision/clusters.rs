@@ -6,8 +6,9 @@
 //! (5 cm voxels, 20 points) keeps a 5 cm object at 2 m from a Kinect v2: at 2 m a pixel spans
 //! 2 / 474.7 = 4.2 mm, so a 5 cm face covers about 12 x 12 = 140 pixels.
 //!
-//! Sort-based (O(N log N)), deterministic (ties broken by point index), and allocation-free
-//! once the internal buffers have grown.
+//! Hash-binned (O(N): a flat open-addressing table of the occupied voxels, union-find over
+//! them), deterministic (clusters numbered by their first point), and allocation-free once
+//! the internal buffers have grown.
 
 use nalgebra::Point3;
 
@@ -49,12 +50,15 @@ pub struct Cluster {
 #[derive(Debug, Clone, Default)]
 pub struct ClusterFilter {
     params: ClusterParams,
-    /// (voxel key, point index), sorted.
-    entries: Vec<(u64, u32)>,
-    /// Unique voxel keys, sorted, and where each voxel's run starts in `entries`.
+    /// Open-addressing table from voxel key to cell (`EMPTY` key = free slot); its length is
+    /// a power of two, at most half full.
+    slots: Vec<(u64, u32)>,
+    /// Per cell (numbered in order of first point): its key, its slot in `slots` (so the
+    /// next call frees exactly the used slots), its point count.
     cells: Vec<u64>,
-    cell_start: Vec<u32>,
-    /// Union-find over cells.
+    cell_slot: Vec<u32>,
+    cell_points: Vec<u32>,
+    /// Union-find over cells; after the unions, each cell's root.
     parent: Vec<u32>,
     /// Points per root cell; then the kept cluster's index per root (u32::MAX = noise).
     count: Vec<u32>,
@@ -67,11 +71,35 @@ pub struct ClusterFilter {
 
 const BIAS: i64 = 1 << 20;
 const MASK: i64 = (1 << 21) - 1;
+/// No key has bit 63 set (three 21-bit fields).
+const EMPTY: u64 = u64::MAX;
 
 fn key(ix: i64, iy: i64, iz: i64) -> u64 {
     (((ix + BIAS) & MASK) as u64) << 42
         | (((iy + BIAS) & MASK) as u64) << 21
         | ((iz + BIAS) & MASK) as u64
+}
+
+/// Voxel index of coordinate `c`: `floor(c * inv)` clamped to `+-limit` (an integer, below
+/// 2^51), NaN to 0; equal to `(c * inv).floor().clamp(-limit, limit) as i64` for every
+/// input, which the tests check. Written out because `f64::floor` is a libm call on
+/// baseline x86-64 and `as i64` saturates (both several times the cost of this): adding
+/// 1.5 * 2^52 rounds to an integer that the low bits then hold, and one compare turns the
+/// rounding into a floor.
+#[inline]
+fn cell_index(c: f32, inv: f64, limit: f64) -> i64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    let x = (c as f64 * inv).clamp(-limit, limit);
+    let x = if x.is_nan() { 0.0 } else { x };
+    let y = x + MAGIC;
+    let rounded = (y.to_bits() as i64) - (MAGIC.to_bits() as i64);
+    rounded - ((y - MAGIC) > x) as i64
+}
+
+#[inline]
+fn slot_of(key: u64, mask: usize) -> usize {
+    // Fibonacci hashing: the top bits of the product mix all three fields.
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
 }
 
 impl ClusterFilter {
@@ -101,59 +129,127 @@ impl ClusterFilter {
         &self.clusters
     }
 
+    /// The cell of `key`, if some point of this call fell into it.
+    #[inline]
+    fn lookup(&self, key: u64) -> Option<u32> {
+        let mask = self.slots.len() - 1;
+        let mut s = slot_of(key, mask);
+        loop {
+            let (k, cell) = self.slots[s];
+            if k == key {
+                return Some(cell);
+            }
+            if k == EMPTY {
+                return None;
+            }
+            s = (s + 1) & mask;
+        }
+    }
+
+    /// The cell of `key`, a new one if it has none yet.
+    #[inline]
+    fn cell_for(&mut self, key: u64) -> u32 {
+        let mask = self.slots.len() - 1;
+        let mut s = slot_of(key, mask);
+        loop {
+            let (k, cell) = self.slots[s];
+            if k == key {
+                return cell;
+            }
+            if k == EMPTY {
+                break;
+            }
+            s = (s + 1) & mask;
+        }
+        let cell = self.cells.len() as u32;
+        self.slots[s] = (key, cell);
+        self.cells.push(key);
+        self.cell_slot.push(s as u32);
+        self.cell_points.push(0);
+        if 2 * self.cells.len() > self.slots.len() {
+            self.grow(2 * self.slots.len());
+        }
+        cell
+    }
+
+    /// Rehashes the cells into a table of `len` slots (a power of two).
+    fn grow(&mut self, len: usize) {
+        self.slots.clear();
+        self.slots.resize(len, (EMPTY, 0));
+        let mask = len - 1;
+        for (cell, &key) in self.cells.iter().enumerate() {
+            let mut s = slot_of(key, mask);
+            while self.slots[s].0 != EMPTY {
+                s = (s + 1) & mask;
+            }
+            self.slots[s] = (key, cell as u32);
+            self.cell_slot[cell] = s as u32;
+        }
+    }
+
     /// Keeps the points of clusters with at least `min_points` points (input order kept).
     pub fn filter(&mut self, input: &PointCloud, out: &mut PointCloud) {
         out.clear();
         self.clusters.clear();
+        // Free the slots the last call used (cheaper than clearing the table).
+        for &s in &self.cell_slot {
+            self.slots[s as usize].0 = EMPTY;
+        }
+        self.cells.clear();
+        self.cell_slot.clear();
+        self.cell_points.clear();
         let n = input.len();
         if n == 0 {
             return;
         }
+        if self.slots.is_empty() {
+            self.grow(1024);
+        }
         let inv = 1.0 / self.params.voxel_size;
         let limit = (BIAS - 2) as f64;
-        self.entries.clear();
-        for (i, p) in input.points.iter().enumerate() {
-            let cell = |c: f32| ((c as f64 * inv).floor()).clamp(-limit, limit) as i64;
-            self.entries
-                .push((key(cell(p[0]), cell(p[1]), cell(p[2])), i as u32));
-        }
-        self.entries.sort_unstable();
 
-        self.cells.clear();
-        self.cell_start.clear();
+        // Bin the points. Neighbouring pixels mostly share a voxel, so the previous point's
+        // cell answers most of them without touching the table.
         self.cell_of_point.clear();
-        self.cell_of_point.resize(n, 0);
-        for (k, &(key, point)) in self.entries.iter().enumerate() {
-            if self.cells.last() != Some(&key) {
-                self.cells.push(key);
-                self.cell_start.push(k as u32);
+        let (mut last_key, mut last_cell) = (EMPTY, 0);
+        for p in &input.points {
+            let k = key(
+                cell_index(p[0], inv, limit),
+                cell_index(p[1], inv, limit),
+                cell_index(p[2], inv, limit),
+            );
+            if k != last_key {
+                last_key = k;
+                last_cell = self.cell_for(k);
             }
-            self.cell_of_point[point as usize] = (self.cells.len() - 1) as u32;
+            self.cell_points[last_cell as usize] += 1;
+            self.cell_of_point.push(last_cell);
         }
         let cells = self.cells.len();
         self.parent.clear();
         self.parent.extend(0..cells as u32);
 
         // Union with the 13 neighbours that come "after" each cell; the other 13 are covered
-        // from their side.
+        // from their side. Keys are clamped two short of the field's ends, so +-1 never
+        // carries into the next field.
         for c in 0..cells {
             let k = self.cells[c] as i64;
             let (x, y, z) = ((k >> 42) & MASK, (k >> 21) & MASK, k & MASK);
             for (dx, dy, dz) in FORWARD {
                 let neighbour = ((x + dx) << 42) | ((y + dy) << 21) | (z + dz);
-                if let Ok(other) = self.cells.binary_search(&(neighbour as u64)) {
-                    union(&mut self.parent, c as u32, other as u32);
+                if let Some(other) = self.lookup(neighbour as u64) {
+                    union(&mut self.parent, c as u32, other);
                 }
             }
         }
 
-        // Sizes per root.
+        // Roots (flattened, so the point pass reads them directly) and sizes per root.
         self.count.clear();
         self.count.resize(cells, 0);
         for c in 0..cells {
-            let root = find(&mut self.parent, c as u32) as usize;
-            let end = self.cell_start.get(c + 1).copied().unwrap_or(n as u32);
-            self.count[root] += end - self.cell_start[c];
+            let root = find(&mut self.parent, c as u32);
+            self.parent[c] = root;
+            self.count[root as usize] += self.cell_points[c];
         }
 
         // Keep points of large clusters, numbering clusters by their first point.
@@ -162,7 +258,7 @@ impl ClusterFilter {
         self.sums.clear();
         let min_points = self.params.min_points as u32;
         for (i, p) in input.points.iter().enumerate() {
-            let root = find(&mut self.parent, self.cell_of_point[i]) as usize;
+            let root = self.parent[self.cell_of_point[i] as usize] as usize;
             if self.count[root] < min_points {
                 continue;
             }
@@ -231,6 +327,7 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn cloud(points: &[[f32; 3]]) -> PointCloud {
         let mut c = PointCloud::default();
@@ -323,5 +420,181 @@ mod tests {
             })
             .is_err()
         );
+    }
+
+    /// The definition, brute force: points whose voxels touch (26-neighbourhood, through
+    /// chains) form one cluster; clusters numbered by their first point.
+    fn oracle(points: &[[f32; 3]], params: ClusterParams) -> (Vec<u32>, Vec<Cluster>) {
+        let inv = 1.0 / params.voxel_size;
+        let limit = (BIAS - 2) as f64;
+        let cell = |c: f32| ((c as f64 * inv).floor()).clamp(-limit, limit) as i64;
+        let cells: Vec<[i64; 3]> = points
+            .iter()
+            .map(|p| [cell(p[0]), cell(p[1]), cell(p[2])])
+            .collect();
+        let touch = |a: [i64; 3], b: [i64; 3]| (0..3).all(|k| (a[k] - b[k]).abs() <= 1);
+        let n = points.len();
+        let mut label = vec![usize::MAX; n];
+        let mut members = Vec::new();
+        for start in 0..n {
+            if label[start] != usize::MAX {
+                continue;
+            }
+            let id = members.len();
+            let mut group = vec![start];
+            label[start] = id;
+            let mut next = 0;
+            while next < group.len() {
+                let i = group[next];
+                next += 1;
+                for j in 0..n {
+                    if label[j] == usize::MAX && touch(cells[i], cells[j]) {
+                        label[j] = id;
+                        group.push(j);
+                    }
+                }
+            }
+            group.sort_unstable();
+            members.push(group);
+        }
+        let mut kept = Vec::new();
+        let mut clusters = Vec::new();
+        // Clusters come out in order of their first point: `members` is already in that
+        // order (each BFS starts at the smallest unlabelled index).
+        for group in members.iter().filter(|g| g.len() >= params.min_points) {
+            let mut c = Cluster {
+                points: group.len(),
+                centroid: Point3::origin(),
+                min: points[group[0]],
+                max: points[group[0]],
+            };
+            let mut sum = [0.0f64; 3];
+            for &i in group {
+                for k in 0..3 {
+                    c.min[k] = c.min[k].min(points[i][k]);
+                    c.max[k] = c.max[k].max(points[i][k]);
+                    sum[k] += points[i][k] as f64;
+                }
+            }
+            let m = group.len() as f64;
+            c.centroid = Point3::new(sum[0] / m, sum[1] / m, sum[2] / m);
+            clusters.push(c);
+            kept.extend(group.iter().map(|&i| i as u32));
+        }
+        kept.sort_unstable();
+        (kept, clusters)
+    }
+
+    /// Points on a coarse lattice of voxel borders (exact multiples of the voxel size, and
+    /// one ulp either side), in blobs and specks, far values and duplicates.
+    fn point_strategy() -> impl Strategy<Value = [f32; 3]> {
+        let coordinate = prop_oneof![
+            4 => (-8i32..8, -1i32..=1).prop_map(|(k, ulp)| {
+                let x = k as f32 * 0.05;
+                match ulp {
+                    -1 => x.next_down(),
+                    1 => x.next_up(),
+                    _ => x,
+                }
+            }),
+            4 => -0.4f32..0.4,
+            1 => Just(0.0f32),
+            1 => Just(-0.0f32),
+            1 => prop_oneof![Just(1e9f32), Just(-1e9f32), Just(f32::MAX), Just(f32::MIN)],
+        ];
+        [coordinate.clone(), coordinate.clone(), coordinate]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn labelling_equals_a_brute_force_search(
+            points in proptest::collection::vec(point_strategy(), 0..160),
+            min_points in 1usize..12,
+            voxel in prop_oneof![Just(0.05f64), 0.01f64..0.3],
+        ) {
+            let params = ClusterParams { voxel_size: voxel, min_points };
+            let mut filter = ClusterFilter::new(params).unwrap();
+            let mut out = PointCloud::default();
+            let input = cloud(&points);
+            // Twice, with a different cloud in between: reused buffers change nothing.
+            filter.filter(&input, &mut out);
+            filter.filter(&cloud(&points[..points.len() / 2]), &mut out);
+            filter.filter(&input, &mut out);
+            let (kept, clusters) = oracle(&points, params);
+            prop_assert_eq!(&out.pixels, &kept);
+            let expected: Vec<[f32; 3]> = kept.iter().map(|&i| points[i as usize]).collect();
+            prop_assert_eq!(&out.points, &expected);
+            prop_assert_eq!(filter.clusters(), &clusters[..]);
+        }
+
+        #[test]
+        fn cell_index_is_floor_then_clamp(bits in any::<u32>(), voxel in 0.001f64..10.0) {
+            let inv = 1.0 / voxel;
+            let limit = (BIAS - 2) as f64;
+            let c = f32::from_bits(bits);
+            let want = ((c as f64 * inv).floor()).clamp(-limit, limit) as i64;
+            prop_assert_eq!(cell_index(c, inv, limit), want);
+        }
+    }
+
+    #[test]
+    fn cell_index_at_integers_halves_and_specials() {
+        let limit = (BIAS - 2) as f64;
+        for x in [
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.999_999_9,
+            -1e-30,
+            1e-30,
+            1e30,
+            -1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ] {
+            let want = ((x as f64).floor()).clamp(-limit, limit) as i64;
+            assert_eq!(cell_index(x, 1.0, limit), want, "{x}");
+        }
+    }
+
+    #[test]
+    fn all_points_in_one_cell_and_a_table_that_grows() {
+        let mut filter = ClusterFilter::new(ClusterParams::default()).unwrap();
+        let mut out = PointCloud::default();
+        let same = vec![[0.01f32, 0.02, 0.03]; 50];
+        filter.filter(&cloud(&same), &mut out);
+        assert_eq!(out.len(), 50);
+        assert_eq!(filter.clusters().len(), 1);
+        // Thousands of separate voxels (past the table's first size), then few again.
+        let spread: Vec<[f32; 3]> = (0..5000).map(|i| [i as f32 * 0.2, 0.0, 0.0]).collect();
+        filter.filter(&cloud(&spread), &mut out);
+        assert!(out.is_empty() && filter.clusters().is_empty());
+        let (kept, clusters) = oracle(
+            &spread[..300],
+            ClusterParams {
+                voxel_size: 0.05,
+                min_points: 1,
+            },
+        );
+        let mut ones = ClusterFilter::new(ClusterParams {
+            voxel_size: 0.05,
+            min_points: 1,
+        })
+        .unwrap();
+        ones.filter(&cloud(&spread), &mut out);
+        ones.filter(&cloud(&spread[..300]), &mut out);
+        assert_eq!(out.pixels, kept);
+        assert_eq!(ones.clusters(), &clusters[..]);
+        filter.filter(&cloud(&same), &mut out);
+        assert_eq!(out.len(), 50);
     }
 }

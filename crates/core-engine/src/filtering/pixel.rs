@@ -159,6 +159,17 @@ pub struct PixelBackground {
     height: usize,
     /// Median baseline depth per pixel, NaN where there is none.
     baseline: Vec<f32>,
+    /// Per pixel `tol(B_i)` and `B_i - tol(B_i)` (NaN where no baseline), computed once per
+    /// capture or rule change with the same float operations as the rule, so the hot loop
+    /// reads them instead of recomputing: same bits, same answers.
+    tol: Vec<f32>,
+    lower: Vec<f32>,
+    /// Per pixel an interval of depths outside which no pixel of its 3 x 3 neighbourhood can
+    /// match by rule 2 (widened past float rounding; empty where all are NaN): the hot loop
+    /// settles most pixels that fail rule 1 with it and runs the exact neighbour test only
+    /// inside it.
+    near_lo: Vec<f32>,
+    near_hi: Vec<f32>,
     noise: DepthNoiseModel,
     accept_farther: bool,
     /// Camera origin and `ray / |ray|^2` per pixel: a point's depth is `(p - o) . ray'`.
@@ -176,6 +187,10 @@ impl PixelBackground {
             width: 0,
             height: 0,
             baseline: Vec::new(),
+            tol: Vec::new(),
+            lower: Vec::new(),
+            near_lo: Vec::new(),
+            near_hi: Vec::new(),
             noise,
             accept_farther,
             origin: [0.0; 3],
@@ -189,7 +204,46 @@ impl PixelBackground {
         noise.validate()?;
         self.noise = noise;
         self.accept_farther = accept_farther;
+        self.fill_tolerances();
         Ok(())
+    }
+
+    /// Recomputes `tol`, `lower`, `near_lo` and `near_hi` from the baseline and the noise
+    /// model.
+    fn fill_tolerances(&mut self) {
+        self.tol.clear();
+        self.lower.clear();
+        for &b in &self.baseline {
+            let tol = self.noise.tolerance(b);
+            self.tol.push(tol);
+            self.lower.push(b - tol);
+        }
+        // `|fl(d - b)| <= tol` implies `|d - b| <= tol (1 + 2^-23)`; the margin is orders of
+        // magnitude above that and above the rounding of the bounds themselves (about
+        // 1e-7 (|b| + tol)), so a match never falls outside. NaN baselines add nothing.
+        let (w, h) = (self.width, self.height);
+        self.near_lo.clear();
+        self.near_hi.clear();
+        self.near_lo.resize(self.baseline.len(), f32::INFINITY);
+        self.near_hi.resize(self.baseline.len(), f32::NEG_INFINITY);
+        for v in 0..h {
+            for u in 0..w {
+                let j = v * w + u;
+                let (b, tol) = (self.baseline[j], self.tol[j]);
+                if b.is_nan() || tol.is_nan() {
+                    continue;
+                }
+                let margin = 1e-4 + 1e-5 * (b.abs() + tol);
+                let (lo, hi) = (b - tol - margin, b + tol + margin);
+                for vv in v.saturating_sub(1)..=(v + 1).min(h - 1) {
+                    for uu in u.saturating_sub(1)..=(u + 1).min(w - 1) {
+                        let i = vv * w + uu;
+                        self.near_lo[i] = self.near_lo[i].min(lo);
+                        self.near_hi[i] = self.near_hi[i].max(hi);
+                    }
+                }
+            }
+        }
     }
 
     /// Captures the baseline from `frames` (depth values as the camera gives them, each
@@ -213,6 +267,7 @@ impl PixelBackground {
         )?;
         self.width = camera.width() as usize;
         self.height = camera.height() as usize;
+        self.fill_tolerances();
         self.origin = projector.origin();
         self.depth_rays.clear();
         for i in 0..camera.pixel_count() {
@@ -256,31 +311,31 @@ impl PixelBackground {
     #[inline]
     pub fn is_static_depth(&self, pixel: u32, d: f32) -> bool {
         let i = pixel as usize;
-        let Some(&b) = self.baseline.get(i) else {
+        if i >= self.baseline.len() {
             return false;
-        };
+        }
         // A NaN baseline makes every comparison below false.
-        let tol = self.noise.tolerance(b);
         let own = if self.accept_farther {
-            d >= b - tol
+            d >= self.lower[i]
         } else {
-            (d - b).abs() <= tol
+            (d - self.baseline[i]).abs() <= self.tol[i]
         };
-        own || self.neighbour_matches(i, d)
+        own || self.neighbour_matches(i % self.width, i / self.width, d)
     }
 
-    #[cold]
-    fn neighbour_matches(&self, i: usize, d: f32) -> bool {
+    /// Rule 2 at pixel `(u, v)`: some 8-neighbour's baseline within its tolerance of `d`.
+    #[inline]
+    fn neighbour_matches(&self, u: usize, v: usize, d: f32) -> bool {
         let (w, h) = (self.width, self.height);
-        let (u, v) = (i % w, i / w);
+        let (u0, u1) = (u.saturating_sub(1), (u + 1).min(w - 1));
         for vv in v.saturating_sub(1)..=(v + 1).min(h - 1) {
-            for uu in u.saturating_sub(1)..=(u + 1).min(w - 1) {
-                let j = vv * w + uu;
-                if j != i {
-                    let b = self.baseline[j];
-                    if (d - b).abs() <= self.noise.tolerance(b) {
-                        return true;
-                    }
+            let row = vv * w;
+            for uu in u0..=u1 {
+                let j = row + uu;
+                // The pixel itself is rule 1's business (its test differs with
+                // `accept_farther` on, bit for bit too).
+                if (uu != u || vv != v) && (d - self.baseline[j]).abs() <= self.tol[j] {
+                    return true;
                 }
             }
         }
@@ -300,17 +355,96 @@ impl PixelBackground {
     ) -> Result<usize> {
         self.check_frame(depth)?;
         dynamic.clear();
-        let mut valid = 0;
-        for (i, &d) in depth.iter().enumerate() {
-            // Also false for NaN.
-            if d >= lo && d <= hi {
-                valid += 1;
-                if !self.is_static_depth(i as u32, d) {
+        if self.baseline.is_empty() {
+            // No capture yet: every valid pixel is dynamic.
+            let mut valid = 0;
+            for (i, &d) in depth.iter().enumerate() {
+                // Also false for NaN.
+                if d >= lo && d <= hi {
+                    valid += 1;
                     dynamic.push(i as u32);
                 }
             }
+            return Ok(valid);
         }
-        Ok(valid)
+        Ok(if self.accept_farther {
+            self.dynamic_rows::<true>(depth, lo, hi, dynamic)
+        } else {
+            self.dynamic_rows::<false>(depth, lo, hi, dynamic)
+        })
+    }
+
+    /// The body of [`dynamic_pixels`](Self::dynamic_pixels) once a baseline exists (`depth`
+    /// has its size). Rule 1 and the range test run branch-free over blocks of `LANES`
+    /// pixels (vectorizable); only the pixels that fail them, a few percent, take the
+    /// neighbour test, with `(u, v)` known from the loop rather than divided out.
+    fn dynamic_rows<const FARTHER: bool>(
+        &self,
+        depth: &[f32],
+        lo: f32,
+        hi: f32,
+        dynamic: &mut Vec<u32>,
+    ) -> usize {
+        const LANES: usize = 16;
+        let w = self.width;
+        let mut valid = 0usize;
+        // One pixel of the range test, rule 1 and the neighbourhood interval: (valid,
+        // dynamic for sure, needs the exact neighbour test). Branch-free, so it vectorizes.
+        let lane = |d: f32, b: f32, tol: f32, lower: f32, nlo: f32, nhi: f32| {
+            let ok = d >= lo && d <= hi;
+            let own = if FARTHER {
+                d >= lower
+            } else {
+                (d - b).abs() <= tol
+            };
+            let near = d >= nlo && d <= nhi;
+            let open = ok & !own;
+            (ok, open & !near, open & near)
+        };
+        let rows = depth
+            .chunks_exact(w)
+            .zip(self.baseline.chunks_exact(w))
+            .zip(self.tol.chunks_exact(w))
+            .zip(self.lower.chunks_exact(w))
+            .zip(self.near_lo.chunks_exact(w))
+            .zip(self.near_hi.chunks_exact(w));
+        for (v, (((((row_d, row_b), row_t), row_l), row_nlo), row_nhi)) in rows.enumerate() {
+            let row = v * w;
+            let mut u0 = 0;
+            while u0 + LANES <= w {
+                let r = u0..u0 + LANES;
+                let (d, b, t) = (&row_d[r.clone()], &row_b[r.clone()], &row_t[r.clone()]);
+                let (l, nlo, nhi) = (&row_l[r.clone()], &row_nlo[r.clone()], &row_nhi[r]);
+                let (mut sure, mut check, mut count) = (0u32, 0u32, 0u32);
+                for k in 0..LANES {
+                    let (ok, s, c) = lane(d[k], b[k], t[k], l[k], nlo[k], nhi[k]);
+                    count += ok as u32;
+                    sure |= (s as u32) << k;
+                    check |= (c as u32) << k;
+                }
+                valid += count as usize;
+                // Ascending pixel order, as the output promises.
+                let mut mask = sure | check;
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    if check & (1 << k) == 0 || !self.neighbour_matches(u0 + k, v, d[k]) {
+                        dynamic.push((row + u0 + k) as u32);
+                    }
+                }
+                u0 += LANES;
+            }
+            // The rest of a row whose width is not a multiple of LANES.
+            for u in u0..w {
+                let d = row_d[u];
+                let (ok, s, c) = lane(d, row_b[u], row_t[u], row_l[u], row_nlo[u], row_nhi[u]);
+                valid += ok as usize;
+                if s || (c && !self.neighbour_matches(u, v, d)) {
+                    dynamic.push((row + u) as u32);
+                }
+            }
+        }
+        valid
     }
 
     /// The depth value that put world point `p` at `pixel` (`(p - origin) . ray / |ray|^2`:
@@ -385,5 +519,159 @@ impl PixelBackground {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Pose;
+    use crate::sensing::{DepthKind, FovAxis};
+    use proptest::prelude::*;
+
+    /// The rule as documented, written out plainly: the oracle of the fast image pass.
+    fn oracle_static(bg: &PixelBackground, i: usize, d: f32) -> bool {
+        let (w, h) = bg.size();
+        let noise = bg.noise();
+        let b = bg.baseline_depth()[i];
+        let tol = noise.tolerance(b);
+        let own = if bg.accept_farther() {
+            d >= b - tol
+        } else {
+            (d - b).abs() <= tol
+        };
+        if own {
+            return true;
+        }
+        let (u, v) = ((i % w) as i64, (i / w) as i64);
+        for dv in -1..=1 {
+            for du in -1..=1 {
+                let (uu, vv) = (u + du, v + dv);
+                if (du, dv) == (0, 0) || uu < 0 || vv < 0 || uu >= w as i64 || vv >= h as i64 {
+                    continue;
+                }
+                let bj = bg.baseline_depth()[(vv * w as i64 + uu) as usize];
+                if (d - bj).abs() <= noise.tolerance(bj) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn projector(w: u32, h: u32) -> DepthProjector {
+        let cam = CameraModel::from_fov(w, h, 1.0, FovAxis::Horizontal, DepthKind::Planar)
+            .unwrap()
+            .with_range(0.3, 6.0)
+            .unwrap();
+        DepthProjector::new(cam, Pose::identity())
+    }
+
+    /// Frame depths that sit on the rule's borders: each pixel picks a baseline value of its
+    /// neighbourhood and lands exactly on, or a few ulps around, `B - tol` or `B + tol`, or
+    /// somewhere near, or on a dropout, NaN or out of range.
+    fn frame_near(bg: &PixelBackground, seed: u64) -> Vec<f32> {
+        let (w, h) = bg.size();
+        let mut state = seed | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        (0..w * h)
+            .map(|i| {
+                let r = next();
+                let (u, v) = ((i % w) as i64, (i / w) as i64);
+                let du = (r % 3) as i64 - 1;
+                let dv = ((r >> 2) % 3) as i64 - 1;
+                let (uu, vv) = (
+                    (u + du).clamp(0, w as i64 - 1),
+                    (v + dv).clamp(0, h as i64 - 1),
+                );
+                let b = bg.baseline_depth()[(vv * w as i64 + uu) as usize];
+                let b = if b.is_nan() { 2.0 } else { b };
+                let tol = bg.noise().tolerance(b);
+                let ulps = ((r >> 8) % 5) as i32 - 2;
+                let nudge = |x: f32| f32::from_bits((x.to_bits() as i32 + ulps) as u32);
+                match (r >> 16) % 10 {
+                    0 => nudge(b - tol),
+                    1 => nudge(b + tol),
+                    2 => nudge(bg.lower[(vv * w as i64 + uu) as usize].max(0.0)),
+                    3 => b + ((r >> 24) % 1000) as f32 * 1e-4 - 0.05,
+                    4 => f32::NAN,
+                    5 => 0.0,
+                    6 => 7.0,
+                    7 => nudge(0.3),
+                    _ => nudge(b),
+                }
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        #[test]
+        fn dynamic_pixels_equal_the_rule_pixel_by_pixel(
+            w in 1u32..40,
+            h in 1u32..8,
+            seed in any::<u64>(),
+            a in prop_oneof![Just(0.0f32), 0.0f32..0.05],
+            b in prop_oneof![Just(0.0f32), 0.0f32..0.01],
+            accept_farther in any::<bool>(),
+        ) {
+            let projector = projector(w, h);
+            let n = (w * h) as usize;
+            // Baseline: a few surfaces, with dropouts (0 and out of range give NaN).
+            let mut state = seed | 1;
+            let mut next = move || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                state
+            };
+            let levels = [1.0f32, 1.013, 2.0, 2.5, 0.0, 9.0];
+            let base: Vec<f32> = (0..n).map(|_| levels[(next() % 6) as usize]).collect();
+            let mut bg = PixelBackground::new(DepthNoiseModel { a, b }, accept_farther).unwrap();
+            bg.capture(&[&base], &projector, 0.5).unwrap();
+            let frame = frame_near(&bg, next());
+            let (lo, hi) = projector.valid_interval();
+            let mut dynamic = Vec::new();
+            let valid = bg.dynamic_pixels(&frame, lo, hi, &mut dynamic).unwrap();
+            let expected: Vec<u32> = (0..n)
+                .filter(|&i| frame[i] >= lo && frame[i] <= hi)
+                .filter(|&i| !oracle_static(&bg, i, frame[i]))
+                .map(|i| i as u32)
+                .collect();
+            let expected_valid = frame.iter().filter(|&&d| d >= lo && d <= hi).count();
+            prop_assert_eq!(valid, expected_valid);
+            prop_assert_eq!(&dynamic, &expected);
+            for (i, &d) in frame.iter().enumerate() {
+                prop_assert_eq!(bg.is_static_depth(i as u32, d), oracle_static(&bg, i, d));
+            }
+            // A rule change recomputes the tables.
+            bg.set_rule(DepthNoiseModel { a: a * 2.0, b }, !accept_farther).unwrap();
+            bg.dynamic_pixels(&frame, lo, hi, &mut dynamic).unwrap();
+            let expected: Vec<u32> = (0..n)
+                .filter(|&i| frame[i] >= lo && frame[i] <= hi)
+                .filter(|&i| !oracle_static(&bg, i, frame[i]))
+                .map(|i| i as u32)
+                .collect();
+            prop_assert_eq!(&dynamic, &expected);
+        }
+    }
+
+    #[test]
+    fn before_a_capture_every_valid_pixel_is_dynamic() {
+        let bg = PixelBackground::new(DepthNoiseModel::default(), true).unwrap();
+        let mut dynamic = vec![7];
+        let frame = [1.0, f32::NAN, 0.1, 2.0, 9.0];
+        assert_eq!(
+            bg.dynamic_pixels(&frame, 0.5, 4.5, &mut dynamic).unwrap(),
+            2
+        );
+        assert_eq!(dynamic, vec![0, 3]);
+        assert_eq!(bg.dynamic_pixels(&[], 0.5, 4.5, &mut dynamic).unwrap(), 0);
+        assert!(dynamic.is_empty());
     }
 }
