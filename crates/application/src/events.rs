@@ -204,7 +204,13 @@ pub struct StopRecord {
     pub min_true_distance: Option<f64>,
     /// `S_p` (with its terms) at the decision.
     pub separation: Option<crate::control::ssm::Separation>,
-    /// A stop for an obstacle while the true distance stayed above clearance + `S_p`.
+    /// For a predicted collision: the smallest true distance between the robot along the
+    /// path the controller previewed and the obstacles where they truly would be then,
+    /// metres.
+    pub predicted_true_distance: Option<f64>,
+    /// A stop for an obstacle while the true distance stayed above clearance + `S_p` and,
+    /// for a predicted collision, the previewed path stayed that far from the true obstacles
+    /// too (a path that would have entered clearance + `S_p` justifies the stop).
     pub false_stop: bool,
 }
 

@@ -28,7 +28,7 @@ use reflex_core::sensing::{
 };
 
 use crate::control::{
-    Controller, ControllerConfig, Motion, PlanningReplanner, ReplanConfig, State,
+    Controller, ControllerConfig, Motion, PlanningReplanner, Reason, ReplanConfig, State,
 };
 use crate::error::{AppError, Result};
 use crate::events::{
@@ -964,6 +964,38 @@ fn camera_model(c: &CameraSpec, size: Option<(u32, u32)>) -> reflex_core::Result
 
 /// A collision shape from a spec at `pose`. Meshes become convex hulls where `convex`, triangle
 /// meshes otherwise.
+/// The smallest true distance between the robot along `preview` (seconds ahead of `t`,
+/// joints) and every obstacle where its flow puts it at that time, metres; `None` without
+/// obstacles in the cell.
+fn preview_true_distance(
+    model: &RobotModel,
+    base: &Pose,
+    bodies: &[RobotBody],
+    obstacles: &[Obstacle],
+    t: f64,
+    preview: &[(f64, Vec<f64>)],
+) -> Result<Option<f64>> {
+    let mut poses = vec![Pose::identity(); model.links().len()];
+    let mut best: Option<f64> = None;
+    for (ahead, q) in preview {
+        model.forward_kinematics_from(base, q, &mut poses)?;
+        for o in obstacles.iter().filter(|o| o.present) {
+            let at = t + ahead;
+            let pose =
+                to_parry_pose(&(Translation3::from(o.flow.position(at - o.start)) * o.local));
+            for b in bodies {
+                let body = to_parry_pose(&(poses[b.link] * b.local));
+                // A pair parry cannot measure was refused by the ground truth already.
+                if let Ok(d) = parry3d::query::distance(&body, &*b.shape, &pose, &*o.shape) {
+                    let d = d.distance as f64;
+                    best = Some(best.map_or(d, |m| m.min(d)));
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
 fn build_shape(
     spec: &ShapeSpec,
     pose: Pose,
@@ -1309,6 +1341,18 @@ impl Simulation {
             }
             let camera = tr.camera.map(|k| c.camera_names[k].clone());
             if tr.to == State::Stopping || (tr.to == State::Fault && tr.from.moves()) {
+                let predicted_true_distance = if tr.reason == Reason::CollisionPredicted {
+                    preview_true_distance(
+                        &self.model,
+                        &self.base,
+                        &self.robot_bodies,
+                        &self.obstacles,
+                        t,
+                        &c.preview,
+                    )?
+                } else {
+                    None
+                };
                 c.stops.push(StopRecord {
                     t,
                     reason: tr.reason,
@@ -1316,6 +1360,7 @@ impl Simulation {
                     true_distance: None,
                     min_true_distance: None,
                     separation: tr.separation,
+                    predicted_true_distance,
                     false_stop: false,
                 });
                 c.open_stop = Some(c.stops.len() - 1);
@@ -1399,8 +1444,10 @@ impl Simulation {
                 s.min_true_distance = Some(s.min_true_distance.map_or(d, |m| m.min(d)));
             }
             let threshold = c.clearance + s.separation.map_or(0.0, |x| x.s_p);
-            s.false_stop =
-                !s.reason.is_fault() && s.min_true_distance.is_none_or(|m| m > threshold);
+            let path_was_clear = s.predicted_true_distance.is_none_or(|d| d > threshold);
+            s.false_stop = !s.reason.is_fault()
+                && s.min_true_distance.is_none_or(|m| m > threshold)
+                && path_was_clear;
         }
         c.timeline.push(TimelineRow {
             t,

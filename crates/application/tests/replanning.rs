@@ -76,6 +76,60 @@ fn a_box_leaving_no_path_makes_the_robot_wait_then_resume_when_it_leaves() {
 }
 
 #[test]
+fn a_post_parked_across_the_path_is_passed_on_a_detour_without_a_contact() {
+    // Without the controller the gripper runs into the post on the way to the tray.
+    let (blind, _) = run("bin_picking_parked.ron", false);
+    assert!(blind.contacts >= 1, "{:?}", blind.obstacles);
+    let (summary, tr) = run("bin_picking_parked.ron", true);
+    let c = summary.control.as_ref().unwrap();
+    assert_eq!(summary.contacts, 0, "{:?} {tr:?}", summary.obstacles);
+    assert!(c.task_completed, "{c:?} {tr:?}");
+    assert_eq!(c.final_state, State::Completed, "{tr:?}");
+    // The robot stops for the post, plans a detour and resumes on it.
+    let detour = tr
+        .iter()
+        .position(|x| {
+            x.1 == State::Replanning && x.2 == State::Resuming && x.3 == Reason::PlanFound
+        })
+        .unwrap_or_else(|| panic!("no detour: {tr:?}"));
+    assert!(
+        tr[..detour].iter().any(|x| x.2 == State::Stopping),
+        "{tr:?}"
+    );
+    // The detours keep the protective distance from the parked post: passing it, the robot
+    // is slowed in the band, never stopped beside it (every stop is a predicted collision of
+    // the task's own path, each followed by a detour).
+    for x in tr.iter().filter(|x| x.2 == State::Stopping) {
+        assert_eq!(x.3, Reason::CollisionPredicted, "{x:?} in {tr:?}");
+    }
+    assert!(c.stops <= 3, "{c:?} {tr:?}");
+    // The post never came within the clearance (0.10 m) of the robot.
+    let min = summary.obstacles[0].min_distance.unwrap();
+    assert!(min > 0.10, "{min}");
+}
+
+#[test]
+fn waiting_backs_off_instead_of_planning_on_every_frame() {
+    let (_, tr) = run("bin_picking_blocked.ron", true);
+    let first_wait = tr.iter().find(|x| x.2 == State::Waiting).unwrap().0;
+    let last_wait = tr
+        .iter()
+        .filter(|x| x.2 == State::Waiting)
+        .map(|x| x.0)
+        .fold(0.0, f64::max);
+    let frames = (last_wait - first_wait) * 30.0;
+    let queries = tr
+        .iter()
+        .filter(|x| x.1 == State::Waiting && x.2 == State::Replanning)
+        .count() as f64;
+    // Doubling up to one query every 8 frames: about frames / 8 queries, never one a frame.
+    assert!(
+        queries >= 1.0 && queries <= frames / 6.0 + 5.0,
+        "{queries} queries over {frames} frames"
+    );
+}
+
+#[test]
 fn the_agv_scenarios_keep_zero_contacts_and_complete_with_the_controller() {
     for name in ["bin_picking.ron", "two_cameras.ron"] {
         let (blind, _) = run(name, false);

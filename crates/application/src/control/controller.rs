@@ -269,6 +269,10 @@ pub struct ReplanRequest<'a> {
     pub evade: bool,
     /// The controller's clearance, metres.
     pub clearance: f64,
+    /// Per obstacle (parallel to `obstacles`): its protective separation distance `S_p` with
+    /// the robot at rest, metres. A detour that keeps `clearance + S_p` at rest plus a margin
+    /// from a parked obstacle can be followed without being stopped again.
+    pub protective_at_rest: &'a [f64],
     /// The evasion horizon, seconds.
     pub evade_horizon: f64,
     /// Distance a retreat keeps from an obstacle's swept path, metres.
@@ -337,6 +341,10 @@ pub struct PipelineTiming {
     pub worst: f64,
 }
 
+/// Most frames `Waiting` lets pass between planner calls (a power of two; 8 frames is 0.27 s
+/// at 30 Hz).
+pub const MAX_RETRY_FRAMES: u64 = 8;
+
 /// The reactive controller (see the module docs).
 pub struct Controller {
     config: ControllerConfig,
@@ -363,6 +371,10 @@ pub struct Controller {
     near_clear_for: f64,
     /// Frames since the last planner call.
     frames_since_plan: u64,
+    /// Planner calls in a row that found no path (the `Waiting` back-off).
+    no_path_streak: u32,
+    /// `S_p` at rest of each obstacle this tick (reused buffer).
+    rest_separation: Vec<f64>,
     /// An evasion is under way: `Some(measured distance when it began)`.
     evading: Option<f64>,
     /// The next Replanning asks for a retreat.
@@ -429,6 +441,8 @@ impl Controller {
             pending_path: None,
             near_clear_for: 0.0,
             frames_since_plan: 0,
+            no_path_streak: 0,
+            rest_separation: Vec::new(),
             evading: None,
             evade_request: false,
         })
@@ -437,6 +451,17 @@ impl Controller {
     /// Whether an obstacle, its box moved along its tracked velocity for up to the evasion
     /// horizon, comes within the evasion clearance of a moving part of the robot as placed now, and closer than it is
     /// now: stopping alone would not avoid it.
+    /// Frames `Waiting` lets pass before it asks the planner again: 1 after the first
+    /// failure, doubling with each failure in a row up to [`MAX_RETRY_FRAMES`], so a blocked
+    /// robot does not search on every frame (the planner's time is the host's CPU), yet
+    /// notices a freed path within a few frames.
+    fn retry_frames(&self) -> u64 {
+        1u64 << self
+            .no_path_streak
+            .saturating_sub(1)
+            .min(MAX_RETRY_FRAMES.ilog2())
+    }
+
     fn threat(&self) -> bool {
         let cfg = &self.config;
         if cfg.evade_horizon <= 0.0 {
@@ -677,6 +702,7 @@ impl Controller {
         let mut band = 1.0f64;
         let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
         let mut boxes = Vec::with_capacity(self.obstacles.len());
+        self.rest_separation.clear();
         for o in &self.obstacles {
             let mut best: Option<(f64, usize, Point3<f64>)> = None;
             for &(cam, cl) in &o.members {
@@ -696,6 +722,7 @@ impl Controller {
                 ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_now));
             let sep_full = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 1.0));
             let sep_rest = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 0.0));
+            self.rest_separation.push(sep_rest.s_p);
             boxes.push(InflatedBox {
                 min: o.min,
                 max: o.max,
@@ -762,7 +789,7 @@ impl Controller {
         let plans_around = self.replanner.plans_around();
         let held = if plans_around && matches!(self.state, State::Stopped | State::Waiting) {
             self.near_clear_for + 1e-9 >= cfg.resume_hold
-                && (self.state == State::Stopped || self.frames_since_plan > 0)
+                && (self.state == State::Stopped || self.frames_since_plan >= self.retry_frames())
         } else {
             self.clear_for + 1e-9 >= cfg.resume_hold
         };
@@ -826,6 +853,7 @@ impl Controller {
                 previous: motion.previous,
                 evade: self.evade_request,
                 clearance: cfg.clearance,
+                protective_at_rest: &self.rest_separation,
                 evade_horizon: cfg.evade_horizon,
                 evade_clearance: cfg.evade_clearance,
                 robot: &self.robot,
@@ -835,6 +863,10 @@ impl Controller {
             let answer = self.replanner.replan(&request);
             let evade = self.evade_request;
             self.evade_request = false;
+            self.no_path_streak = match answer {
+                Replan::NoPath => self.no_path_streak.saturating_add(1),
+                _ => 0,
+            };
             step = Some(match answer {
                 Replan::ResumeOriginal => (Input::PlanFound, Reason::PlanFound),
                 Replan::NewPath(p) => {
@@ -892,6 +924,10 @@ impl Controller {
             self.state = next;
             if matches!(next, State::Stopping | State::Stopped | State::Fault) {
                 self.evading = None;
+            }
+            if next == State::Stopping {
+                // A new stop: the next search starts without back-off.
+                self.no_path_streak = 0;
             }
         }
 

@@ -8,8 +8,10 @@
 //!   shapes and every obstacle's points, each kept `clearance + margin + v T` away
 //!   ([`ObstacleGroup::moving`]: `v` the obstacle's tracked speed, `T` the path's duration,
 //!   first assumed [`ReplanConfig::assumed_duration`], then, when the planned path takes
-//!   longer, its own duration in a second query). The answer is [`Replan::NewPath`]; the host
-//!   follows it and the task continues from the goal.
+//!   longer, its own duration in a second query). A *parked* obstacle (tracked speed below
+//!   [`ReplanConfig::parked_speed`]) is kept `clearance + S_p(at rest) + parked_margin` away
+//!   instead: the robot then passes it slowed in the band, never stopped again beside it. The
+//!   answer is [`Replan::NewPath`]; the host follows it and the task continues from the goal.
 //! - **Retreat** (an obstacle keeps approaching the standing robot): a retreat configuration is
 //!   chosen that is clear of every obstacle's *swept* path (its points moved along its tracked
 //!   velocity over the evasion horizon plus the assumed duration): the previous waypoint, the
@@ -22,7 +24,8 @@
 //! - **Resume**: when the original path ahead has been clear for the hold time (and the robot
 //!   is on it), [`Replan::ResumeOriginal`]: no detour is needed.
 //!
-//! No path: [`Replan::NoPath`] (the controller waits and asks again on the next frame).
+//! No path: [`Replan::NoPath`] (the controller waits and asks again, backing off from every
+//! frame to every [`crate::control::controller::MAX_RETRY_FRAMES`] frames while no path is found).
 //!
 //! Determinism: each query is seeded from [`ReplanConfig::seed`] and a call counter, and the
 //! search ends on its iteration cap ([`ReplanConfig::max_iterations`]), never on the clock:
@@ -46,6 +49,11 @@ use crate::error::Result;
 /// One obstacle's points, its speed (m/s) and velocity.
 type PointSet = (Vec<[f32; 3]>, f64, [f64; 3]);
 
+/// Whether a tracked obstacle is parked: its speed is known and below `threshold`.
+fn is_parked(o: &Obstacle, threshold: f64) -> bool {
+    o.speed.is_some_and(|v| v < threshold)
+}
+
 /// The wall-clock limit handed to the planner is the nominal budget times this (a safety net:
 /// the iteration cap ends searches first).
 pub const WALL_CLOCK_SAFETY: u32 = 40;
@@ -57,9 +65,17 @@ pub struct ReplanConfig {
     pub budget: Duration,
     /// Iteration cap of the tree search (default 1500): what ends a failing search.
     pub max_iterations: usize,
-    /// Distance kept from obstacle points beyond the clearance, metres (default 0.05): room
-    /// for the controller's protective distance on the new path.
+    /// Distance a detour keeps from a moving obstacle's points beyond the clearance, metres
+    /// (default 0.05): room for the controller's protective distance on the new path.
     pub margin: f64,
+    /// An obstacle whose tracked speed is known and below this is parked, m/s (default 0.05,
+    /// above the tracker's noise on a standing box).
+    pub parked_speed: f64,
+    /// Distance a detour keeps from a parked obstacle's points beyond the clearance plus its
+    /// protective distance at rest, metres (default 0.03): the hysteresis that lets the robot
+    /// follow the detour, slowed in the band, without being stopped again where it passes
+    /// the obstacle.
+    pub parked_margin: f64,
     /// Path duration assumed for the first query's motion inflation, seconds (default 1.0).
     pub assumed_duration: f64,
     /// Random retreat candidates tried when neither waypoint is clear (default 300).
@@ -83,6 +99,8 @@ impl Default for ReplanConfig {
             budget: Duration::from_millis(50),
             max_iterations: 1500,
             margin: 0.05,
+            parked_speed: 0.05,
+            parked_margin: 0.03,
             assumed_duration: 1.0,
             retreat_samples: 300,
             retreat_range: 1.2,
@@ -203,6 +221,21 @@ impl PlanningReplanner {
         if spent > self.config.budget {
             self.stats.over_budget += 1;
         }
+        match &result {
+            Ok(path) => tracing::debug!(
+                call = self.calls,
+                ms = spent.as_secs_f64() * 1e3,
+                duration = path.trajectory.duration(),
+                "replanner query found a path"
+            ),
+            Err(e) => tracing::debug!(
+                call = self.calls,
+                ms = spent.as_secs_f64() * 1e3,
+                from = ?from,
+                to = ?to,
+                "replanner query failed: {e}"
+            ),
+        }
         let path = match result {
             Ok(path) => path,
             Err(reflex_core::CoreError::ConfigurationInCollision { which: "start", .. }) => {
@@ -216,13 +249,13 @@ impl PlanningReplanner {
     }
 
     /// Sets the obstacles: each obstacle's points (with `sweep`, also its points moved along
-    /// its tracked velocity over `sweep` seconds), kept `inflation + speed * time_ahead` away
-    /// (`time_ahead`: the whole path's duration without a sweep; with one, only the margin
-    /// for the velocity's uncertainty).
+    /// its tracked velocity over `sweep` seconds), kept `inflation[k] + speed * time_ahead`
+    /// away (`time_ahead`: the whole path's duration without a sweep; with one, only the
+    /// margin for the velocity's uncertainty).
     fn set_obstacles(
         &mut self,
         sets: &[PointSet],
-        inflation: f64,
+        inflation: &[f64],
         time_ahead: f64,
         sweep: Option<f64>,
     ) -> Result<()> {
@@ -251,14 +284,16 @@ impl PlanningReplanner {
             swept
                 .iter()
                 .zip(sets)
-                .map(|(p, (_, speed, _))| {
-                    ObstacleGroup::moving(p, inflation as f32, *speed as f32, time_ahead as f32)
+                .zip(inflation)
+                .map(|((p, (_, speed, _)), inf)| {
+                    ObstacleGroup::moving(p, *inf as f32, *speed as f32, time_ahead as f32)
                 })
                 .collect()
         } else {
             sets.iter()
-                .map(|(p, speed, _)| {
-                    ObstacleGroup::moving(p, inflation as f32, *speed as f32, time_ahead as f32)
+                .zip(inflation)
+                .map(|((p, speed, _), inf)| {
+                    ObstacleGroup::moving(p, *inf as f32, *speed as f32, time_ahead as f32)
                 })
                 .collect()
         };
@@ -272,7 +307,22 @@ impl PlanningReplanner {
         sets: &[PointSet],
         goal: &[f64],
     ) -> Result<Replan> {
-        let inflation = request.clearance + self.config.margin;
+        // A parked obstacle stays where it is while the robot passes it: the detour keeps the
+        // protective distance at rest from it, so the robot, slowed in the band, is not
+        // stopped again beside it. A moving one is kept off its swept path with the margin.
+        let inflation: Vec<f64> = request
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(k, o)| {
+                let rest = request.protective_at_rest.get(k).copied().unwrap_or(0.0);
+                if is_parked(o, self.config.parked_speed) {
+                    request.clearance + rest + self.config.parked_margin
+                } else {
+                    request.clearance + self.config.margin
+                }
+            })
+            .collect();
         let mut assumed = self.config.assumed_duration;
         for _ in 0..2 {
             // A moving obstacle is kept away from where its tracked velocity takes it over
@@ -280,7 +330,12 @@ impl PlanningReplanner {
             // it: an obstacle passing by or moving away leaves a path, where the sphere would
             // swallow the standing robot and the goal until it is metres away (a fast drone:
             // 1.5 m/s x 1 s), and every retry would fail.
-            self.set_obstacles(sets, inflation, self.config.retreat_reaction, Some(assumed))?;
+            self.set_obstacles(
+                sets,
+                &inflation,
+                self.config.retreat_reaction,
+                Some(assumed),
+            )?;
             let Some((path, duration)) = self.query(request.joints, goal) else {
                 if self.start_blocked {
                     // The robot stands touching the static scene (the tool at a part in the
@@ -291,7 +346,12 @@ impl PlanningReplanner {
                 }
                 return Ok(Replan::NoPath);
             };
-            let moving = sets.iter().any(|s| s.1 > 1e-3);
+            // Only a moving obstacle makes the path's duration matter (its sweep); a parked
+            // one's tracked speed is noise.
+            let moving = sets
+                .iter()
+                .zip(request.obstacles)
+                .any(|(s, o)| s.1 > 1e-3 && !is_parked(o, self.config.parked_speed));
             if duration <= assumed + 1e-9 || !moving {
                 self.stats.found += 1;
                 return Ok(Replan::NewPath(path));
@@ -308,7 +368,8 @@ impl PlanningReplanner {
         // moments of the retreat (the rest is the goal's job: clear of the swept path).
         // (Keeping the path itself off the swept path too was tried: the retreats then
         // failed and the AGV of `bin_picking` reached the standing arm.)
-        self.set_obstacles(sets, clearance, self.config.retreat_reaction, None)?;
+        let inflation = vec![clearance; sets.len()];
+        self.set_obstacles(sets, &inflation, self.config.retreat_reaction, None)?;
         let mut shapes_at = request.robot.clone();
         let mut clear_of_sweep = |q: &[f64]| -> bool {
             if shapes_at.place(q).is_err() {
