@@ -1,8 +1,6 @@
 //! Robot links against a point cloud: the detection step of the pipeline.
 
 use nalgebra::Point3;
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
-use parry3d::query::PointQuery;
 
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
@@ -101,18 +99,14 @@ pub struct Detection {
     /// Smallest distance per link (tree order), `INFINITY` beyond the horizon or for links
     /// without shapes.
     pub per_link: Vec<f64>,
-    /// Points that passed the broad phase of at least one link (for profiling).
+    /// Exact point-shape queries the broad phase let through (for profiling).
     pub candidates: usize,
 }
 
-/// World-frame bounds of one link's shapes at the current joint state.
+/// One link with shapes at the current joint state.
 #[derive(Debug, Clone)]
-struct LinkBounds {
+struct LinkShapes {
     link: usize,
-    /// AABB of the link's shapes.
-    aabb: Aabb,
-    /// AABB of the link's shapes, grown by the horizon.
-    reach: Aabb,
     /// The link's run in `PointDetector::shapes`.
     shapes: std::ops::Range<usize>,
 }
@@ -123,20 +117,140 @@ struct PlacedShape {
     link: usize,
     shape: usize,
     pose: parry3d::math::Pose,
-    aabb: Aabb,
+    bound: FastBound,
+}
+
+/// How far apart [`FastBound::distance`] and parry's distance may be, metres: both are `f32`
+/// over coordinates of a few metres (rounding near 1e-6); this is a hundred times that.
+const BOUND_SLACK: f32 = 1e-4;
+
+/// A cheap `f32` distance from a point to a shape, one branch-free formula for every kind,
+/// so that it vectorizes over points. In the bound's frame (`local = axes * (p - origin)`),
+/// with `q = max(|local| - half, 0)` per axis:
+/// `distance = max(hypot(q.x, q.z) - radial, 0) hypot q.y - round`.
+///
+/// - box: `half` = half extents, `radial = round = 0` (exact);
+/// - cylinder (parry's Y axis): `half = (0, h, 0)`, `radial = r` (exact);
+/// - capsule (segment on local Y) and ball: `half = (0, h, 0)`, `round = r` (exact outside,
+///   negative inside, where parry says 0);
+/// - anything else: the box of its local AABB, a lower bound only.
+///
+/// Exact kinds agree with parry within [`BOUND_SLACK`]; all kinds are at most parry's
+/// distance plus that: `distance - BOUND_SLACK` is a lower bound the detector culls with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FastBound {
+    origin: [f32; 3],
+    /// Rows: the bound's axes in world coordinates.
+    axes: [[f32; 3]; 3],
+    half: [f32; 3],
+    radial: f32,
+    round: f32,
+}
+
+/// `max(x, 0)` as one `maxps` (the NaN-aware `f32::max` costs a compare and a blend).
+#[inline(always)]
+fn pos(x: f32) -> f32 {
+    if x > 0.0 { x } else { 0.0 }
+}
+
+impl FastBound {
+    fn new(shape: &dyn parry3d::shape::Shape, pose: &parry3d::math::Pose) -> Self {
+        use parry3d::math::Vec3;
+        let axes_of = |rotation: parry3d::math::Rot3| {
+            let rows = [Vec3::X, Vec3::Y, Vec3::Z].map(|e| rotation * e);
+            rows.map(|r| [r.x, r.y, r.z])
+        };
+        let world = |v: Vec3| [v.x, v.y, v.z];
+        let boxed = |centre: Vec3, half: Vec3| Self {
+            origin: world(pose.transform_point(centre)),
+            axes: axes_of(pose.rotation),
+            half: [half.x, half.y, half.z],
+            radial: 0.0,
+            round: 0.0,
+        };
+        if let Some(cuboid) = shape.as_cuboid() {
+            boxed(Vec3::ZERO, cuboid.half_extents)
+        } else if let Some(cylinder) = shape.as_cylinder() {
+            Self {
+                half: [0.0, cylinder.half_height, 0.0],
+                radial: cylinder.radius,
+                ..boxed(Vec3::ZERO, Vec3::ZERO)
+            }
+        } else if let Some(ball) = shape.as_ball() {
+            Self {
+                round: ball.radius,
+                ..boxed(Vec3::ZERO, Vec3::ZERO)
+            }
+        } else if let Some(capsule) = shape.as_capsule() {
+            // A frame whose Y axis runs along the segment, centred on it.
+            let (a, b) = (
+                pose.transform_point(capsule.segment.a),
+                pose.transform_point(capsule.segment.b),
+            );
+            let length = (b - a).length();
+            let y = if length > 0.0 {
+                (b - a) / length
+            } else {
+                Vec3::Y
+            };
+            let helper = if y.x.abs() < 0.9 { Vec3::X } else { Vec3::Z };
+            let x = helper.cross(y).normalize();
+            let z = x.cross(y);
+            Self {
+                origin: world((a + b) * 0.5),
+                axes: [world(x), world(y), world(z)],
+                half: [0.0, 0.5 * length, 0.0],
+                radial: 0.0,
+                round: capsule.radius,
+            }
+        } else {
+            let aabb = shape.compute_local_aabb();
+            boxed(aabb.center(), aabb.half_extents())
+        }
+    }
+
+    /// The distance of one point (see the type's documentation).
+    #[inline(always)]
+    fn distance(&self, x: f32, y: f32, z: f32) -> f32 {
+        let (dx, dy, dz) = (x - self.origin[0], y - self.origin[1], z - self.origin[2]);
+        let local = self.axes.map(|r| r[0] * dx + r[1] * dy + r[2] * dz);
+        let q0 = pos(local[0].abs() - self.half[0]);
+        let q1 = pos(local[1].abs() - self.half[1]);
+        let q2 = pos(local[2].abs() - self.half[2]);
+        let radial = pos((q0 * q0 + q2 * q2).sqrt() - self.radial);
+        (radial * radial + q1 * q1).sqrt() - self.round
+    }
+}
+
+/// Per link, the best exact answer so far.
+#[derive(Debug, Clone, Copy)]
+struct Best {
+    distance: f32,
+    point: usize,
+    on_link: parry3d::math::Vec3,
 }
 
 /// Detects points near the robot. Call [`PointDetector::update`] with the link poses whenever
 /// the robot moves, then [`PointDetector::detect`] per frame. Nothing is allocated per call
-/// after the first.
+/// once the buffers have grown.
+///
+/// Per link, a vectorized pass gives every point a cheap lower bound on its distance
+/// ([`FastBound`]); the point with the smallest bound gets the exact parry query first, and
+/// then only points whose bound does not exceed the best exact distance so far (or the
+/// horizon) get one. Every point that could reach or tie the minimum is queried exactly,
+/// so the per-link distances are parry's, and ties go to the smallest point index.
 #[derive(Debug, Clone)]
 pub struct PointDetector {
     params: DetectionParams,
-    bounds: Vec<LinkBounds>,
+    links: Vec<LinkShapes>,
     /// Every shape at the current state, link by link.
     shapes: Vec<PlacedShape>,
-    robot_reach: Aabb,
     link_count: usize,
+    /// The points, coordinate by coordinate (vectorizes), and one lower bound per point.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    bounds: Vec<f32>,
 }
 
 impl PointDetector {
@@ -145,10 +259,13 @@ impl PointDetector {
         params.validate()?;
         Ok(Self {
             params,
-            bounds: Vec::new(),
+            links: Vec::new(),
             shapes: Vec::new(),
-            robot_reach: Aabb::new_invalid(),
             link_count: 0,
+            xs: Vec::new(),
+            ys: Vec::new(),
+            zs: Vec::new(),
+            bounds: Vec::new(),
         })
     }
 
@@ -160,117 +277,180 @@ impl PointDetector {
     /// Takes the robot's link poses (world frame, from forward kinematics).
     pub fn update(&mut self, model: &RobotModel, poses: &[Pose]) -> Result<()> {
         model.check_link_poses(poses)?;
-        self.bounds.clear();
+        self.links.clear();
         self.shapes.clear();
         self.link_count = model.links().len();
-        let mut robot = Aabb::new_invalid();
-        let horizon = self.params.horizon as f32;
         for (link_index, (link, pose)) in model.links().iter().zip(poses).enumerate() {
             if link.shapes.is_empty() {
                 continue;
             }
             let start = self.shapes.len();
-            let mut aabb = Aabb::new_invalid();
             for (shape_index, shape) in link.shapes.iter().enumerate() {
                 let parry_pose = shape.parry_pose(pose);
-                let shape_aabb = shape.shape.compute_aabb(&parry_pose);
-                aabb.merge(&shape_aabb);
                 self.shapes.push(PlacedShape {
                     link: link_index,
                     shape: shape_index,
                     pose: parry_pose,
-                    aabb: shape_aabb,
+                    bound: FastBound::new(shape.shape.as_ref(), &parry_pose),
                 });
             }
-            let reach = aabb.loosened(horizon);
-            robot.merge(&reach);
-            self.bounds.push(LinkBounds {
+            self.links.push(LinkShapes {
                 link: link_index,
-                aabb,
-                reach,
                 shapes: start..self.shapes.len(),
             });
         }
-        self.robot_reach = robot;
         Ok(())
     }
 
-    /// One point against every link it may be near; returns whether it passed a broad phase.
-    #[inline]
-    fn visit(
+    /// Writes, per point, the smallest [`FastBound::distance`] over `shapes` into
+    /// `self.bounds`; returns the smallest of them and the first point that has it.
+    fn lower_bounds(&mut self, shapes: std::ops::Range<usize>) -> (f32, usize) {
+        let n = self.xs.len();
+        self.bounds.clear();
+        self.bounds.resize(n, f32::INFINITY);
+        for placed in &self.shapes[shapes] {
+            let bound = placed.bound;
+            for (((out, &x), &y), &z) in self
+                .bounds
+                .iter_mut()
+                .zip(&self.xs)
+                .zip(&self.ys)
+                .zip(&self.zs)
+            {
+                let d = bound.distance(x, y, z);
+                *out = if d < *out { d } else { *out };
+            }
+        }
+        // Eight running minima, so the reduction vectorizes too.
+        const LANES: usize = 8;
+        let mut lanes = [f32::INFINITY; LANES];
+        let mut chunks = self.bounds.chunks_exact(LANES);
+        for chunk in &mut chunks {
+            for k in 0..LANES {
+                lanes[k] = if chunk[k] < lanes[k] {
+                    chunk[k]
+                } else {
+                    lanes[k]
+                };
+            }
+        }
+        let least = chunks
+            .remainder()
+            .iter()
+            .chain(&lanes)
+            .fold(f32::INFINITY, |m, &d| if d < m { d } else { m });
+        let first = self.bounds.iter().position(|&d| d == least).unwrap_or(0);
+        (least, first)
+    }
+
+    /// The exact distance of point `i` to each shape of a link, folded into `best`; returns
+    /// the number of queries run.
+    fn exact(
         &self,
         model: &RobotModel,
+        shapes: std::ops::Range<usize>,
         points: &[[f32; 3]],
-        point_index: usize,
-        out: &mut Detection,
-    ) -> bool {
+        i: usize,
+        best: &mut Option<Best>,
+    ) -> usize {
         let horizon = self.params.horizon as f32;
-        let p = &points[point_index];
-        let q = array_to_parry(*p);
-        // Cheap reject: the whole robot's reach.
-        if !self.robot_reach.contains_local_point(q) {
-            return false;
-        }
-        let mut candidate = false;
-        for bounds in &self.bounds {
-            if !bounds.reach.contains_local_point(q) {
+        let q = array_to_parry(points[i]);
+        let mut queries = 0;
+        for placed in &self.shapes[shapes] {
+            let limit = best.map_or(horizon, |b| b.distance.min(horizon));
+            // A second, per-shape cull (links of several shapes).
+            if placed.bound.distance(q.x, q.y, q.z) - BOUND_SLACK > limit {
                 continue;
             }
-            candidate = true;
-            // The link's own bounds are a lower bound for all of its shapes.
-            let link_best = (out.per_link[bounds.link].min(horizon as f64)) as f32;
-            if bounds.aabb.distance_to_local_point(q, true) > link_best {
-                continue;
-            }
-            for placed in &self.shapes[bounds.shapes.clone()] {
-                let link = placed.link;
-                // A lower bound first: the distance to the shape's AABB.
-                let best = out.per_link[link].min(horizon as f64) as f32;
-                if placed.aabb.distance_to_local_point(q, true) > best {
-                    continue;
-                }
-                let shape = &model.links()[link].shapes[placed.shape].shape;
-                let projection = shape.project_point(&placed.pose, q, true);
-                let d = if projection.is_inside {
-                    0.0
-                } else {
-                    (projection.point - q).length()
-                };
-                if d <= horizon && (d as f64) < out.per_link[link] {
-                    out.per_link[link] = d as f64;
-                    if (d as f64) < out.min_distance {
-                        out.min_distance = d as f64;
-                        out.closest = Some(ClosestPair {
-                            link,
-                            on_link: from_parry_point(projection.point),
-                            obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
-                            point_index,
-                        });
-                    }
-                }
+            queries += 1;
+            let shape = &model.links()[placed.link].shapes[placed.shape].shape;
+            let projection = shape.project_point(&placed.pose, q, true);
+            let d = if projection.is_inside {
+                0.0
+            } else {
+                (projection.point - q).length()
+            };
+            // Ties go to the smallest point index (and, within a point, the first shape).
+            let better = match best {
+                None => true,
+                Some(b) => d < b.distance || (d == b.distance && i < b.point),
+            };
+            if d <= horizon && better {
+                *best = Some(Best {
+                    distance: d,
+                    point: i,
+                    on_link: projection.point,
+                });
             }
         }
-        candidate
+        queries
     }
 
     /// Robot links against `points` (world frame). Writes into `out`.
-    pub fn detect(&self, model: &RobotModel, points: &[[f32; 3]], out: &mut Detection) {
+    pub fn detect(&mut self, model: &RobotModel, points: &[[f32; 3]], out: &mut Detection) {
         out.per_link.clear();
         out.per_link.resize(self.link_count, f64::INFINITY);
         out.min_distance = f64::INFINITY;
         out.closest = None;
         out.verdict = Verdict::Clear;
         out.candidates = 0;
-        // A sparse first pass finds near points early, so that the full pass can skip most
-        // links and shapes by their bounds alone. The answer is the same exact minimum.
-        const STRIDE: usize = 16;
-        if points.len() > 4 * STRIDE {
-            for point_index in (0..points.len()).step_by(STRIDE) {
-                self.visit(model, points, point_index, out);
+        self.xs.clear();
+        self.ys.clear();
+        self.zs.clear();
+        for p in points {
+            self.xs.push(p[0]);
+            self.ys.push(p[1]);
+            self.zs.push(p[2]);
+        }
+        let horizon = self.params.horizon as f32;
+        let mut overall: Option<(usize, Best)> = None;
+        if !points.is_empty() {
+            for k in 0..self.links.len() {
+                let LinkShapes { link, ref shapes } = self.links[k];
+                let shapes = shapes.clone();
+                let (least, first) = self.lower_bounds(shapes.clone());
+                if least - BOUND_SLACK > horizon {
+                    continue;
+                }
+                // The most promising point first: its exact distance makes the cull tight.
+                let mut best = None;
+                out.candidates += self.exact(model, shapes.clone(), points, first, &mut best);
+                let limit_of =
+                    |best: Option<Best>| best.map_or(horizon, |b| b.distance.min(horizon));
+                // Bounds at or under this may reach or tie the best: they get exact queries.
+                let mut cut = limit_of(best) + BOUND_SLACK;
+                const LANES: usize = 8;
+                for (c, chunk) in self.bounds.chunks(LANES).enumerate() {
+                    // Most chunks hold no candidate: one vectorized test settles them.
+                    if chunk.iter().fold(false, |any, &d| any | (d <= cut)) {
+                        for (k, &d) in chunk.iter().enumerate() {
+                            let i = c * LANES + k;
+                            if d <= cut && i != first {
+                                out.candidates +=
+                                    self.exact(model, shapes.clone(), points, i, &mut best);
+                                cut = limit_of(best) + BOUND_SLACK;
+                            }
+                        }
+                    }
+                }
+                if let Some(b) = best {
+                    out.per_link[link] = b.distance as f64;
+                    // Links in tree order; a tie keeps the earlier link.
+                    if overall.is_none_or(|(_, o)| b.distance < o.distance) {
+                        overall = Some((link, b));
+                    }
+                }
             }
         }
-        for point_index in 0..points.len() {
-            out.candidates += self.visit(model, points, point_index, out) as usize;
+        if let Some((link, b)) = overall {
+            let p = points[b.point];
+            out.min_distance = b.distance as f64;
+            out.closest = Some(ClosestPair {
+                link,
+                on_link: from_parry_point(b.on_link),
+                obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                point_index: b.point,
+            });
         }
         out.verdict = if out.min_distance <= 0.0 {
             Verdict::Collision
@@ -411,5 +591,218 @@ mod tests {
             let expected = if best <= 0.0 { Verdict::Collision } else if best < 0.1 { Verdict::NearMiss } else { Verdict::Clear };
             prop_assert_eq!(out.verdict, expected);
         }
+    }
+
+    /// The definition with parry, brute force: every point against every shape, ties to the
+    /// smallest point index, then the first shape, then the first link.
+    fn exact_oracle(
+        model: &RobotModel,
+        poses: &[Pose],
+        points: &[[f32; 3]],
+        horizon: f64,
+    ) -> (Vec<f64>, Option<ClosestPair>) {
+        let mut per_link = vec![f64::INFINITY; model.links().len()];
+        let mut closest: Option<(f32, ClosestPair)> = None;
+        for (link, (l, pose)) in model.links().iter().zip(poses).enumerate() {
+            let mut best: Option<(f32, ClosestPair)> = None;
+            for (i, p) in points.iter().enumerate() {
+                let q = array_to_parry(*p);
+                for shape in &l.shapes {
+                    let projection = shape.shape.project_point(&shape.parry_pose(pose), q, true);
+                    let d = if projection.is_inside {
+                        0.0
+                    } else {
+                        (projection.point - q).length()
+                    };
+                    if d <= horizon as f32 && best.is_none_or(|(b, _)| d < b) {
+                        best = Some((
+                            d,
+                            ClosestPair {
+                                link,
+                                on_link: from_parry_point(projection.point),
+                                obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                                point_index: i,
+                            },
+                        ));
+                    }
+                }
+            }
+            if let Some((d, pair)) = best {
+                per_link[link] = d as f64;
+                if closest.is_none_or(|(c, _)| d < c) {
+                    closest = Some((d, pair));
+                }
+            }
+        }
+        (per_link, closest.map(|(_, c)| c))
+    }
+
+    /// The arm with a convex hull and a triangle mesh attached (the bounds' fallback kind).
+    fn arm_with_meshes() -> RobotModel {
+        use crate::robot::CollisionShape;
+        let model = arm();
+        let hull = CollisionShape::convex_hull(
+            crate::math::pose_from_xyz_rpy([0.0, 0.05, 0.1], [0.3, 0.2, 0.1]),
+            &[
+                [0.0, 0.0, 0.0],
+                [0.08, 0.0, 0.0],
+                [0.0, 0.06, 0.0],
+                [0.0, 0.0, 0.1],
+                [0.07, 0.05, 0.09],
+            ],
+            "hull".into(),
+        )
+        .unwrap();
+        let mesh = CollisionShape::trimesh(
+            crate::math::pose_from_xyz_rpy([0.05, 0.0, 0.0], [0.0, 0.4, 0.0]),
+            vec![
+                [0.0, 0.0, 0.0],
+                [0.1, 0.0, 0.0],
+                [0.0, 0.1, 0.0],
+                [0.0, 0.0, 0.1],
+            ],
+            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+            "mesh".into(),
+        )
+        .unwrap();
+        let tool = model.link_index("link_6").unwrap();
+        let model = model.with_attached_shape(tool, hull).unwrap();
+        let elbow = model.link_index("link_3").unwrap();
+        model.with_attached_shape(elbow, mesh).unwrap()
+    }
+
+    /// Points that stress the cull: around every shape (inside, on and just off the
+    /// surface), far ones, and exact duplicates (ties between point indices).
+    fn stress_points(model: &RobotModel, poses: &[Pose], seed: u64, count: usize) -> Vec<[f32; 3]> {
+        let mut state = seed | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let centres: Vec<[f32; 3]> = model
+            .links()
+            .iter()
+            .zip(poses)
+            .flat_map(|(l, pose)| {
+                l.shapes.iter().map(move |s| {
+                    let t = s.parry_pose(pose).translation;
+                    [t.x, t.y, t.z]
+                })
+            })
+            .collect();
+        let mut points: Vec<[f32; 3]> = Vec::with_capacity(count);
+        while points.len() < count {
+            let kind = next();
+            let p = if kind < 0.5 && !centres.is_empty() {
+                let c = centres[(next() * centres.len() as f32) as usize % centres.len()];
+                let r = [0.02, 0.1, 0.3][(next() * 3.0) as usize % 3];
+                [
+                    c[0] + (next() * 2.0 - 1.0) * r,
+                    c[1] + (next() * 2.0 - 1.0) * r,
+                    c[2] + (next() * 2.0 - 1.0) * r,
+                ]
+            } else if kind < 0.6 && !points.is_empty() {
+                points[(next() * points.len() as f32) as usize % points.len()]
+            } else {
+                [next() * 3.0 - 1.5, next() * 3.0 - 1.5, next() * 2.0 - 0.2]
+            };
+            points.push(p);
+        }
+        points
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn the_cull_changes_nothing_against_brute_force_parry(
+            q in proptest::collection::vec(-2.0f64..2.0, 6),
+            seed in any::<u64>(),
+            count in 0usize..700,
+            horizon in prop_oneof![Just(1.0f64), 0.1f64..0.8],
+            meshes in any::<bool>(),
+        ) {
+            let model = if meshes { arm_with_meshes() } else { arm() };
+            let poses = poses(&model, &q);
+            let params = DetectionParams { clearance: 0.1, horizon };
+            let mut detector = PointDetector::new(params).unwrap();
+            detector.update(&model, &poses).unwrap();
+            let points = stress_points(&model, &poses, seed, count);
+            let mut out = Detection::default();
+            // Twice, a different cloud in between: reused buffers change nothing.
+            detector.detect(&model, &points, &mut out);
+            detector.detect(&model, &points[..count / 3], &mut out);
+            detector.detect(&model, &points, &mut out);
+            let (per_link, closest) = exact_oracle(&model, &poses, &points, horizon);
+            prop_assert_eq!(&out.per_link, &per_link);
+            prop_assert_eq!(out.closest, closest);
+            let best = per_link.iter().copied().fold(f64::INFINITY, f64::min);
+            prop_assert_eq!(out.min_distance, best);
+            // And parry agrees with the plain distance oracle.
+            let oracle = reference::link_distances(&model, &poses, &points);
+            for (&got, &want) in out.per_link.iter().zip(&oracle) {
+                if want <= horizon - 1e-4 {
+                    prop_assert!((got - want).abs() < 1e-5, "{} vs {}", got, want);
+                }
+            }
+        }
+
+        #[test]
+        fn fast_bounds_never_exceed_parry_and_are_exact_for_primitives(
+            q in proptest::collection::vec(-2.0f64..2.0, 6),
+            seed in any::<u64>(),
+        ) {
+            let model = arm_with_meshes();
+            let poses = poses(&model, &q);
+            let points = stress_points(&model, &poses, seed, 200);
+            for (l, pose) in model.links().iter().zip(&poses) {
+                for shape in &l.shapes {
+                    let parry_pose = shape.parry_pose(pose);
+                    let bound = FastBound::new(shape.shape.as_ref(), &parry_pose);
+                    let exact_kind = shape.shape.as_cuboid().is_some()
+                        || shape.shape.as_cylinder().is_some()
+                        || shape.shape.as_ball().is_some()
+                        || shape.shape.as_capsule().is_some();
+                    for p in &points {
+                        let d = shape.shape.distance_to_point(&parry_pose, array_to_parry(*p), true);
+                        let fast = bound.distance(p[0], p[1], p[2]);
+                        // Inside a capsule or ball the bound is negative, parry says 0.
+                        prop_assert!(fast - BOUND_SLACK / 10.0 <= d, "{} > {}", fast, d);
+                        if exact_kind && d > 0.0 {
+                            prop_assert!((fast - d).abs() <= BOUND_SLACK / 10.0, "{} vs {}", fast, d);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ties_go_to_the_first_point_and_an_empty_cloud_is_clear() {
+        let model = arm();
+        let poses = poses(&model, &[0.0; 6]);
+        let mut detector = PointDetector::new(DetectionParams::default()).unwrap();
+        detector.update(&model, &poses).unwrap();
+        let sphere_centre =
+            poses[model.link_index("link_5").unwrap()] * Point3::new(0.02, 0.0, 0.0);
+        let p = [
+            sphere_centre.x as f32,
+            sphere_centre.y as f32,
+            sphere_centre.z as f32 + 0.2,
+        ];
+        let far = [5.0f32, 5.0, 5.0];
+        let mut out = Detection::default();
+        detector.detect(&model, &[far, far, p, far, p, p], &mut out);
+        assert_eq!(out.closest.unwrap().point_index, 2);
+        let (per_link, closest) = exact_oracle(&model, &poses, &[far, far, p, far, p, p], 1.0);
+        assert_eq!((out.per_link.clone(), out.closest), (per_link, closest));
+        // Beyond the horizon of every link.
+        detector.detect(&model, &[far; 40], &mut out);
+        assert!(out.per_link.iter().all(|d| d.is_infinite()));
+        assert_eq!((out.verdict, out.closest), (Verdict::Clear, None));
+        detector.detect(&model, &[], &mut out);
+        assert_eq!(out.candidates, 0);
+        assert_eq!(out.per_link.len(), model.links().len());
     }
 }
