@@ -16,6 +16,13 @@
 //!
 //! Capturing again (a part was picked, a fixture moved) reuses the memory of the previous
 //! baseline; switching the method rebuilds only the index.
+//!
+//! A baseline from depth frames also keeps, per pixel, the baseline point it gave. The 3D
+//! methods try that point first: a static point of a later frame almost always lies within
+//! the radius of its own pixel's baseline point, and that one test (a streaming read, pixels
+//! come in order) settles it. Only the rest go to the index. The shortcut only ever answers
+//! "static" for a real baseline point within the radius ([`within`](super::within)), so the
+//! answers stay exactly the brute force's, whatever camera the input came from.
 
 use std::fmt;
 use std::str::FromStr;
@@ -25,7 +32,7 @@ use crate::sensing::{DepthProjector, PointCloud};
 
 use super::kdtree::KdTree;
 use super::pixel::{self, DepthNoiseModel, PixelBackground};
-use super::reference::{self, DEFAULT_RADIUS, radius_squared};
+use super::reference::{self, DEFAULT_RADIUS, radius_squared, within};
 use super::util::{CellMap, check_cloud, retain_dynamic};
 use super::voxel::{DEFAULT_MAX_DENSE_CELLS, VoxelGrid};
 
@@ -137,6 +144,35 @@ impl StaticFilterConfig {
     }
 }
 
+/// The 3D methods' loop for a frame baseline: each point's own pixel first (see the module
+/// documentation), then `is_static`. Few points are kept (a frame against its own baseline
+/// is mostly static), so a predictable branch around the append writes only the kept points
+/// instead of every one. Same output as the other filters, in input order.
+#[inline]
+fn retain_with_pixel_points(
+    pixel_points: &[[f32; 3]],
+    r2: f32,
+    input: &PointCloud,
+    out: &mut PointCloud,
+    is_static: impl Fn(&[f32; 3]) -> bool,
+) -> usize {
+    out.clear();
+    out.points.reserve(input.len());
+    out.pixels.reserve(input.len());
+    for (p, &pixel) in input.points.iter().zip(&input.pixels) {
+        // Coordinates as scalars: an array copy here costs a stack round trip per point.
+        if let Some(b) = pixel_points.get(pixel as usize)
+            && within([p[0], p[1], p[2]], [b[0], b[1], b[2]], r2)
+        {
+            continue;
+        }
+        if !is_static(p) {
+            out.push(*p, pixel);
+        }
+    }
+    out.len()
+}
+
 /// Most voting cells from the origin along an axis: keys pack three axes into 63 bits.
 const VOTE_HALF_RANGE: i64 = 1 << 20;
 
@@ -150,6 +186,9 @@ pub struct StaticFilter {
     baseline: Vec<[f32; 3]>,
     /// Whether the baseline came from depth frames (so the pixel method has one).
     from_frames: bool,
+    /// Frame baselines: the baseline point of each pixel (NaN where none), tried first by the
+    /// 3D methods. Empty for point and cloud baselines.
+    pixel_points: Vec<[f32; 3]>,
     voxel: VoxelGrid,
     kdtree: KdTree,
     pixel: PixelBackground,
@@ -168,6 +207,7 @@ impl StaticFilter {
             r2: radius_squared(config.radius)?,
             baseline: Vec::new(),
             from_frames: false,
+            pixel_points: Vec::new(),
             voxel: VoxelGrid::new(config.radius)?,
             kdtree: KdTree::new(config.radius)?,
             pixel: PixelBackground::new(config.noise, config.accept_farther)?,
@@ -233,6 +273,12 @@ impl StaticFilter {
         projector.project(self.pixel.baseline_depth(), &mut self.cloud)?;
         self.baseline.clear();
         self.baseline.extend_from_slice(&self.cloud.points);
+        self.pixel_points.clear();
+        self.pixel_points
+            .resize(projector.model().pixel_count(), [f32::NAN; 3]);
+        for (&p, &pixel) in self.cloud.points.iter().zip(&self.cloud.pixels) {
+            self.pixel_points[pixel as usize] = p;
+        }
         self.rebuild()
     }
 
@@ -269,6 +315,7 @@ impl StaticFilter {
             }
         }
         self.from_frames = false;
+        self.pixel_points.clear();
         self.rebuild()
     }
 
@@ -279,6 +326,7 @@ impl StaticFilter {
         self.baseline.clear();
         self.baseline.extend_from_slice(points);
         self.from_frames = false;
+        self.pixel_points.clear();
         self.rebuild()
     }
 
@@ -287,6 +335,26 @@ impl StaticFilter {
     /// The pixel method recovers each point's depth from its position and pixel.
     pub fn filter(&self, input: &PointCloud, out: &mut PointCloud) -> Result<usize> {
         match self.method {
+            StaticMethod::Voxel if !self.pixel_points.is_empty() => {
+                check_cloud(input)?;
+                Ok(retain_with_pixel_points(
+                    &self.pixel_points,
+                    self.r2,
+                    input,
+                    out,
+                    |p| self.voxel.is_static(*p),
+                ))
+            }
+            StaticMethod::KdTree if !self.pixel_points.is_empty() => {
+                check_cloud(input)?;
+                Ok(retain_with_pixel_points(
+                    &self.pixel_points,
+                    self.r2,
+                    input,
+                    out,
+                    |p| self.kdtree.is_static(*p),
+                ))
+            }
             StaticMethod::Voxel => self.voxel.filter(input, out),
             StaticMethod::KdTree => self.kdtree.filter(input, out),
             StaticMethod::Pixel => self.pixel.filter(input, out),
@@ -403,4 +471,73 @@ fn vote_key(p: [f32; 3], side: f32) -> std::result::Result<u64, f64> {
         key = (key << 21) | (i as i64 + VOTE_HALF_RANGE) as u64;
     }
     Ok(key)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Pose;
+    use crate::sensing::{CameraModel, DepthKind, FovAxis};
+    use proptest::prelude::*;
+
+    fn camera() -> DepthProjector {
+        let cam = CameraModel::from_fov(48, 36, 1.1, FovAxis::Diagonal, DepthKind::Radial)
+            .unwrap()
+            .with_range(0.2, 8.0)
+            .unwrap();
+        DepthProjector::new(cam, Pose::identity())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(40))]
+        /// The own-pixel shortcut of frame baselines: points a hair inside or outside the
+        /// radius of their own pixel's baseline point, under their own pixel, a wrong one or
+        /// one outside the image, give exactly the brute force's set.
+        #[test]
+        fn own_pixel_shortcut_gives_the_oracle_set(
+            depths in prop::collection::vec(prop::option::of(0.5f32..3.0), 48 * 36),
+            moves in prop::collection::vec(
+                (any::<prop::sample::Index>(), -1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0, 0usize..6, 0u32..4),
+                1..300,
+            ),
+            radius in 0.005f32..0.1,
+        ) {
+            let projector = camera();
+            let frame: Vec<f32> = depths.iter().map(|d| d.unwrap_or(f32::NAN)).collect();
+            let config = StaticFilterConfig { radius, ..Default::default() };
+            let mut filters = Vec::new();
+            for method in [StaticMethod::Voxel, StaticMethod::KdTree] {
+                let mut f = StaticFilter::new(method, config).unwrap();
+                f.capture_baseline(&[&frame], &projector).unwrap();
+                filters.push(f);
+            }
+            let baseline = filters[0].baseline_points().to_vec();
+            prop_assume!(!baseline.is_empty());
+            let mut base_cloud = PointCloud::default();
+            projector.project(&frame, &mut base_cloud).unwrap();
+            let factors = [0.5f32, 1.0 - 3e-7, 1.0, 1.0 + 3e-7, 1.001, 3.0];
+            let mut input = PointCloud::default();
+            for (index, x, y, z, f, pixel_kind) in moves {
+                let i = index.index(base_cloud.len());
+                let b = base_cloud.points[i];
+                let n = (x * x + y * y + z * z).sqrt().max(1e-3);
+                let s = radius * factors[f] / n;
+                let p = [b[0] + x * s, b[1] + y * s, b[2] + z * s];
+                let pixel = match pixel_kind {
+                    0 | 1 => base_cloud.pixels[i],
+                    2 => base_cloud.pixels[(i * 7 + 3) % base_cloud.len()],
+                    _ => 48 * 36 + 5,
+                };
+                input.push(p, pixel);
+            }
+            let mut expected = PointCloud::default();
+            reference::filter(&baseline, radius, &input, &mut expected).unwrap();
+            for filter in &filters {
+                let mut out = PointCloud::default();
+                filter.filter(&input, &mut out).unwrap();
+                prop_assert_eq!(&out, &expected, "{}", filter.method());
+                prop_assert_eq!(filter.count_dynamic(&input).unwrap(), expected.len());
+            }
+        }
+    }
 }

@@ -12,6 +12,15 @@
 //! first (early exit), then the 3 x 3 rows around it. Every distance test is
 //! [`within`](super::reference::within), so the answer is the brute force's, bit for bit.
 //!
+//! In front of that sits a [`ClassGrid`]: a finer dense grid (side `s = 0.9999 r / sqrt(3)`,
+//! 2 bits a cell) classified once per build. A cell holding a baseline point is "drop": any
+//! two points of one cell are at most `sqrt(3) s < r` apart, so every query in it is static.
+//! A cell whose box is farther than `1.001 r` from every baseline point is "keep". Only the
+//! "border" cells between go on to the exact search above. The margins (1e-4 and 1e-3 of
+//! `r`) are thousands of times larger than the `f32` rounding of [`within`] (below 1e-6
+//! relative) and the `f64` rounding of locating a cell, so the classes are proofs, not
+//! guesses: the answers stay the brute force's, bit for bit. Most queries are one load.
+//!
 //! Memory: a dense grid costs 5 bytes per cell. Above [`DEFAULT_MAX_DENSE_CELLS`] cells (a
 //! limit of the caller's choosing) the same CSR arrays are indexed through a hash map of the
 //! non-empty cells instead: O(M) memory, slower queries, the same answers.
@@ -31,6 +40,185 @@ const MAX_CELLS_PER_AXIS: u64 = 1 << 21;
 /// Cells are this much larger than the radius, so that `f32` rounding in the distance test
 /// can never make a point two cells away pass (the rounding is below 1e-6 relative).
 const CELL_GROWTH: f64 = 1.0 + 1.0 / 1024.0;
+
+/// Shrink of the class cell below `r / sqrt(3)`: a cell's diagonal stays `1e-4 r` short of
+/// the radius, far above any rounding of the distance test or of locating a cell.
+const CLASS_SHRINK: f64 = 1.0 - 1e-4;
+/// A cell is "border" (not "keep") when its box comes within this many radii of a baseline
+/// point: the slack over 1 covers rounding, and a border cell is only slower, never wrong.
+const BORDER_REACH: f64 = 1.0 + 1e-3;
+/// Empty cells around the baseline's box: a point outside the class grid is at least this
+/// many cells (over `r`) from every baseline point.
+const CLASS_MARGIN: f64 = 3.0;
+/// The class grid may have this many times more cells than the dense limit of the CSR grid
+/// (it costs 2 bits a cell, not 5 bytes); beyond, queries go to the CSR grid directly.
+const CLASS_CELLS_PER_DENSE_CELL: u64 = 4;
+
+/// Class of a cell of the [`ClassGrid`] (2 bits; "drop" includes the "border" bit, so
+/// marking is an OR in any order).
+const KEEP: u64 = 0;
+const BORDER: u64 = 1;
+const DROP: u64 = 3;
+
+/// A brick of 8 x 8 x 4 class cells (x fastest), 2 bits each: one aligned cache line. A
+/// surface crosses few bricks, so a frame's queries touch few lines (row-major cells would
+/// put each step in y or z on another line).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(64))]
+struct Brick([u64; 8]);
+
+/// Brick sides in cells, as shifts (x, y, z).
+const BRICK_SHIFT: [usize; 3] = [3, 3, 2];
+
+/// The per-cell classes in front of the CSR search (see the module documentation). Disabled
+/// (`bricks` empty) above the memory limit or for an empty baseline.
+#[derive(Debug, Clone, Default)]
+struct ClassGrid {
+    origin: [f64; 3],
+    inv_cell: f64,
+    /// Cells along each axis (whole bricks) as `f64`, for the range test.
+    limit: [f64; 3],
+    /// Bricks along x and y.
+    bricks_x: usize,
+    bricks_y: usize,
+    bricks: Vec<Brick>,
+}
+
+impl ClassGrid {
+    fn clear(&mut self) {
+        self.bricks.clear();
+        self.limit = [0.0; 3];
+    }
+
+    fn enabled(&self) -> bool {
+        !self.bricks.is_empty()
+    }
+
+    /// Classifies the cells for the finite points of `baseline` (bounds `lo..hi`). Leaves the
+    /// grid disabled above `max_cells`.
+    fn build(
+        &mut self,
+        baseline: &[[f32; 3]],
+        radius: f32,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        max_cells: u64,
+    ) {
+        self.clear();
+        let cell = radius as f64 / 3f64.sqrt() * CLASS_SHRINK;
+        let mut bricks = [0usize; 3];
+        let mut cells = 1f64;
+        for a in 0..3 {
+            self.origin[a] = lo[a] - CLASS_MARGIN * cell;
+            // The baseline's last cell, then CLASS_MARGIN more (and one for rounding); the
+            // cells that round this up to whole bricks are farther still.
+            let n = ((hi[a] - self.origin[a]) / cell).floor() + CLASS_MARGIN + 1.0;
+            let side = (1usize << BRICK_SHIFT[a]) as f64;
+            let b = (n / side).ceil();
+            cells *= b * side;
+            bricks[a] = b as usize;
+            self.limit[a] = b * side;
+        }
+        // i32 cell coordinates (see `cell_index`), and the memory limit.
+        if cells > max_cells as f64 || self.limit.iter().any(|&n| n >= i32::MAX as f64) {
+            self.limit = [0.0; 3];
+            return;
+        }
+        self.inv_cell = 1.0 / cell;
+        self.bricks_x = bricks[0];
+        self.bricks_y = bricks[1];
+        let dims = self.limit.map(|n| n as usize);
+        self.bricks
+            .resize(bricks[0] * bricks[1] * bricks[2], Brick::default());
+        let reach = radius as f64 * BORDER_REACH * self.inv_cell; // in cells
+        let finite = |p: &&[f32; 3]| p.iter().all(|c| c.is_finite());
+        for p in baseline.iter().filter(finite) {
+            let t = [0, 1, 2].map(|a| (p[a] as f64 - self.origin[a]) * self.inv_cell);
+            // Distance, in cells, from coordinate t to cell c's interval [c, c + 1].
+            let gap = |t: f64, c: usize| (c as f64 - t).max(t - (c as f64 + 1.0)).max(0.0);
+            // Cells within `half` of t along an axis (t >= CLASS_MARGIN > half: truncation is
+            // floor).
+            let span = |a: usize, half: f64| {
+                let first = (t[a] - half).max(0.0) as usize;
+                let last = ((t[a] + half) as usize).min(dims[a] - 1);
+                first..=last
+            };
+            for z in span(2, reach) {
+                let rz2 = reach * reach - gap(t[2], z).powi(2);
+                if rz2 < 0.0 {
+                    continue;
+                }
+                for y in span(1, rz2.sqrt()) {
+                    let ry2 = rz2 - gap(t[1], y).powi(2);
+                    if ry2 < 0.0 {
+                        continue;
+                    }
+                    let xs = span(0, ry2.sqrt());
+                    let (row, word, row_shift) = self.slot([0, y, z]);
+                    for x in xs {
+                        let shift = row_shift + ((x as u32 & 7) << 1);
+                        self.bricks[row + (x >> BRICK_SHIFT[0])].0[word] |= BORDER << shift;
+                    }
+                }
+            }
+            // The own cell, located exactly as queries are.
+            if let Some(c) = self.cell_of(*p) {
+                self.mark(c, DROP);
+            }
+        }
+    }
+
+    /// Brick index, word in the brick and bit shift of a cell.
+    #[inline]
+    fn slot(&self, [x, y, z]: [usize; 3]) -> (usize, usize, u32) {
+        let brick = ((z >> BRICK_SHIFT[2]) * self.bricks_y + (y >> BRICK_SHIFT[1])) * self.bricks_x
+            + (x >> BRICK_SHIFT[0]);
+        // 32 cells a word: a word is 4 rows of 8 cells.
+        let word = ((z & 3) << 1) | ((y & 7) >> 2);
+        let shift = ((((y & 3) << 3) | (x & 7)) << 1) as u32;
+        (brick, word, shift)
+    }
+
+    #[inline]
+    fn mark(&mut self, cell: [usize; 3], class: u64) {
+        let (brick, word, shift) = self.slot(cell);
+        self.bricks[brick].0[word] |= class << shift;
+    }
+
+    /// The cell holding `p`, `None` outside the grid (or not finite).
+    #[inline]
+    fn cell_of(&self, p: [f32; 3]) -> Option<[usize; 3]> {
+        let x = (p[0] as f64 - self.origin[0]) * self.inv_cell;
+        let y = (p[1] as f64 - self.origin[1]) * self.inv_cell;
+        let z = (p[2] as f64 - self.origin[2]) * self.inv_cell;
+        // One combined test, written so that NaN fails too.
+        let [lx, ly, lz] = self.limit;
+        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < lx && y < ly && z < lz) {
+            return None;
+        }
+        // SAFETY: each value is in [0, limit) and limit < i32::MAX (checked at build), so the
+        // truncating conversion is defined; it is one instruction where `as` takes several.
+        unsafe {
+            Some([
+                x.to_int_unchecked::<i32>() as usize,
+                y.to_int_unchecked::<i32>() as usize,
+                z.to_int_unchecked::<i32>() as usize,
+            ])
+        }
+    }
+
+    /// The class of the cell holding `p`: outside the grid (or not finite) is "keep".
+    #[inline]
+    fn class_of(&self, p: [f32; 3]) -> u64 {
+        match self.cell_of(p) {
+            Some(c) => {
+                let (brick, word, shift) = self.slot(c);
+                (self.bricks[brick].0[word] >> shift) & 3
+            }
+            None => KEEP,
+        }
+    }
+}
 
 /// Baseline points bucketed on a grid of cells of side about `r`, answering "is this point
 /// within `r` of a baseline point" in O(1) expected time.
@@ -56,6 +244,8 @@ pub struct VoxelGrid {
     slots: CellMap<u32>,
     /// Build scratch: (cell key, baseline index, octant bit) of each finite point.
     keys: Vec<(u64, u32, u8)>,
+    /// Per-cell classes answering most queries in one load (disabled when hashed).
+    class: ClassGrid,
 }
 
 impl VoxelGrid {
@@ -74,6 +264,7 @@ impl VoxelGrid {
             mask: Vec::new(),
             slots: CellMap::default(),
             keys: Vec::new(),
+            class: ClassGrid::default(),
         })
     }
 
@@ -150,6 +341,9 @@ impl VoxelGrid {
         }
         if self.dense {
             self.fill_dense(baseline, cells as usize);
+            let max_class_cells =
+                (max_dense_cells as u64).saturating_mul(CLASS_CELLS_PER_DENSE_CELL);
+            self.class.build(baseline, radius, lo, hi, max_class_cells);
         } else {
             self.fill_sparse(baseline);
         }
@@ -211,6 +405,7 @@ impl VoxelGrid {
         self.start.clear();
         self.mask.clear();
         self.slots.clear();
+        self.class.clear();
     }
 
     /// The cell key and octant bit of a point, `None` outside the grid (or not finite).
@@ -254,6 +449,25 @@ impl VoxelGrid {
     /// answer for the same baseline and radius).
     #[inline]
     pub fn is_static(&self, p: [f32; 3]) -> bool {
+        if self.class.enabled() {
+            return match self.class.class_of(p) {
+                KEEP => false,
+                DROP => true,
+                _ => self.is_static_border(p),
+            };
+        }
+        self.is_static_searched(p)
+    }
+
+    /// A border cell's query: the exact search, out of the hot loop.
+    #[inline(never)]
+    fn is_static_border(&self, p: [f32; 3]) -> bool {
+        self.is_static_searched(p)
+    }
+
+    /// The CSR grid's answer: octant fast path, then the neighbour search.
+    #[inline]
+    fn is_static_searched(&self, p: [f32; 3]) -> bool {
         let Some((cell, octant)) = self.cell_of(p) else {
             return false;
         };
@@ -363,6 +577,134 @@ impl VoxelGrid {
 mod tests {
     use super::*;
     use crate::filtering::reference;
+    use proptest::prelude::*;
+
+    /// Query points on and around the class grid's cell borders: for every cell coordinate
+    /// near a baseline point, the border value itself and its `f32` neighbours, mixed with
+    /// cell centres, so that points fall on both sides of every border.
+    fn border_queries(grid: &VoxelGrid, baseline: &[[f32; 3]], step: usize) -> Vec<[f32; 3]> {
+        let class = &grid.class;
+        let cell = 1.0 / class.inv_cell;
+        let mut out = Vec::new();
+        for (i, b) in baseline.iter().enumerate().step_by(step.max(1)) {
+            let t = [0, 1, 2].map(|a| ((b[a] as f64 - class.origin[a]) * class.inv_cell).floor());
+            // Cells up to 3 away: drop, border and keep cells alike.
+            for k in 0..343usize {
+                let d = [k % 7, (k / 7) % 7, k / 49].map(|d| d as f64 - 3.0);
+                let mut q = [0f32; 3];
+                for a in 0..3 {
+                    let edge = class.origin[a] + (t[a] + d[a]) * cell;
+                    q[a] = match (i + k + a) % 4 {
+                        0 => edge as f32,
+                        1 => (edge as f32).next_up(),
+                        2 => (edge as f32).next_down(),
+                        _ => (edge + 0.5 * cell) as f32,
+                    };
+                }
+                out.push(q);
+            }
+        }
+        out
+    }
+
+    fn clustered_baseline(seed: u64, count: usize, spread: f32) -> Vec<[f32; 3]> {
+        let mut state = seed | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        (0..count)
+            .map(|_| {
+                [
+                    next() * spread,
+                    next() * spread,
+                    next() * spread * 0.5 + 1.0,
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn class_cells_are_proofs_against_the_brute_force() {
+        // Drop cells must answer "static" and keep cells "dynamic" for every point in them;
+        // check both on cell borders (where rounding would bite) and inside.
+        for (seed, radius) in [(1u64, 0.02f32), (7, 0.05), (11, 0.013)] {
+            let baseline = clustered_baseline(seed, 400, 0.3);
+            let mut grid = VoxelGrid::new(radius).unwrap();
+            grid.build(&baseline, radius, usize::MAX).unwrap();
+            assert!(grid.class.enabled());
+            let r2 = radius * radius;
+            let (mut drops, mut keeps, mut borders) = (0, 0, 0);
+            for q in border_queries(&grid, &baseline, 2) {
+                let oracle = reference::is_static(&baseline, r2, q);
+                match grid.class.class_of(q) {
+                    DROP => {
+                        drops += 1;
+                        assert!(oracle, "drop cell, but {q:?} is dynamic");
+                    }
+                    KEEP => {
+                        keeps += 1;
+                        assert!(!oracle, "keep cell, but {q:?} is static");
+                    }
+                    _ => borders += 1,
+                }
+                assert_eq!(grid.is_static(q), oracle, "{q:?}");
+            }
+            assert!(
+                drops > 100 && keeps > 100 && borders > 100,
+                "{drops} {keeps} {borders}"
+            );
+        }
+    }
+
+    #[test]
+    fn class_grid_off_when_hashed_or_too_large() {
+        let baseline = clustered_baseline(3, 200, 0.5);
+        let mut grid = VoxelGrid::new(0.02).unwrap();
+        grid.build(&baseline, 0.02, 10).unwrap();
+        assert!(!grid.is_dense() && !grid.class.enabled());
+        // A dense CSR grid, but the class grid (over 5 x the cells, finer) exceeds 4 x.
+        grid.build(&baseline, 0.02, usize::MAX).unwrap();
+        let cells = grid.dims().iter().product::<usize>();
+        let queries = border_queries(&grid, &baseline, 3);
+        grid.build(&baseline, 0.02, cells).unwrap();
+        assert!(grid.is_dense() && !grid.class.enabled());
+        for &q in &queries {
+            assert_eq!(
+                grid.is_static(q),
+                reference::is_static(&baseline, 0.0004, q),
+                "{q:?}"
+            );
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn cell_border_queries_match_the_oracle(
+            seed in any::<u64>(),
+            radius in 0.004f32..0.2,
+            spread in 0.05f32..2.0,
+            offset in prop::sample::select(vec![0.0f32, -3.3, 250.0]),
+        ) {
+            let baseline: Vec<[f32; 3]> = clustered_baseline(seed, 150, spread)
+                .into_iter()
+                .map(|p| [p[0] + offset, p[1] - offset, p[2]])
+                .collect();
+            let mut grid = VoxelGrid::new(radius).unwrap();
+            grid.build(&baseline, radius, usize::MAX).unwrap();
+            let r2 = radius * radius;
+            for q in border_queries(&grid, &baseline, 5) {
+                let oracle = reference::is_static(&baseline, r2, q);
+                let class = grid.class.class_of(q);
+                prop_assert!(class != DROP || oracle, "drop cell, dynamic point {:?}", q);
+                prop_assert!(class != KEEP || !oracle, "keep cell, static point {:?}", q);
+                prop_assert_eq!(grid.is_static(q), oracle, "{:?}", q);
+            }
+        }
+    }
 
     fn cloud(points: &[[f32; 3]]) -> PointCloud {
         let mut c = PointCloud::default();
