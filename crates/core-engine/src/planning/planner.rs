@@ -86,9 +86,12 @@ pub struct PlanStats {
     /// Whole query, time parameterization included, seconds.
     pub total_time: f64,
     /// Start tolerance used, metres: how far the start intruded into the points' inflation
-    /// (0 for a start outside it). When > 0 the first edge is the escape (see
+    /// (0 for a start outside it). When > 0 the path begins with the escape (see
     /// [`Planner::plan`]).
     pub start_relief: f64,
+    /// Waypoints after the start that belong to the escape (0 without one; the last of them
+    /// is the first configuration outside the clearance).
+    pub escape_waypoints: usize,
 }
 
 /// A planned path.
@@ -222,11 +225,14 @@ impl Planner {
     ///
     /// Start tolerance ([`PlannerConfig::start_tolerance`]): a start whose spheres intrude
     /// `d` metres into the points' inflation, while its exact shapes touch no point, no scene
-    /// shape and not themselves, is accepted. The path then begins with an escape edge,
+    /// shape and not themselves, is accepted. The path then begins with an escape edge
     /// checked with every point's inflation reduced by `d` (so along it the robot never comes
     /// closer to the points than it was at the start), that ends at the first configuration
-    /// passing the full check; the rest of the path is planned, shortened and validated with
-    /// the full inflation. A start in exact collision, or one refused for the scene or
+    /// passing the full check. When no straight move gets out (a deep intrusion), the escape
+    /// is a chain of short edges, each one lowering the intrusion and checked with the
+    /// inflation reduced by the intrusion at its own start, so the robot still never comes
+    /// closer than before ([`PlanStats::escape_waypoints`] counts them). The rest of the path
+    /// is planned, shortened and validated with the full inflation. A start in exact collision, or one refused for the scene or
     /// self-collision, is an error as before.
     pub fn plan(&mut self, from: &[f64], to: &[f64], budget: Duration) -> Result<PlannedPath> {
         let t0 = Instant::now();
@@ -272,15 +278,20 @@ impl Planner {
             start_relief: relief as f64,
             ..Default::default()
         };
-        // Leaving a stop inside the clearance: the escape edge first, then plan from its end.
-        let original_start = from;
+        // Leaving a stop inside the clearance: the escape first (waypoints from the start to
+        // the first configuration outside the clearance, and the relief of each edge), then
+        // plan from its end.
         let escape = if relief > 0.0 {
-            match self.escape(from, to, relief, &mut rng, deadline) {
-                Some(q) => Some(q),
+            let found = match self.escape(from, to, relief, &mut rng, deadline) {
+                Some(q) => Some((vec![from.to_vec(), q], vec![relief])),
+                None => self.escape_descent(from, to, relief, &mut rng, deadline),
+            };
+            match found {
+                Some(e) => Some(e),
                 None => {
                     return Err(CoreError::NoPathFound {
                         reason: format!(
-                            "the start is {:.1} mm inside the clearance and no straight move out of it was found",
+                            "the start is {:.1} mm inside the clearance and no move out of it was found",
                             relief as f64 * 1e3
                         ),
                         iterations: 0,
@@ -291,7 +302,10 @@ impl Planner {
         } else {
             None
         };
-        let from: &[f64] = escape.as_deref().unwrap_or(from);
+        let from: &[f64] = match &escape {
+            Some((w, _)) => w.last().expect("an escape has an end"),
+            None => from,
+        };
         let raw = if self.checker.edge_valid(from, to, false) {
             vec![from.to_vec(), to.to_vec()]
         } else {
@@ -376,11 +390,17 @@ impl Planner {
             iterations: stats.iterations,
             elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
         };
-        if escape.is_some() {
-            // The escape edge, exactly, with the start tolerance.
+        if let Some((waypoints, reliefs)) = &escape {
+            // The escape edges, exactly, each with its start tolerance.
             self.checker.set_point_relief(relief);
-            let ok = self.checker.valid_exact(original_start)
-                && self.checker.edge_valid(original_start, from, true);
+            let mut ok = self.checker.valid_exact(&waypoints[0]);
+            for (w, r) in waypoints.windows(2).zip(reliefs) {
+                if !ok {
+                    break;
+                }
+                self.checker.set_point_relief(*r);
+                ok = self.checker.edge_valid(&w[0], &w[1], true);
+            }
             self.checker.set_point_relief(0.0);
             if !ok {
                 return Err(CoreError::NoPathFound {
@@ -405,8 +425,13 @@ impl Planner {
                 }
             },
         }
-        if escape.is_some() {
-            path.insert(0, original_start.to_vec());
+        if let Some((waypoints, _)) = escape {
+            stats.escape_waypoints = waypoints.len() - 1;
+            // `path` starts at the escape's end.
+            let mut full = waypoints;
+            full.pop();
+            full.extend(path);
+            path = full;
         }
         stats.validation_checks = self.checker.checks;
         stats.validation_time = t2.elapsed().as_secs_f64();
@@ -475,6 +500,89 @@ impl Planner {
                 prev = q;
                 k += 1;
             }
+        }
+        None
+    }
+
+    /// The escape for a start too deep in the clearance for one straight move: greedy
+    /// descent on the intrusion. Each round tries moves (12 edge resolutions of travel, 4 or
+    /// 1.5 where all longer ones fail) toward the goal and toward random configurations, each checked with
+    /// the inflation reduced by the intrusion at the round's start, and keeps the one that
+    /// lowers the intrusion most; it ends at the first move that passes the full check.
+    /// Returns the waypoints (the start first) and the relief of each edge.
+    fn escape_descent(
+        &mut self,
+        from: &[f64],
+        to: &[f64],
+        relief: f32,
+        rng: &mut Rng,
+        deadline: Instant,
+    ) -> Option<(Vec<Vec<f64>>, Vec<f32>)> {
+        const ROUNDS: usize = 64;
+        const CANDIDATES: usize = 12;
+        // Long moves first (the travel bound overstates the motion near the obstacle); shorter
+        // ones where every long one is blocked.
+        let res = self.config.checker.edge_resolution;
+        let ladder = [12.0 * res, 4.0 * res, 1.5 * res];
+        let mut waypoints = vec![from.to_vec()];
+        let mut reliefs = Vec::new();
+        let mut current = relief;
+        let mut target = vec![0.0; from.len()];
+        let mut best_q = vec![0.0; from.len()];
+        let mut q = vec![0.0; from.len()];
+        for _ in 0..ROUNDS {
+            if Instant::now() >= deadline {
+                return None;
+            }
+            let cur = waypoints.last().expect("the start").clone();
+            let mut best = f32::INFINITY;
+            for (c, step) in
+                (0..ladder.len() * CANDIDATES).map(|i| (i % CANDIDATES, ladder[i / CANDIDATES]))
+            {
+                if c == 0 && best < f32::INFINITY {
+                    break;
+                }
+                if c == 0 {
+                    target.copy_from_slice(to);
+                } else {
+                    for (k, t) in target.iter_mut().enumerate() {
+                        let lo = self.lower[k].min(from[k]).min(to[k]);
+                        let hi = self.upper[k].max(from[k]).max(to[k]);
+                        *t = rng.uniform(lo, hi);
+                    }
+                }
+                let total = self.checker.travel(&cur, &target);
+                if total <= 0.0 {
+                    continue;
+                }
+                let f = (step / total).min(1.0);
+                for ((x, a), b) in q.iter_mut().zip(&cur).zip(&target) {
+                    *x = a + (b - a) * f;
+                }
+                self.checker.set_point_relief(current);
+                let ok = self.checker.edge_valid(&cur, &q, false);
+                self.checker.set_point_relief(0.0);
+                if !ok {
+                    continue;
+                }
+                if self.checker.valid(&q) {
+                    reliefs.push(current);
+                    waypoints.push(q);
+                    return Some((waypoints, reliefs));
+                }
+                let pen = self.checker.point_penetration(&q);
+                if pen < best {
+                    best = pen;
+                    best_q.copy_from_slice(&q);
+                }
+            }
+            // Progress or give up: the intrusion must shrink every round.
+            if best >= current - 2e-4 {
+                return None;
+            }
+            reliefs.push(current);
+            waypoints.push(best_q.clone());
+            current = best + 1e-4;
         }
         None
     }

@@ -666,6 +666,7 @@ fn a_start_inside_the_clearance_escapes_and_an_exact_contact_is_refused() {
     assert_eq!(path.waypoints[0], start);
     assert_eq!(path.waypoints.last().unwrap(), &goal);
     assert!(path.waypoints.len() >= 3, "an escape edge, then the path");
+    assert_eq!(path.stats.escape_waypoints, 1, "one straight escape edge");
     let exit = &path.waypoints[1];
     assert!(
         planner.is_valid(exit).unwrap(),
@@ -720,4 +721,72 @@ fn a_start_inside_the_clearance_escapes_and_an_exact_contact_is_refused() {
         }
         other => panic!("expected a start collision, got {other:?}"),
     }
+}
+
+#[test]
+fn a_start_deep_inside_the_clearance_escapes_by_descent_never_closer() {
+    // The same cluster above the wrist, 1 cm from the exact shapes, with a 15 cm inflation:
+    // no straight move of the first escape gets out, the descent does.
+    let model = arm();
+    let start = vec![0.0, 0.3, 0.6, 0.0, 0.4, 0.0];
+    let goal = vec![1.2, 0.3, 0.6, 0.0, 0.4, 0.0];
+    let mut poses = model.pose_buffer();
+    model.forward_kinematics(&start, &mut poses).unwrap();
+    let wrist = poses[model.link_index("link_5").unwrap()]
+        .translation
+        .vector;
+    let mut z = wrist.z;
+    let mut cluster = Vec::new();
+    while z < wrist.z + 0.5 {
+        let p = [wrist.x as f32, wrist.y as f32, z as f32];
+        if min_point_distance(&model, &start, &[p]) > 0.01 {
+            for k in 0..20 {
+                let a = k as f32 * 0.3;
+                cluster.push([p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin(), p[2] + 0.01]);
+            }
+            break;
+        }
+        z += 0.002;
+    }
+    let d0 = min_point_distance(&model, &start, &cluster);
+    assert!(d0 > 0.005 && d0 < 0.03, "{d0}");
+    let inflation = 0.15;
+    let mut planner = Planner::new(model.clone(), PlannerConfig::default()).unwrap();
+    planner.set_obstacle_points(&cluster, inflation).unwrap();
+    let path = planner.plan(&start, &goal, GENEROUS).unwrap();
+    let e = path.stats.escape_waypoints;
+    assert!(e > 1, "a chain of escape edges, got {e}");
+    assert_eq!(path.waypoints[0], start);
+    assert_eq!(path.waypoints.last().unwrap(), &goal);
+    let exit = &path.waypoints[e];
+    assert!(planner.is_valid(exit).unwrap(), "the escape ends outside");
+    for w in &path.waypoints[1..e] {
+        assert!(
+            !planner.is_valid(w).unwrap(),
+            "only the last escape waypoint is outside"
+        );
+    }
+    // Along the whole escape the robot never comes closer to the points than at the start.
+    for edge in path.waypoints[..=e].windows(2) {
+        for i in 0..=50 {
+            let t = i as f64 / 50.0;
+            let q: Vec<f64> = edge[0]
+                .iter()
+                .zip(&edge[1])
+                .map(|(a, b)| a + (b - a) * t)
+                .collect();
+            let d = min_point_distance(&model, &q, &cluster);
+            assert!(d >= d0 - 1e-4, "closer than the start ({d} < {d0})");
+        }
+    }
+    assert_collision_free(
+        &model,
+        &path.waypoints[e..],
+        &[],
+        &cluster,
+        inflation as f64,
+    );
+    // Deterministic for the seed.
+    let again = planner.plan(&start, &goal, GENEROUS).unwrap();
+    assert_eq!(again.waypoints, path.waypoints);
 }

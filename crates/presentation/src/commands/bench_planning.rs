@@ -32,6 +32,8 @@ struct Results {
     lengths: Vec<f64>,
     checks: u64,
     check_time: f64,
+    /// Failed queries, in words (scenario, time, waypoints, the planner's reason).
+    failures: Vec<String>,
 }
 
 impl Results {
@@ -39,10 +41,14 @@ impl Results {
         &mut self,
         outcome: reflex_core::Result<reflex_core::planning::PlannedPath>,
         seconds: f64,
+        what: impl FnOnce() -> String,
     ) {
         match outcome {
             Err(reflex_core::CoreError::ConfigurationInCollision { .. }) => self.infeasible += 1,
-            Err(_) => self.attempts += 1,
+            Err(e) => {
+                self.attempts += 1;
+                self.failures.push(format!("{}: {e}", what()));
+            }
             Ok(path) => {
                 self.attempts += 1;
                 self.successes += 1;
@@ -117,8 +123,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                     ))
                 })
                 .collect::<Result<_, CliError>>()?;
-            for (from, to) in &queries {
+            for (k, (from, to)) in queries.iter().enumerate() {
                 problems += 1;
+                let what = || {
+                    format!(
+                        "{name} at {:.1} s, {} -> {}",
+                        sim.time(),
+                        waypoints[k],
+                        waypoints[k + 1]
+                    )
+                };
                 // Around the obstacle's shape.
                 let mut with_shape = scene.clone();
                 with_shape.extend(obstacles.iter().cloned());
@@ -127,14 +141,14 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                 let t = Instant::now();
                 let outcome = planner.plan(from, to, BUDGET);
                 let seconds = t.elapsed().as_secs_f64();
-                shapes.record(outcome, seconds);
+                shapes.record(outcome, seconds, what);
                 // Around its camera points: a new cloud, so the grid build counts.
                 planner.set_scene(&scene);
                 let t = Instant::now();
                 planner.set_obstacle_points(&cloud, clearance)?;
                 let outcome = planner.plan(from, to, BUDGET);
                 let seconds = t.elapsed().as_secs_f64();
-                points.record(outcome, seconds);
+                points.record(outcome, seconds, what);
             }
             // Configuration checks per second against this cloud, random configurations.
             let (lower, upper): (Vec<f64>, Vec<f64>) = sim
@@ -176,6 +190,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             "p95_ms": ms(percentile(&r.times, 0.95)),
             "median_length_rad": percentile(&r.lengths, 0.5),
             "checks_per_second_while_planning": r.checks as f64 / r.check_time.max(1e-12),
+            "failures": r.failures,
         })
     };
     let cps = percentile(&checks_per_second, 0.5);
@@ -217,6 +232,11 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             percentile(&r.lengths, 0.5),
             r.checks as f64 / r.check_time.max(1e-12)
         )?;
+    }
+    for (name, r) in [("shapes", &shapes), ("camera points", &points)] {
+        for f in &r.failures {
+            writeln!(out, "failed ({name}): {f}")?;
+        }
     }
     writeln!(
         out,
