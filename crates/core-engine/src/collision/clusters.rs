@@ -63,8 +63,10 @@ pub struct ClusterFilter {
     /// Points per root cell; then the kept cluster's index per root (u32::MAX = noise).
     count: Vec<u32>,
     cluster_of_root: Vec<u32>,
-    /// Cell of each point, by point index.
-    cell_of_point: Vec<u32>,
+    /// Runs of consecutive points in one cell: (cell, first point). Neighbouring pixels
+    /// mostly share a voxel, so a run averages about ten points and the per-point work is
+    /// the voxel key alone.
+    runs: Vec<(u32, u32)>,
     clusters: Vec<Cluster>,
     sums: Vec<[f64; 3]>,
 }
@@ -208,11 +210,10 @@ impl ClusterFilter {
         let inv = 1.0 / self.params.voxel_size;
         let limit = (BIAS - 2) as f64;
 
-        // Bin the points. Neighbouring pixels mostly share a voxel, so the previous point's
-        // cell answers most of them without touching the table.
-        self.cell_of_point.clear();
-        let (mut last_key, mut last_cell) = (EMPTY, 0);
-        for p in &input.points {
+        // Bin the points, run by run: the table is touched once per run.
+        self.runs.clear();
+        let mut last_key = EMPTY;
+        for (i, p) in input.points.iter().enumerate() {
             let k = key(
                 cell_index(p[0], inv, limit),
                 cell_index(p[1], inv, limit),
@@ -220,10 +221,13 @@ impl ClusterFilter {
             );
             if k != last_key {
                 last_key = k;
-                last_cell = self.cell_for(k);
+                let cell = self.cell_for(k);
+                self.runs.push((cell, i as u32));
             }
-            self.cell_points[last_cell as usize] += 1;
-            self.cell_of_point.push(last_cell);
+        }
+        for (r, &(cell, start)) in self.runs.iter().enumerate() {
+            let end = self.runs.get(r + 1).map_or(n as u32, |next| next.1);
+            self.cell_points[cell as usize] += end - start;
         }
         let cells = self.cells.len();
         self.parent.clear();
@@ -257,30 +261,41 @@ impl ClusterFilter {
         self.cluster_of_root.resize(cells, u32::MAX);
         self.sums.clear();
         let min_points = self.params.min_points as u32;
-        for (i, p) in input.points.iter().enumerate() {
-            let root = self.parent[self.cell_of_point[i] as usize] as usize;
+        for (r, &(cell, start)) in self.runs.iter().enumerate() {
+            let root = self.parent[cell as usize] as usize;
             if self.count[root] < min_points {
                 continue;
             }
+            let (start, end) = (
+                start as usize,
+                self.runs.get(r + 1).map_or(n, |next| next.1 as usize),
+            );
+            let run = &input.points[start..end];
             if self.cluster_of_root[root] == u32::MAX {
                 self.cluster_of_root[root] = self.clusters.len() as u32;
                 self.clusters.push(Cluster {
                     points: 0,
                     centroid: Point3::origin(),
-                    min: *p,
-                    max: *p,
+                    min: run[0],
+                    max: run[0],
                 });
                 self.sums.push([0.0; 3]);
             }
             let index = self.cluster_of_root[root] as usize;
             let cluster = &mut self.clusters[index];
-            cluster.points += 1;
-            for (k, &c) in p.iter().enumerate() {
-                cluster.min[k] = cluster.min[k].min(c);
-                cluster.max[k] = cluster.max[k].max(c);
-                self.sums[index][k] += c as f64;
+            cluster.points += run.len();
+            // Point by point in input order, in locals: the same sums, bit for bit.
+            let (mut min, mut max, mut sum) = (cluster.min, cluster.max, self.sums[index]);
+            for p in run {
+                for k in 0..3 {
+                    min[k] = min[k].min(p[k]);
+                    max[k] = max[k].max(p[k]);
+                    sum[k] += p[k] as f64;
+                }
             }
-            out.push(*p, input.pixels[i]);
+            (cluster.min, cluster.max, self.sums[index]) = (min, max, sum);
+            out.points.extend_from_slice(run);
+            out.pixels.extend_from_slice(&input.pixels[start..end]);
         }
         for (cluster, sum) in self.clusters.iter_mut().zip(&self.sums) {
             let n = cluster.points as f64;
