@@ -234,10 +234,11 @@ struct Best {
 /// the robot moves, then [`PointDetector::detect`] per frame. Nothing is allocated per call
 /// once the buffers have grown.
 ///
-/// Per link, a vectorized pass gives every point a cheap lower bound on its distance
-/// ([`FastBound`]); the point with the smallest bound gets the exact parry query first, and
-/// then only points whose bound does not exceed the best exact distance so far (or the
-/// horizon) get one. Every point that could reach or tie the minimum is queried exactly,
+/// Per link, blocks of consecutive points whose bounding sphere cannot come within the best
+/// exact distance so far (or the horizon) are skipped whole; in the others a vectorized pass
+/// gives every point a cheap lower bound on its distance ([`FastBound`]), and only points
+/// whose bound does not exceed the best so far get the exact parry query. The nearest
+/// block's most promising point goes first, so the cut is tight from the start. Every point that could reach or tie the minimum is queried exactly,
 /// so the per-link distances are parry's, and ties go to the smallest point index.
 #[derive(Debug, Clone)]
 pub struct PointDetector {
@@ -251,7 +252,14 @@ pub struct PointDetector {
     ys: Vec<f32>,
     zs: Vec<f32>,
     bounds: Vec<f32>,
+    /// Per block of [`BLOCK`] points: bounding sphere (centre, radius), and its lower bound
+    /// for the link at hand.
+    spheres: Vec<[f32; 4]>,
+    block_bounds: Vec<f32>,
 }
+
+/// Points per block of the block-level cull.
+const BLOCK: usize = 32;
 
 impl PointDetector {
     /// A detector with checked parameters.
@@ -266,6 +274,8 @@ impl PointDetector {
             ys: Vec::new(),
             zs: Vec::new(),
             bounds: Vec::new(),
+            spheres: Vec::new(),
+            block_bounds: Vec::new(),
         })
     }
 
@@ -302,45 +312,31 @@ impl PointDetector {
         Ok(())
     }
 
-    /// Writes, per point, the smallest [`FastBound::distance`] over `shapes` into
-    /// `self.bounds`; returns the smallest of them and the first point that has it.
-    fn lower_bounds(&mut self, shapes: std::ops::Range<usize>) -> (f32, usize) {
-        let n = self.xs.len();
-        self.bounds.clear();
-        self.bounds.resize(n, f32::INFINITY);
+    /// Writes, for the points in `range`, the smallest [`FastBound::distance`] over `shapes`
+    /// into `self.bounds`; returns the first of those points with the smallest bound.
+    fn lower_bounds(
+        &mut self,
+        shapes: std::ops::Range<usize>,
+        range: std::ops::Range<usize>,
+    ) -> usize {
+        let out = &mut self.bounds[range.clone()];
+        out.fill(f32::INFINITY);
+        let (xs, ys, zs) = (
+            &self.xs[range.clone()],
+            &self.ys[range.clone()],
+            &self.zs[range.clone()],
+        );
         for placed in &self.shapes[shapes] {
             let bound = placed.bound;
-            for (((out, &x), &y), &z) in self
-                .bounds
-                .iter_mut()
-                .zip(&self.xs)
-                .zip(&self.ys)
-                .zip(&self.zs)
-            {
+            for (((out, &x), &y), &z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
                 let d = bound.distance(x, y, z);
                 *out = if d < *out { d } else { *out };
             }
         }
-        // Eight running minima, so the reduction vectorizes too.
-        const LANES: usize = 8;
-        let mut lanes = [f32::INFINITY; LANES];
-        let mut chunks = self.bounds.chunks_exact(LANES);
-        for chunk in &mut chunks {
-            for k in 0..LANES {
-                lanes[k] = if chunk[k] < lanes[k] {
-                    chunk[k]
-                } else {
-                    lanes[k]
-                };
-            }
-        }
-        let least = chunks
-            .remainder()
+        let least = out
             .iter()
-            .chain(&lanes)
             .fold(f32::INFINITY, |m, &d| if d < m { d } else { m });
-        let first = self.bounds.iter().position(|&d| d == least).unwrap_or(0);
-        (least, first)
+        range.start + out.iter().position(|&d| d == least).unwrap_or(0)
     }
 
     /// The exact distance of point `i` to each shape of a link, folded into `best`; returns
@@ -402,43 +398,84 @@ impl PointDetector {
             self.ys.push(p[1]);
             self.zs.push(p[2]);
         }
+        self.bounds.clear();
+        self.bounds.resize(points.len(), f32::INFINITY);
+        // A bounding sphere per block of consecutive points (neighbouring pixels, so compact):
+        // the bound is 1-Lipschitz, so `bound(centre) - radius` bounds the whole block.
+        self.spheres.clear();
+        for ((xs, ys), zs) in self
+            .xs
+            .chunks(BLOCK)
+            .zip(self.ys.chunks(BLOCK))
+            .zip(self.zs.chunks(BLOCK))
+        {
+            let span = |v: &[f32]| {
+                v.iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &c| {
+                        (if c < lo { c } else { lo }, if c > hi { c } else { hi })
+                    })
+            };
+            let (x, y, z) = (span(xs), span(ys), span(zs));
+            let half = [x.1 - x.0, y.1 - y.0, z.1 - z.0].map(|e| 0.5 * e);
+            let radius = (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt();
+            self.spheres.push([
+                0.5 * (x.0 + x.1),
+                0.5 * (y.0 + y.1),
+                0.5 * (z.0 + z.1),
+                // Past the rounding of the centre and the radius.
+                radius * (1.0 + 1e-5) + 1e-6,
+            ]);
+        }
         let horizon = self.params.horizon as f32;
+        let limit_of = |best: Option<Best>| best.map_or(horizon, |b| b.distance.min(horizon));
+        let block_range = |b: usize| b * BLOCK..((b + 1) * BLOCK).min(points.len());
         let mut overall: Option<(usize, Best)> = None;
-        if !points.is_empty() {
-            for k in 0..self.links.len() {
-                let LinkShapes { link, ref shapes } = self.links[k];
-                let shapes = shapes.clone();
-                let (least, first) = self.lower_bounds(shapes.clone());
-                if least - BOUND_SLACK > horizon {
+        for k in 0..self.links.len() {
+            let LinkShapes { link, ref shapes } = self.links[k];
+            let shapes = shapes.clone();
+            self.block_bounds.clear();
+            let (mut least, mut nearest) = (f32::INFINITY, 0);
+            for (b, sphere) in self.spheres.iter().enumerate() {
+                let d = self.shapes[shapes.clone()]
+                    .iter()
+                    .map(|placed| placed.bound.distance(sphere[0], sphere[1], sphere[2]))
+                    .fold(f32::INFINITY, f32::min)
+                    - sphere[3];
+                self.block_bounds.push(d);
+                if d < least {
+                    (least, nearest) = (d, b);
+                }
+            }
+            if self.spheres.is_empty() || least - BOUND_SLACK > horizon {
+                continue;
+            }
+            // The most promising point of the most promising block first: its exact
+            // distance makes the cull tight from the start.
+            let first = self.lower_bounds(shapes.clone(), block_range(nearest));
+            let mut best = None;
+            out.candidates += self.exact(model, shapes.clone(), points, first, &mut best);
+            for b in 0..self.spheres.len() {
+                if self.block_bounds[b] - BOUND_SLACK > limit_of(best) {
                     continue;
                 }
-                // The most promising point first: its exact distance makes the cull tight.
-                let mut best = None;
-                out.candidates += self.exact(model, shapes.clone(), points, first, &mut best);
-                let limit_of =
-                    |best: Option<Best>| best.map_or(horizon, |b| b.distance.min(horizon));
-                // Bounds at or under this may reach or tie the best: they get exact queries.
+                let range = block_range(b);
+                if b != nearest {
+                    self.lower_bounds(shapes.clone(), range.clone());
+                }
+                // Bounds at or under the cut may reach or tie the best: exact queries.
                 let mut cut = limit_of(best) + BOUND_SLACK;
-                const LANES: usize = 8;
-                for (c, chunk) in self.bounds.chunks(LANES).enumerate() {
-                    // Most chunks hold no candidate: one vectorized test settles them.
-                    if chunk.iter().fold(false, |any, &d| any | (d <= cut)) {
-                        for (k, &d) in chunk.iter().enumerate() {
-                            let i = c * LANES + k;
-                            if d <= cut && i != first {
-                                out.candidates +=
-                                    self.exact(model, shapes.clone(), points, i, &mut best);
-                                cut = limit_of(best) + BOUND_SLACK;
-                            }
-                        }
+                for i in range {
+                    if self.bounds[i] <= cut && i != first {
+                        out.candidates += self.exact(model, shapes.clone(), points, i, &mut best);
+                        cut = limit_of(best) + BOUND_SLACK;
                     }
                 }
-                if let Some(b) = best {
-                    out.per_link[link] = b.distance as f64;
-                    // Links in tree order; a tie keeps the earlier link.
-                    if overall.is_none_or(|(_, o)| b.distance < o.distance) {
-                        overall = Some((link, b));
-                    }
+            }
+            if let Some(b) = best {
+                out.per_link[link] = b.distance as f64;
+                // Links in tree order; a tie keeps the earlier link.
+                if overall.is_none_or(|(_, o)| b.distance < o.distance) {
+                    overall = Some((link, b));
                 }
             }
         }
@@ -722,13 +759,20 @@ mod tests {
             count in 0usize..700,
             horizon in prop_oneof![Just(1.0f64), 0.1f64..0.8],
             meshes in any::<bool>(),
+            coherent in any::<bool>(),
         ) {
             let model = if meshes { arm_with_meshes() } else { arm() };
             let poses = poses(&model, &q);
             let params = DetectionParams { clearance: 0.1, horizon };
             let mut detector = PointDetector::new(params).unwrap();
             detector.update(&model, &poses).unwrap();
-            let points = stress_points(&model, &poses, seed, count);
+            let mut points = stress_points(&model, &poses, seed, count);
+            if coherent {
+                // Compact blocks, as a camera's pixel order gives: the block cull then skips
+                // whole blocks, which random order hardly allows.
+                let cell = |p: &[f32; 3]| p.map(|c| (c / 0.03).floor() as i32);
+                points.sort_by_key(cell);
+            }
             let mut out = Detection::default();
             // Twice, a different cloud in between: reused buffers change nothing.
             detector.detect(&model, &points, &mut out);
