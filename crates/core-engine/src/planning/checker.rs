@@ -101,9 +101,11 @@ struct PlacedScene {
     hi: [f32; 3],
     /// For boxes: the world-to-box transform and half extents grown by the margin, in
     /// `f32`, for an exact sphere-box test (boxes are most of a cell: floors, tables,
-    /// fences). Boxes are tested with spheres only; other shapes get the exact parry test
-    /// where a sphere meets their AABB.
+    /// fences). Where a sphere meets a box, the link's cheap shape bounds against the box
+    /// (`proxy`, not grown) decide; other shapes get the exact parry test where a sphere
+    /// meets their AABB.
     cuboid: Option<(Affine32, [f32; 3])>,
+    proxy: Option<WorldProxy>,
 }
 
 impl PlacedScene {
@@ -388,12 +390,26 @@ impl Checker {
                         [h.x as f32 + grow, h.y as f32 + grow, h.z as f32 + grow],
                     )
                 });
+                let proxy = s.shape.as_cuboid().map(|c| {
+                    let h = from_parry_vec(c.half_extents);
+                    let f = Affine32::from_pose(&s.pose);
+                    let r = &f.r;
+                    let half = [h.x as f32, h.y as f32, h.z as f32];
+                    WorldProxy {
+                        c: f.t,
+                        axes: [[r[0], r[3], r[6]], [r[1], r[4], r[7]], [r[2], r[5], r[8]]],
+                        half,
+                        capsule: None,
+                        radius: (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
+                    }
+                });
                 PlacedScene {
                     shape: s.clone(),
                     pose,
                     lo: [aabb.mins.x - grow, aabb.mins.y - grow, aabb.mins.z - grow],
                     hi: [aabb.maxs.x + grow, aabb.maxs.y + grow, aabb.maxs.z + grow],
                     cuboid,
+                    proxy,
                 }
             })
             .collect();
@@ -553,6 +569,9 @@ impl Checker {
                     continue;
                 }
                 if s.cuboid.is_some() {
+                    if self.link_apart_from_box(l, si, true) {
+                        continue;
+                    }
                     return Some((l, si));
                 }
                 if self.link_scene_exact(l, si, true) {
@@ -561,6 +580,19 @@ impl Checker {
             }
         }
         None
+    }
+
+    /// Whether every shape of link `l` is proven, by its cheap bounds, farther than the margin
+    /// (`padded`: plus the padding) from scene box `si`.
+    fn link_apart_from_box(&mut self, l: usize, si: usize, padded: bool) -> bool {
+        let Some(bx) = self.scene[si].proxy else {
+            return false;
+        };
+        self.ensure_proxies(l);
+        let gap = self.config.scene_margin as f32 + if padded { self.pad } else { 0.0 };
+        self.link_proxies[l]
+            .clone()
+            .all(|i| apart(&self.world_proxies[i], &bx, gap))
     }
 
     /// Exact parry test of link `l`'s shapes against scene shape `si` (`padded`: within the
@@ -596,13 +628,24 @@ impl Checker {
                 if self.moves[l] == static_links {
                     continue;
                 }
+                let Some((c, r)) = self.bounding_world(l) else {
+                    continue;
+                };
+                // The bounding radius carries the padding: loose for the exact test, still a
+                // bound.
+                if !self.scene[si].sphere_meets(c, r) {
+                    continue;
+                }
                 self.ensure_link(l);
                 let s = &self.scene[si];
                 let pad = if padded { self.pad } else { 0.0 };
                 let near = self.link_range[l]
                     .clone()
                     .any(|i| s.sphere_meets(self.world(i), self.exact_radius[i] + pad));
-                if near && self.link_scene_exact(l, si, padded) {
+                if near
+                    && !self.link_apart_from_box(l, si, padded)
+                    && self.link_scene_exact(l, si, padded)
+                {
                     return Some((l, si));
                 }
             }

@@ -26,7 +26,9 @@ pub struct PlannerConfig {
     pub disabled_pairs: DisabledPairs,
     /// The tree search.
     pub rrt: RrtConfig,
-    /// Random shortcut attempts after the search (default 80).
+    /// Random shortcut attempts after the search (default 20: on the benchmark more attempts
+    /// shorten the joint-space path by 2 % but add waypoints, each a stop of the rest-to-rest
+    /// timing, so the trajectories get longer, and they cost most of the query time).
     pub shortcut_iterations: usize,
     /// Laplacian smoothing passes (default 4).
     pub smoothing_passes: usize,
@@ -50,7 +52,7 @@ impl Default for PlannerConfig {
             checker: CheckerConfig::default(),
             disabled_pairs: DisabledPairs::none(),
             rrt: RrtConfig::default(),
-            shortcut_iterations: 80,
+            shortcut_iterations: 20,
             smoothing_passes: 4,
             timing: TimingConfig::default(),
             ik: IkConfig::default(),
