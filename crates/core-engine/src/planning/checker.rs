@@ -33,7 +33,7 @@ use crate::robot::RobotModel;
 
 use super::fast_fk::{Affine32, FK_SLACK, FastFk};
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
-use super::self_proxy::{ShapeProxy, WorldProxy, apart};
+use super::self_proxy::{Inner, ShapeProxy, WorldProxy, apart, surely_within};
 use super::spheres::SphereModel;
 
 /// Parameters of collision checking.
@@ -401,6 +401,7 @@ impl Checker {
                         half,
                         capsule: None,
                         radius: (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
+                        inner: Inner::Box,
                     }
                 });
                 PlacedScene {
@@ -699,7 +700,12 @@ impl Checker {
         let mut open = 0u64;
         for (ia, i) in pa.clone().enumerate() {
             for (ib, j) in pb.clone().enumerate() {
-                if !apart(&self.world_proxies[i], &self.world_proxies[j], gap) {
+                let (wa, wb) = (&self.world_proxies[i], &self.world_proxies[j]);
+                if !apart(wa, wb, gap) {
+                    // Parts inside both shapes that are already this close: a contact.
+                    if surely_within(wa, wb, gap) {
+                        return true;
+                    }
                     // At most 64 shape pairs are tracked; beyond, every pair goes to parry.
                     let bit = ia * pb.len() + ib;
                     open |= if bit < 64 { 1 << bit } else { u64::MAX };

@@ -91,6 +91,47 @@ impl Affine32 {
     }
 }
 
+/// `(sin x, cos x)` in `f64` within a few `1e-16` for `|x|` up to about `1e6` (the libm call
+/// was a tenth of a planning check): reduction by multiples of pi/2 (two-part constant),
+/// then Taylor polynomials on `[-pi/4, pi/4]` (truncation below `1e-16`). Rounded to `f32`
+/// afterwards, so this is exact enough.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !x.is_finite() || x.abs() > 1e6 {
+        return x.sin_cos();
+    }
+    const PIO2_HI: f64 = 1.570_796_326_734_125_6; // first 33 bits of pi/2
+    const PIO2_LO: f64 = 6.077_100_506_506_192e-11; // pi/2 - PIO2_HI
+    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let r2 = r * r;
+    // sin r = r (1 - r^2/3! + r^4/5! - ... - r^14/15!), cos r = 1 - r^2/2! + ... + r^16/16!.
+    let s = r
+        * (1.0
+            + r2 * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0
+                        + r2 * (1.0 / 362_880.0
+                            + r2 * (-1.0 / 39_916_800.0
+                                + r2 * (1.0 / 6_227_020_800.0
+                                    + r2 * (-1.0 / 1_307_674_368_000.0))))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0
+                            + r2 * (1.0 / 479_001_600.0
+                                + r2 * (-1.0 / 87_178_291_200.0
+                                    + r2 * (1.0 / 20_922_789_888_000.0))))))));
+    match (k as i64).rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 enum Motion {
     Fixed,
@@ -204,7 +245,7 @@ impl FastFk {
                 Motion::Fixed => {}
                 Motion::Revolute(a) => {
                     // Rodrigues in f64 (nine products), rounded once.
-                    let (s, c) = value.sin_cos();
+                    let (s, c) = sin_cos(value);
                     let v = 1.0 - c;
                     let m = [
                         c + v * a[0] * a[0],
@@ -248,6 +289,27 @@ mod tests {
     use crate::planning::spheres::SphereModel;
     use crate::planning::test_support::arm;
     use nalgebra::Point3;
+
+    #[test]
+    fn sin_cos_matches_libm() {
+        let mut rng = Rng::new(9);
+        for i in 0..200_000 {
+            let x = match i % 3 {
+                0 => rng.uniform(-7.0, 7.0),
+                1 => rng.uniform(-1e3, 1e3),
+                _ => (i as f64 - 1e5) * std::f64::consts::FRAC_PI_4,
+            };
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            let tol = 4e-16 * x.abs().max(1.0);
+            assert!(
+                (s - s0).abs() <= tol && (c - c0).abs() <= tol,
+                "x {x}: {s} {c} vs {s0} {c0}"
+            );
+        }
+        assert!(sin_cos(f64::NAN).0.is_nan());
+        assert_eq!(sin_cos(1e300), 1e300f64.sin_cos());
+    }
 
     #[test]
     fn f32_fk_agrees_with_the_model_for_every_sphere_centre() {

@@ -34,6 +34,20 @@ pub struct ShapeProxy {
     pub half: [f32; 3],
     /// A capsule containing the shape: segment ends (link frame) and radius.
     pub capsule: Option<([f32; 3], [f32; 3], f32)>,
+    /// Inside the shape, for the opposite proof (certainly in contact): the box itself is
+    /// the shape (boxes), or a capsule within it (spheres, capsules, cylinders).
+    pub inner: Inner,
+}
+
+/// A part of a shape known to lie inside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Inner {
+    /// Nothing known (meshes).
+    None,
+    /// The proxy's box is the shape.
+    Box,
+    /// A capsule inside the shape: segment ends (link frame, or world once placed) and radius.
+    Capsule([f32; 3], [f32; 3], f32),
 }
 
 /// A shape's bounds placed in the world (by the link's `f32` pose).
@@ -49,6 +63,8 @@ pub struct WorldProxy {
     pub capsule: Option<([f32; 3], [f32; 3], f32)>,
     /// Radius of the box's circumscribed sphere (about `c`), the first test.
     pub radius: f32,
+    /// Inside the shape (see [`ShapeProxy::inner`]).
+    pub inner: Inner,
 }
 
 impl Default for WorldProxy {
@@ -59,6 +75,7 @@ impl Default for WorldProxy {
             half: [0.0; 3],
             capsule: None,
             radius: 0.0,
+            inner: Inner::None,
         }
     }
 }
@@ -110,10 +127,35 @@ impl ShapeProxy {
             }),
             _ => None,
         };
+        // Shrunk a hair so the f32 part stays inside the f64 shape.
+        let shrink = |r: f32| (r * (1.0 - 1e-6) - 1e-6).max(0.0);
+        let inner = match shape.kind {
+            ShapeKind::Box { .. } if shape.shape.as_cuboid().is_some() => Inner::Box,
+            ShapeKind::Sphere { .. } | ShapeKind::Capsule { .. } => match capsule {
+                Some((a, b, r)) => Inner::Capsule(a, b, shrink(r)),
+                None => Inner::None,
+            },
+            // The cylinder holds the capsule of its radius (or half height, if smaller)
+            // whose segment stops that far from the caps.
+            ShapeKind::Cylinder { .. } => match shape.shape.as_cylinder() {
+                Some(cyl) => {
+                    let r = cyl.radius.min(cyl.half_height) as f64;
+                    let h = (cyl.half_height as f64 - r).max(0.0);
+                    Inner::Capsule(
+                        end(nalgebra::Vector3::new(0.0, -h, 0.0)),
+                        end(nalgebra::Vector3::new(0.0, h, 0.0)),
+                        shrink(r as f32),
+                    )
+                }
+                None => Inner::None,
+            },
+            _ => Inner::None,
+        };
         Self {
             frame,
             half: [grow(half.x), grow(half.y), grow(half.z)],
             capsule: capsule.map(|(a, b, r)| (a, b, r * (1.0 + 1e-6) + 1e-6)),
+            inner,
         }
     }
 
@@ -134,6 +176,10 @@ impl ShapeProxy {
                 + self.half[1] * self.half[1]
                 + self.half[2] * self.half[2])
                 .sqrt(),
+            inner: match self.inner {
+                Inner::Capsule(a, b, r) => Inner::Capsule(link.apply(a), link.apply(b), r),
+                other => other,
+            },
         }
     }
 }
@@ -177,6 +223,62 @@ pub fn apart(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
         return true;
     }
     false
+}
+
+/// Whether the two shapes are certainly closer than `gap` (`gap` 0: certainly
+/// intersecting), by the parts known to lie inside them; never true for shapes farther
+/// apart. `false` means "not known".
+#[inline]
+pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
+    // Distances of inner parts bound the shapes' distance from above.
+    let limit = gap - PROXY_SLACK;
+    match (a.inner, b.inner) {
+        (Inner::Capsule(a0, a1, ra), Inner::Capsule(b0, b1, rb)) => {
+            segment_distance(a0, a1, b0, b1) - ra - rb < limit
+        }
+        // Two boxes: the separating axis theorem is exact for intersection.
+        (Inner::Box, Inner::Box) => box_separation(a, b) < -PROXY_SLACK,
+        (Inner::Capsule(p0, p1, r), Inner::Box) => segment_box_upper(p0, p1, b) - r < limit,
+        (Inner::Box, Inner::Capsule(p0, p1, r)) => segment_box_upper(p0, p1, a) - r < limit,
+        _ => false,
+    }
+}
+
+/// An upper bound of the distance from segment `p0 p1` to box `b`: the smallest distance
+/// sampled by a ternary search for the minimum.
+pub fn segment_box_upper(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
+    let local = |p: [f32; 3]| {
+        let d = sub(p, b.c);
+        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
+    };
+    let (a, e) = (local(p0), local(p1));
+    let d = sub(e, a);
+    let h = b.half;
+    let f = |t: f32| {
+        let mut s = 0.0f32;
+        for k in 0..3 {
+            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
+            s += x * x;
+        }
+        s.sqrt()
+    };
+    let (mut lo, mut hi) = (0.0f32, 1.0f32);
+    let mut best = f(0.0).min(f(1.0));
+    for _ in 0..TERNARY_STEPS {
+        let m1 = lo + (hi - lo) / 3.0;
+        let m2 = hi - (hi - lo) / 3.0;
+        let (f1, f2) = (f(m1), f(m2));
+        best = best.min(f1).min(f2);
+        if best <= 0.0 {
+            return 0.0;
+        }
+        if f1 < f2 {
+            hi = m2;
+        } else {
+            lo = m1;
+        }
+    }
+    best
 }
 
 /// A lower bound of the distance between two boxes: the largest gap along the 15 axes of the
@@ -383,7 +485,8 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(4000))]
 
-        /// The cheap test never calls "apart" two shapes that parry finds within the gap.
+        /// The cheap tests never call "apart" two shapes that parry finds within the gap, nor
+        /// "surely within" two that parry finds farther apart.
         #[test]
         fn apart_never_contradicts_parry(
             ka in 0u8..4, kb in 0u8..4,
@@ -405,6 +508,10 @@ mod tests {
             let d = parry_distance(&a, &pa, &b, &pb);
             if apart(&wa, &wb, gap) {
                 prop_assert!(d > gap, "apart but parry distance {d} <= gap {gap}");
+            }
+            if surely_within(&wa, &wb, gap) {
+                prop_assert!(d <= gap, "surely within but parry distance {d} > gap {gap}");
+                prop_assert!(!apart(&wa, &wb, gap));
             }
         }
     }
