@@ -14,6 +14,14 @@
 //!
 //! Cost follows the points near the robot: one box test against the whole robot's padded
 //! bounds rejects the rest, then per-link bounds before any OBB or shape test.
+//!
+//! The exact test is parry's `distance_to_point <= padding`. Before it, each shape has an
+//! analytic `f32` test in its own frame (ball, box, cylinder, capsule; a convex hull's face
+//! planes, whose largest `n . p - d` bounds the distance from below and is negative only
+//! inside). Where that test clears the padded surface by more than [`BAND`] (its own and
+//! parry's rounding are orders of magnitude smaller; [`HULL_BAND`] for hulls, which parry
+//! answers by GJK) it answers; only points in that thin band, and triangle meshes, go to
+//! parry, so the answers stay parry's.
 
 use nalgebra::{Point3, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
@@ -126,11 +134,231 @@ impl WorldBox {
     }
 }
 
+/// Points closer than this to a padded surface (metres, plus [`BAND_PER_M`] per metre of the
+/// shape's distance from the world origin) are left to parry's exact query.
+const BAND: f32 = 1e-4;
+/// Growth of [`BAND`] with the size of the coordinates (their `f32` rounding grows too).
+const BAND_PER_M: f32 = 1e-6;
+/// The band of convex hulls: parry answers them by GJK, whose tolerance (and its "inside"
+/// when it does not converge) can be off by a fraction of a millimetre near the surface.
+const HULL_BAND: f32 = 2e-3;
+
+/// The analytic test of a shape, in its own frame.
+#[derive(Debug, Clone)]
+enum FastShape {
+    Ball(f32),
+    Cuboid([f32; 3]),
+    /// Along Y, parry's axis.
+    Cylinder {
+        half_height: f32,
+        radius: f32,
+    },
+    Capsule {
+        a: [f32; 3],
+        b: [f32; 3],
+        radius: f32,
+    },
+    /// Face planes `[nx, ny, nz, d]` in [`HullPlanes::planes`]; `inside` when the planes
+    /// bound the hull tightly enough to also prove "inside".
+    Hull {
+        planes: std::ops::Range<usize>,
+        inside: bool,
+    },
+    /// No analytic test (triangle meshes): parry only.
+    Exact,
+}
+
+/// Face planes of convex hulls in their own frame, computed once per shape (they do not
+/// depend on the pose) and kept across updates. Each entry holds its shape, so the pointer
+/// it is found by stays unique.
+#[derive(Debug, Clone, Default)]
+struct HullPlanes {
+    shapes: Vec<(parry3d::shape::SharedShape, FastShape)>,
+    planes: Vec<[f32; 4]>,
+}
+
+impl HullPlanes {
+    fn planes_of(&mut self, shape: &parry3d::shape::SharedShape) -> FastShape {
+        if let Some((_, fast)) = self
+            .shapes
+            .iter()
+            .find(|(s, _)| std::sync::Arc::ptr_eq(&s.0, &shape.0))
+        {
+            return fast.clone();
+        }
+        let Some(hull) = shape.as_convex_polyhedron() else {
+            return FastShape::Exact;
+        };
+        let start = self.planes.len();
+        let (points, adjacent) = (hull.points(), hull.vertices_adj_to_face());
+        let mut deviation = 0f32;
+        for face in hull.faces() {
+            let n = face.normal;
+            // The supporting plane of all the hull's points: the hull lies below it whatever
+            // the face list looks like, so `n . p - d` bounds the distance from below.
+            let d = points
+                .iter()
+                .map(|&v| n.dot(v))
+                .fold(f32::NEG_INFINITY, f32::max);
+            let first = face.first_vertex_or_edge as usize;
+            let count = face.num_vertices_or_edges as usize;
+            let on_face = adjacent[first..first + count]
+                .iter()
+                .map(|&v| n.dot(points[v as usize]))
+                .fold(f32::NEG_INFINITY, f32::max);
+            deviation = deviation.max(d - on_face);
+            self.planes.push([n.x, n.y, n.z, d]);
+        }
+        let fast = if self.planes.len() > start {
+            // Every face's own plane supports the hull: the faces are its facets, and their
+            // planes bound it tightly, so far enough below all of them is inside.
+            FastShape::Hull {
+                planes: start..self.planes.len(),
+                inside: deviation <= BAND * 0.01,
+            }
+        } else {
+            FastShape::Exact
+        };
+        self.shapes.push((shape.clone(), fast.clone()));
+        fast
+    }
+}
+
 /// A shape at the current joint state.
 #[derive(Debug, Clone)]
 struct PlacedShape {
     pose: parry3d::math::Pose,
     shape: parry3d::shape::SharedShape,
+    /// World to shape frame: `local[k] = axes[k] . (p - origin)`.
+    axes: [[f32; 3]; 3],
+    origin: [f32; 3],
+    fast: FastShape,
+    band: f32,
+}
+
+impl PlacedShape {
+    fn new(
+        pose: parry3d::math::Pose,
+        shape: parry3d::shape::SharedShape,
+        hulls: &mut HullPlanes,
+    ) -> Self {
+        use parry3d::math::Vec3;
+        let axis = |v: Vec3| {
+            let a = pose.rotation * v;
+            [a.x, a.y, a.z]
+        };
+        let t = pose.translation;
+        let fast = if let Some(b) = shape.as_ball() {
+            FastShape::Ball(b.radius)
+        } else if let Some(c) = shape.as_cuboid() {
+            FastShape::Cuboid(c.half_extents.into())
+        } else if let Some(c) = shape.as_cylinder() {
+            FastShape::Cylinder {
+                half_height: c.half_height,
+                radius: c.radius,
+            }
+        } else if let Some(c) = shape.as_capsule() {
+            FastShape::Capsule {
+                a: c.segment.a.into(),
+                b: c.segment.b.into(),
+                radius: c.radius,
+            }
+        } else if shape.as_convex_polyhedron().is_some() {
+            hulls.planes_of(&shape)
+        } else {
+            FastShape::Exact
+        };
+        let aabb = shape.compute_aabb(&pose);
+        let size = aabb.mins.abs().max(aabb.maxs.abs()).element_sum();
+        let band = match fast {
+            FastShape::Hull { .. } => HULL_BAND,
+            _ => BAND,
+        } + BAND_PER_M * size;
+        Self {
+            pose,
+            shape,
+            axes: [axis(Vec3::X), axis(Vec3::Y), axis(Vec3::Z)],
+            origin: [t.x, t.y, t.z],
+            fast,
+            band,
+        }
+    }
+
+    /// Whether `p` is within `pad` of the shape: parry's answer, from the analytic test where
+    /// it clears the band.
+    #[inline]
+    fn within(&self, p: &[f32; 3], pad: f32, planes: &[[f32; 4]]) -> bool {
+        let d = [
+            p[0] - self.origin[0],
+            p[1] - self.origin[1],
+            p[2] - self.origin[2],
+        ];
+        let [x, y, z] = self.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2]);
+        let band = self.band;
+        // Distance to the shape (0 inside), or for hulls a lower bound that is negative only
+        // inside.
+        let distance = match &self.fast {
+            FastShape::Ball(r) => (x * x + y * y + z * z).sqrt() - r,
+            FastShape::Cuboid(h) => {
+                let ox = (x.abs() - h[0]).max(0.0);
+                let oy = (y.abs() - h[1]).max(0.0);
+                let oz = (z.abs() - h[2]).max(0.0);
+                (ox * ox + oy * oy + oz * oz).sqrt()
+            }
+            FastShape::Cylinder {
+                half_height,
+                radius,
+            } => {
+                let radial = ((x * x + z * z).sqrt() - radius).max(0.0);
+                let axial = (y.abs() - half_height).max(0.0);
+                (radial * radial + axial * axial).sqrt()
+            }
+            FastShape::Capsule { a, b, radius } => {
+                let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let aq = [x - a[0], y - a[1], z - a[2]];
+                let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+                let t = if len2 > 0.0 {
+                    ((aq[0] * ab[0] + aq[1] * ab[1] + aq[2] * ab[2]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let e = [aq[0] - t * ab[0], aq[1] - t * ab[1], aq[2] - t * ab[2]];
+                (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - radius
+            }
+            FastShape::Hull {
+                planes: range,
+                inside,
+            } => {
+                let m = planes[range.clone()]
+                    .iter()
+                    .map(|n| n[0] * x + n[1] * y + n[2] * z - n[3])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                if m > pad + band {
+                    return false;
+                }
+                if *inside && m <= -band {
+                    return true; // inside: distance 0
+                }
+                return self.exact(p, pad);
+            }
+            FastShape::Exact => return self.exact(p, pad),
+        };
+        if distance <= pad - band {
+            true
+        } else if distance > pad + band {
+            false
+        } else {
+            self.exact(p, pad)
+        }
+    }
+
+    /// Parry's exact padded containment (the rule itself).
+    #[inline(never)]
+    fn exact(&self, p: &[f32; 3], pad: f32) -> bool {
+        self.shape
+            .distance_to_point(&self.pose, array_to_parry(*p), true)
+            <= pad
+    }
 }
 
 /// Per link: its unpadded bounds and its boxes and shapes (attached objects included).
@@ -150,6 +378,8 @@ pub struct RobotFilter {
     links: Vec<LinkState>,
     boxes: Vec<WorldBox>,
     shapes: Vec<PlacedShape>,
+    /// Face planes of the hulls among `shapes` (and of earlier ones).
+    hulls: HullPlanes,
     robot: Aabb,
     grid: CandidateGrid,
 }
@@ -260,6 +490,7 @@ impl RobotFilter {
             links: Vec::new(),
             boxes: Vec::new(),
             shapes: Vec::new(),
+            hulls: HullPlanes::default(),
             robot: Aabb::new_invalid(),
             grid: CandidateGrid::default(),
         })
@@ -312,10 +543,8 @@ impl RobotFilter {
                 self.boxes.push(WorldBox::new(&obb.transformed(pose)));
             }
             for shape in link.shapes.iter().chain(attached.map(|a| &a.shape)) {
-                let placed = PlacedShape {
-                    pose: shape.parry_pose(pose),
-                    shape: shape.shape.clone(),
-                };
+                let placed =
+                    PlacedShape::new(shape.parry_pose(pose), shape.shape.clone(), &mut self.hulls);
                 aabb.merge(&placed.shape.compute_aabb(&placed.pose));
                 self.shapes.push(placed);
             }
@@ -348,9 +577,42 @@ impl RobotFilter {
         (self.params.padding + self.params.padding_per_m2 * d2 as f64) as f32
     }
 
-    /// Whether `p` (seen from `camera`) belongs to the robot.
+    /// The whole robot's bounds grown by `max_pad * sqrt(3)` as `[lo, hi]`: a point outside
+    /// is outside every link's padded bounds (a padded box turned against the world axes
+    /// reaches up to sqrt(3) * pad past the unpadded corners along an axis).
+    fn reach(&self, max_pad: f32) -> [[f32; 3]; 2] {
+        let b = self.robot.loosened(max_pad * SQRT_3);
+        [b.mins.into(), b.maxs.into()]
+    }
+
+    /// Whether `p` (seen from `camera`) belongs to the robot. The common case, a point away
+    /// from the robot, is six comparisons inline; the rest is out of line so the filter loop
+    /// stays small.
     #[inline]
-    fn is_robot(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
+    fn is_robot(
+        &self,
+        p: &[f32; 3],
+        camera: &[f32; 3],
+        max_pad: f32,
+        reach: &[[f32; 3]; 2],
+    ) -> bool {
+        let [lo, hi] = reach;
+        // Written so that NaN is outside too.
+        if !(p[0] >= lo[0]
+            && p[1] >= lo[1]
+            && p[2] >= lo[2]
+            && p[0] <= hi[0]
+            && p[1] <= hi[1]
+            && p[2] <= hi[2])
+        {
+            return false;
+        }
+        self.is_robot_near(p, camera, max_pad)
+    }
+
+    /// [`is_robot`](Self::is_robot) for a point within the robot's padded bounds.
+    #[inline(never)]
+    fn is_robot_near(&self, p: &[f32; 3], camera: &[f32; 3], max_pad: f32) -> bool {
         if self.grid.pad.is_some_and(|pad| max_pad <= pad) {
             let mut mask = self.grid.candidates(p);
             if mask == 0 {
@@ -364,16 +626,6 @@ impl RobotFilter {
                     return true;
                 }
             }
-            return false;
-        }
-        let q = array_to_parry(*p);
-        // A padded box turned against the world axes reaches up to sqrt(3) * pad past the
-        // corners of the unpadded one along an axis.
-        if !self
-            .robot
-            .loosened(max_pad * SQRT_3)
-            .contains_local_point(q)
-        {
             return false;
         }
         let pad = self.padding_at(p, camera);
@@ -399,7 +651,7 @@ impl RobotFilter {
             RobotFilterMode::Obb => true,
             RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
                 .iter()
-                .any(|s| s.shape.distance_to_point(&s.pose, q, true) <= pad),
+                .any(|s| s.within(p, pad, &self.hulls.planes)),
         }
     }
 
@@ -408,7 +660,8 @@ impl RobotFilter {
     /// the number of points removed.
     pub fn filter(&self, input: &PointCloud, camera: [f32; 3], out: &mut PointCloud) -> usize {
         let max_pad = self.max_padding(&camera);
-        out.assign_retained(input, |p, _| !self.is_robot(p, &camera, max_pad));
+        let reach = self.reach(max_pad);
+        out.assign_retained(input, |p, _| !self.is_robot(p, &camera, max_pad, &reach));
         input.len() - out.len()
     }
 
@@ -420,8 +673,9 @@ impl RobotFilter {
         mut on_robot: impl FnMut(u32),
     ) {
         let max_pad = self.max_padding(&camera);
+        let reach = self.reach(max_pad);
         for (p, &pixel) in input.points.iter().zip(&input.pixels) {
-            if self.is_robot(p, &camera, max_pad) {
+            if self.is_robot(p, &camera, max_pad, &reach) {
                 on_robot(pixel);
             }
         }
@@ -539,6 +793,78 @@ mod tests {
                     let robot_loose = oracle(&model, &poses, p, 0.03 + 1e-5, mode);
                     if robot_tight == robot_loose {
                         prop_assert_eq!(!kept.contains(&(i as u32)), robot, "{:?} point {} {:?}", mode, i, p);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Shapes of every kind the analytic tests cover, in the frame `origin`.
+    fn test_shapes(origin: Pose, seed: u64) -> Vec<CollisionShape> {
+        let hull_points: Vec<[f32; 3]> = random_points(seed, 24)
+            .into_iter()
+            .map(|p| [p[0] * 0.1, p[1] * 0.07, p[2] * 0.12 - 0.05])
+            .collect();
+        let mut shapes = vec![
+            CollisionShape::sphere(origin, 0.05),
+            CollisionShape::cuboid(origin, [0.1, 0.06, 0.2]),
+            CollisionShape::cylinder(origin, 0.04, 0.15),
+            CollisionShape::capsule(origin, 0.03, 0.12),
+        ];
+        shapes.extend(CollisionShape::convex_hull(
+            origin,
+            &hull_points,
+            "test".into(),
+        ));
+        shapes
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+        /// The analytic f32 tests (and hull planes) answer exactly as parry's padded
+        /// containment, also for points within micrometres of the padded surface.
+        #[test]
+        fn analytic_shape_tests_agree_with_parry(
+            xyz in proptest::collection::vec(-1.0f64..1.0, 3),
+            rpy in proptest::collection::vec(-3.1f64..3.1, 3),
+            seed in any::<u64>(),
+            pad in prop::sample::select(vec![0.0f32, 0.01, 0.03, 0.1]),
+        ) {
+            let origin = pose_from_xyz_rpy([xyz[0], xyz[1], xyz[2]], [rpy[0], rpy[1], rpy[2]]);
+            let link = pose_from_xyz_rpy([0.3, -0.2, 0.5], [0.2, 0.0, 1.0]);
+            for shape in test_shapes(origin, seed) {
+                let mut hulls = HullPlanes::default();
+                let placed = PlacedShape::new(shape.parry_pose(&link), shape.shape.clone(), &mut hulls);
+                let planes = hulls.planes.clone();
+                prop_assert!(!matches!(placed.fast, FastShape::Exact), "{:?}", shape.kind);
+                let exact = |p: &[f32; 3]| {
+                    placed.shape.distance_to_point(&placed.pose, array_to_parry(*p), true) <= pad
+                };
+                // Random points around the shape, then each pushed onto the padded surface
+                // along its direction to the shape (and a hair either side).
+                let centre = placed.pose.translation;
+                for (i, r) in random_points(seed ^ 0x5eed, 400).into_iter().enumerate() {
+                    let p = [
+                        centre.x + (r[0] * 0.3),
+                        centre.y + (r[1] * 0.3),
+                        centre.z + (r[2] - 0.7) * 0.3,
+                    ];
+                    let q = array_to_parry(p);
+                    let proj = placed.shape.project_point(&placed.pose, q, true);
+                    let dir = (q - proj.point).normalize_or_zero();
+                    let mut tests = vec![p];
+                    if dir != parry3d::math::Vec3::ZERO {
+                        for f in [-1e-6f32, -1e-7, 0.0, 1e-7, 1e-6, 2e-4] {
+                            let on = proj.point + dir * (pad + f);
+                            tests.push([on.x, on.y, on.z]);
+                        }
+                    }
+                    for t in tests {
+                        prop_assert_eq!(
+                            placed.within(&t, pad, &planes),
+                            exact(&t),
+                            "{:?} point {} {:?} pad {}", shape.kind, i, t, pad
+                        );
                     }
                 }
             }

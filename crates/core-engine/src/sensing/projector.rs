@@ -86,18 +86,36 @@ impl PointCloud {
     }
 
     /// Keeps the points of `input` for which `keep(point, pixel)` is true (order kept).
+    /// Branch-free like [`assign_filtered`](Self::assign_filtered), over plain slices: the
+    /// point is read in place and `keep` gets a reference, so no copy goes through the stack.
     pub fn assign_retained(
         &mut self,
         input: &PointCloud,
         mut keep: impl FnMut(&[f32; 3], u32) -> bool,
     ) {
-        self.assign_filtered(
-            input
-                .points
-                .iter()
-                .zip(&input.pixels)
-                .map(|(p, &pixel)| (*p, pixel, keep(p, pixel))),
-        );
+        let n = input.points.len().min(input.pixels.len());
+        let (src, src_pixels) = (&input.points[..n], &input.pixels[..n]);
+        self.points.clear();
+        self.pixels.clear();
+        self.points.reserve(n);
+        self.pixels.reserve(n);
+        let points = self.points.as_mut_ptr();
+        let pixels = self.pixels.as_mut_ptr();
+        let mut kept = 0;
+        for (point, &pixel) in src.iter().zip(src_pixels) {
+            let k = keep(point, pixel);
+            // SAFETY: at item i, kept <= i < n <= capacity of both buffers.
+            unsafe {
+                points.add(kept).write(*point);
+                pixels.add(kept).write(pixel);
+            }
+            kept += k as usize;
+        }
+        // SAFETY: slots 0..kept of both buffers were written above, and kept <= n.
+        unsafe {
+            self.points.set_len(kept);
+            self.pixels.set_len(kept);
+        }
     }
 }
 
