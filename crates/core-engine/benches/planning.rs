@@ -155,6 +155,12 @@ fn summary(set: &ProblemSet) {
         "| path length median (rad, joint space) | {:.3} |",
         percentile(&lengths, 0.5)
     );
+    sort(&mut totals);
+    println!(
+        "| trajectory duration median / p95 (s) | {:.3} / {:.3} |",
+        percentile(&totals, 0.5),
+        percentile(&totals, 0.95)
+    );
     println!(
         "| configuration checks per second (20k points, random q, {:.0}% valid) | {:.2} M |",
         100.0 * valid as f64 / checks as f64,

@@ -147,8 +147,11 @@ pub struct Checker {
     /// radius + padding + slack).
     link_range: Vec<std::ops::Range<usize>>,
     link_bounding: Vec<Option<([f32; 3], f32)>>,
-    /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides.
+    /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides: all of
+    /// them for the exact test, less those proven apart everywhere within the joint limits
+    /// ([`never_within`]) for the planning test.
     sphere_pairs: Vec<(usize, usize)>,
+    plan_pairs: Vec<(usize, usize)>,
     /// Per shape (link by link, in the links' shape order): the cheap `f32` bounds that
     /// settle most self-collision pairs before parry; `link_proxies[l]` is link `l`'s run.
     proxies: Vec<ShapeProxy>,
@@ -269,7 +272,7 @@ impl Checker {
                 moves[l] = joint.kind.is_movable() || moves[joint.parent];
             }
         }
-        let sphere_pairs = collider
+        let sphere_pairs: Vec<(usize, usize)> = collider
             .self_pairs()
             .iter()
             .copied()
@@ -284,6 +287,33 @@ impl Checker {
             link_proxies.push(start..proxies.len());
         }
         let fk = FastFk::new(&model, &config.base);
+        let plan_pairs = {
+            let bounds = super::ik::sampling_bounds(&model);
+            let influence = slot_influence(&model);
+            let mut scratch = vec![Affine32::IDENTITY; model.links().len()];
+            let gap = 2.0 * pad;
+            sphere_pairs
+                .iter()
+                .copied()
+                .filter(|&(a, b)| {
+                    let ra = spheres.link_motion_radii(&model, a);
+                    let rb = spheres.link_motion_radii(&model, b);
+                    !never_within(
+                        &fk,
+                        &bounds,
+                        (&ra, &rb),
+                        &influence,
+                        (a, b),
+                        (
+                            &proxies[link_proxies[a].clone()],
+                            &proxies[link_proxies[b].clone()],
+                        ),
+                        gap,
+                        &mut scratch,
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
         let poses = model.pose_buffer();
         let n = sphere_link.len();
         let dof = model.dof();
@@ -308,6 +338,7 @@ impl Checker {
             link_range,
             link_bounding,
             sphere_pairs,
+            plan_pairs,
             motion_radii,
             scene: Vec::new(),
             moves,
@@ -672,8 +703,8 @@ impl Checker {
     /// shape pairs none of them settled.
     fn self_spheres(&mut self) -> Option<(usize, usize)> {
         let gap = 2.0 * self.pad;
-        for k in 0..self.sphere_pairs.len() {
-            let (a, b) = self.sphere_pairs[k];
+        for k in 0..self.plan_pairs.len() {
+            let (a, b) = self.plan_pairs[k];
             if self.pair_collides(a, b, gap, true) {
                 return Some((a, b));
             }
@@ -790,9 +821,15 @@ impl Checker {
         Some(self.pair_collides(a, b, gap, gap > 0.0))
     }
 
-    /// The self-collision pairs the checker tests (SRDF and adjacent pairs removed).
+    /// The self-collision pairs the exact test checks (SRDF and adjacent pairs removed).
     pub fn self_pairs(&self) -> &[(usize, usize)] {
         &self.sphere_pairs
+    }
+
+    /// The pairs the planning test checks: [`Checker::self_pairs`] less those proven farther
+    /// apart than the edge resolution in every configuration within the joint limits.
+    pub fn planning_self_pairs(&self) -> &[(usize, usize)] {
+        &self.plan_pairs
     }
 
     /// The sphere-only self-collision test: the first SRDF pair whose padded spheres overlap
@@ -1036,6 +1073,144 @@ impl Checker {
         }
         Some(true)
     }
+}
+
+/// Per link, the joint-vector slots that move it (bit `s` for slot `s`; mimic joints count
+/// for their leader), and whether the model has mimic joints; `None` past 64 slots.
+fn slot_influence(model: &RobotModel) -> Option<(Vec<u64>, bool)> {
+    if model.dof() > 64 {
+        return None;
+    }
+    let joints = model.joints();
+    let slot_of = |k: usize| {
+        let leader = joints[k].mimic.map(|m| m.leader).unwrap_or(k);
+        model.independent.iter().position(|&j| j == leader)
+    };
+    let mut out = vec![0u64; model.links().len()];
+    for (l, slot_mask) in out.iter_mut().enumerate() {
+        let mut link = l;
+        while let Some(k) = model.links()[link].parent_joint {
+            if joints[k].kind.is_movable()
+                && let Some(s) = slot_of(k)
+            {
+                *slot_mask |= 1 << s;
+            }
+            link = joints[k].parent;
+        }
+    }
+    Some((out, joints.iter().any(|j| j.mimic.is_some())))
+}
+
+/// Most boxes one pair's proof may visit (bounds the planner's construction time).
+const NEVER_WITHIN_NODES: usize = 8000;
+
+/// Whether links `a` and `b` are farther apart than `gap` in every configuration within
+/// `bounds`, proven by branch and bound over the slots that move one link relative to the
+/// other (at most 3; a slot moving both rigidly, on their common root path, changes
+/// nothing): a box of slot values with centre `q` and half widths `w_s` is settled when the
+/// cheap bounds at `q` are apart by `gap + sum_s w_s (r_as + r_bs)` (`r_as`, `r_bs` the
+/// links' own motion radii, which bound how far any of their points moves), else it is
+/// split along its widest slot. `false` when unproven (a contact found, or the node budget spent).
+#[allow(clippy::too_many_arguments)]
+fn never_within(
+    fk: &FastFk,
+    bounds: &(Vec<f64>, Vec<f64>),
+    (radii_a, radii_b): (&[f64], &[f64]),
+    influence: &Option<(Vec<u64>, bool)>,
+    (a, b): (usize, usize),
+    (pa, pb): (&[ShapeProxy], &[ShapeProxy]),
+    gap: f32,
+    poses: &mut [Affine32],
+) -> bool {
+    let Some((influence, mimic)) = influence else {
+        return false;
+    };
+    if pa.is_empty() || pb.is_empty() {
+        return false;
+    }
+    let (ia, ib) = (influence[a], influence[b]);
+    // Slots on the common root path move both links rigidly and can stay fixed. In a chain
+    // (one link an ancestor of the other) without mimic joints they are exactly the slots in
+    // both masks; otherwise every slot that moves either link is searched.
+    let ancestor = |up: usize, down: usize| {
+        let mut l = down;
+        loop {
+            if l == up {
+                return true;
+            }
+            match fk.parent(l) {
+                Some(p) => l = p,
+                None => return false,
+            }
+        }
+    };
+    let serial = !mimic && (ancestor(a, b) || ancestor(b, a));
+    let relevant = if serial { ia ^ ib } else { ia | ib };
+    let slots: Vec<usize> = (0..64).filter(|s| relevant & (1 << s) != 0).collect();
+    if slots.is_empty() || slots.len() > 3 {
+        return false;
+    }
+    // Relative motion: the motions of both links add up.
+    let radii: Vec<f64> = radii_a.iter().zip(radii_b).map(|(x, y)| x + y).collect();
+    let (lower, upper) = bounds;
+    let mut q: Vec<f64> = lower
+        .iter()
+        .zip(upper)
+        .map(|(l, u)| 0.5 * (l + u))
+        .collect();
+    let mut stack: Vec<Vec<(f64, f64)>> =
+        vec![slots.iter().map(|&s| (lower[s], upper[s])).collect()];
+    let mut nodes = 0;
+    let mut wa = vec![WorldProxy::default(); pa.len()];
+    let mut wb = vec![WorldProxy::default(); pb.len()];
+    while let Some(cell) = stack.pop() {
+        nodes += 1;
+        if nodes > NEVER_WITHIN_NODES {
+            return false;
+        }
+        let mut slack = 0.0f64;
+        for (&s, &(lo, hi)) in slots.iter().zip(&cell) {
+            q[s] = 0.5 * (lo + hi);
+            slack += 0.5 * (hi - lo) * radii[s];
+        }
+        if !fk.poses(&q, poses) {
+            return false;
+        }
+        for (w, p) in wa.iter_mut().zip(pa) {
+            *w = p.place(&poses[a]);
+        }
+        for (w, p) in wb.iter_mut().zip(pb) {
+            *w = p.place(&poses[b]);
+        }
+        let need = gap + slack as f32;
+        let settled = wa.iter().all(|x| wb.iter().all(|y| apart(x, y, need)));
+        if settled {
+            continue;
+        }
+        if wa
+            .iter()
+            .any(|x| wb.iter().any(|y| surely_within(x, y, gap)))
+        {
+            return false;
+        }
+        // Split the slot whose half width moves the links most.
+        let widest = (0..slots.len())
+            .max_by(|&i, &j| {
+                let wi = (cell[i].1 - cell[i].0) * radii[slots[i]];
+                let wj = (cell[j].1 - cell[j].0) * radii[slots[j]];
+                wi.total_cmp(&wj)
+            })
+            .expect("at least one slot");
+        let (lo, hi) = cell[widest];
+        let mid = 0.5 * (lo + hi);
+        let mut left = cell.clone();
+        left[widest].1 = mid;
+        let mut right = cell;
+        right[widest].0 = mid;
+        stack.push(left);
+        stack.push(right);
+    }
+    true
 }
 
 /// Visits `1..=n` coarse to fine (the end, then midpoints of ever smaller intervals); stops at

@@ -216,6 +216,13 @@ impl FastFk {
         }
     }
 
+    /// The parent link of link `l` (`None` for the root or an index out of range).
+    pub fn parent(&self, l: usize) -> Option<usize> {
+        l.checked_sub(1)
+            .and_then(|i| self.links.get(i))
+            .map(|link| link.parent)
+    }
+
     /// Number of links.
     pub fn link_count(&self) -> usize {
         self.links.len() + 1

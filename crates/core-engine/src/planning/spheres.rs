@@ -146,6 +146,52 @@ impl SphereModel {
     }
 }
 
+impl SphereModel {
+    /// [`SphereModel::motion_radii`] for the spheres of one link only: per joint-vector
+    /// entry, how far a unit change can move any point of link `l` (0 for the entries that
+    /// do not move it).
+    pub fn link_motion_radii(&self, model: &RobotModel, l: usize) -> Vec<f64> {
+        let joints = model.joints();
+        let links = model.links();
+        let mut radii = vec![0.0; model.dof()];
+        let spheres = &self.links[l].spheres;
+        if spheres.is_empty() {
+            return radii;
+        }
+        let mut acc = spheres
+            .iter()
+            .map(|s| s.center.norm() + s.radius)
+            .fold(0.0, f64::max);
+        let mut link = l;
+        while let Some(k) = links[link].parent_joint {
+            let joint = &joints[k];
+            let per_unit = match joint.kind {
+                JointKind::Fixed => 0.0,
+                JointKind::Prismatic => 1.0,
+                JointKind::Revolute | JointKind::Continuous => acc,
+            };
+            let (slot, scale) = match joint.mimic {
+                Some(m) => (
+                    model.independent.iter().position(|&j| j == m.leader),
+                    m.multiplier,
+                ),
+                None => (model.independent.iter().position(|&j| j == k), 1.0),
+            };
+            if let Some(slot) = slot
+                && joint.kind != JointKind::Fixed
+            {
+                radii[slot] += scale.abs() * per_unit;
+            }
+            acc += joint.origin.translation.vector.norm();
+            if joint.kind == JointKind::Prismatic {
+                acc += joint.limits.lower.abs().max(joint.limits.upper.abs());
+            }
+            link = joint.parent;
+        }
+        radii
+    }
+}
+
 /// The smallest sphere (centred on the box of the centres) that holds every sphere.
 fn bounding_sphere(spheres: &[Sphere]) -> Option<Sphere> {
     let first = spheres.first()?;

@@ -790,3 +790,34 @@ fn a_start_deep_inside_the_clearance_escapes_by_descent_never_closer() {
     let again = planner.plan(&start, &goal, GENEROUS).unwrap();
     assert_eq!(again.waypoints, path.waypoints);
 }
+
+#[test]
+fn pairs_dropped_from_the_planning_self_test_never_come_close() {
+    // The base and the upper arm cannot meet within the limits; sampled configurations
+    // confirm every dropped pair stays farther than the edge resolution under parry.
+    let model = arm();
+    let mut checker = crate::planning::Checker::new(
+        std::sync::Arc::new(model.clone()),
+        &crate::collision::DisabledPairs::none(),
+        crate::planning::CheckerConfig::default(),
+    )
+    .unwrap();
+    let all = checker.self_pairs().to_vec();
+    let kept = checker.planning_self_pairs().to_vec();
+    let base = model.link_index("base_link").unwrap();
+    let upper = model.link_index("link_2").unwrap();
+    assert!(!kept.contains(&(base, upper)) && all.contains(&(base, upper)));
+    assert!(kept.len() < all.len());
+    let dropped: Vec<_> = all.iter().filter(|p| !kept.contains(p)).copied().collect();
+    let mut rng = Rng::new(17);
+    let gap = checker.config().edge_resolution as f32;
+    for _ in 0..3000 {
+        let q: Vec<f64> = model
+            .independent_joints()
+            .map(|j| rng.uniform(j.limits.lower, j.limits.upper))
+            .collect();
+        for &(a, b) in &dropped {
+            assert_eq!(checker.pair_closer_than_exact(&q, a, b, gap), Some(false));
+        }
+    }
+}
