@@ -206,32 +206,78 @@ impl DepthProjector {
         self.check_len(depth.len())?;
         let (lo, hi) = self.valid_interval();
         let [ox, oy, oz] = self.origin;
-        out.assign_filtered(
-            depth
-                .iter()
-                .zip(&self.rays)
-                .enumerate()
-                .map(|(index, (&d, ray))| {
-                    // One interval test rejects 0, negatives, NaN (comparisons are false), infinity
-                    // and the out-of-range values alike.
-                    let keep = d >= lo && d <= hi;
-                    (
-                        [ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]],
-                        index as u32,
-                        keep,
-                    )
-                }),
-        );
-        // The reasons are counted apart, off the hot loop's dependency chain.
-        let invalid = depth
-            .iter()
-            .filter(|d| !(**d > 0.0 && d.is_finite()))
-            .count();
+        let n = depth.len().min(self.rays.len());
+        let (depth, rays) = (&depth[..n], &self.rays[..n]);
+        out.clear();
+        out.points.reserve(n);
+        out.pixels.reserve(n);
+        let points = out.points.as_mut_ptr();
+        let pixels = out.pixels.as_mut_ptr();
+        let mut kept = 0;
+        // One pixel: written always, kept (the write position advanced) only when valid.
+        // One interval test rejects 0, negatives, NaN (comparisons are false), infinity and
+        // the out-of-range values alike.
+        let mut invalid = 0;
+        let mut one = |kept: &mut usize, index: usize| {
+            let (d, ray) = (depth[index], rays[index]);
+            invalid += !(d > 0.0 && d.is_finite()) as usize;
+            // SAFETY: kept <= index < n <= capacity of both buffers.
+            unsafe {
+                points
+                    .add(*kept)
+                    .write([ox + d * ray[0], oy + d * ray[1], oz + d * ray[2]]);
+                pixels.add(*kept).write(index as u32);
+            }
+            *kept += (d >= lo && d <= hi) as usize;
+        };
+        // Runs of four valid pixels (most of a frame: valid and invalid pixels come in large
+        // regions; none of them is invalid since `lo > 0` and `hi` is finite) as one block of
+        // 12 multiply-adds that the compiler vectorizes: the same operations per coordinate
+        // as one by one, so the same bits.
+        let flat = rays.as_flattened();
+        let o = [ox, oy, oz, ox, oy, oz, ox, oy, oz, ox, oy, oz];
+        let blocks = n / 4;
+        for block in 0..blocks {
+            let i = block * 4;
+            let d = [depth[i], depth[i + 1], depth[i + 2], depth[i + 3]];
+            let valid = d.iter().fold(true, |all, &d| all & (d >= lo) & (d <= hi));
+            if valid {
+                let r = &flat[i * 3..i * 3 + 12];
+                let mut v = [0f32; 12];
+                for k in 0..12 {
+                    v[k] = o[k] + d[k / 3] * r[k];
+                }
+                // SAFETY: kept <= i and i + 4 <= n <= capacity of both buffers.
+                unsafe {
+                    std::ptr::copy_nonoverlapping(v.as_ptr(), points.add(kept).cast::<f32>(), 12);
+                    let px = i as u32;
+                    pixels.add(kept).cast::<[u32; 4]>().write_unaligned([
+                        px,
+                        px + 1,
+                        px + 2,
+                        px + 3,
+                    ]);
+                }
+                kept += 4;
+            } else {
+                for index in i..i + 4 {
+                    one(&mut kept, index);
+                }
+            }
+        }
+        for index in blocks * 4..n {
+            one(&mut kept, index);
+        }
+        // SAFETY: slots 0..kept of both buffers were written above, and kept <= n.
+        unsafe {
+            out.points.set_len(kept);
+            out.pixels.set_len(kept);
+        }
         Ok(ProjectionStats {
-            pixels: depth.len(),
-            valid: out.len(),
+            pixels: n,
+            valid: kept,
             invalid,
-            out_of_range: depth.len() - out.len() - invalid,
+            out_of_range: n - kept - invalid,
         })
     }
 
@@ -450,6 +496,70 @@ mod tests {
             "{err}"
         );
         assert_eq!(cloud.len(), 1);
+    }
+
+    #[test]
+    fn blocks_and_single_pixels_give_the_same_bits_and_counts() {
+        // Valid and invalid runs of every length and phase against the blocks of four.
+        let cam = CameraModel::from_fov(67, 41, 1.0, FovAxis::Horizontal, DepthKind::Radial)
+            .unwrap()
+            .with_range(0.5, 4.0)
+            .unwrap();
+        let projector = DepthProjector::new(cam, camera_pose());
+        let kinds = [
+            1.7f32,
+            0.0,
+            f32::NAN,
+            4.5,
+            0.3,
+            f32::INFINITY,
+            -1.0,
+            3.999,
+            0.5,
+            4.0,
+        ];
+        let mut state = 12345u32;
+        let depth: Vec<f32> = (0..cam.pixel_count())
+            .map(|i| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                // Long valid stretches with short mixed ones.
+                if (state >> 28) < 11 {
+                    0.6 + (i % 113) as f32 * 0.03
+                } else {
+                    kinds[(state >> 8) as usize % kinds.len()]
+                }
+            })
+            .collect();
+        let mut cloud = PointCloud::default();
+        let stats = projector.project(&depth, &mut cloud).unwrap();
+        let (lo, hi) = projector.valid_interval();
+        let o = projector.origin();
+        let mut expected = PointCloud::default();
+        let (mut invalid, mut out_of_range) = (0, 0);
+        for (i, &d) in depth.iter().enumerate() {
+            if !(d > 0.0 && d.is_finite()) {
+                invalid += 1;
+            } else if !(d >= lo && d <= hi) {
+                out_of_range += 1;
+            } else {
+                let r = projector.world_ray(i);
+                expected.push(
+                    [o[0] + d * r[0], o[1] + d * r[1], o[2] + d * r[2]],
+                    i as u32,
+                );
+            }
+        }
+        assert_eq!(cloud, expected);
+        assert_eq!(
+            stats,
+            ProjectionStats {
+                pixels: depth.len(),
+                valid: expected.len(),
+                invalid,
+                out_of_range
+            }
+        );
+        assert!(invalid > 20 && out_of_range > 20 && expected.len() > 200);
     }
 
     #[test]
