@@ -18,6 +18,7 @@ use reflex_core::sensing::CameraModel;
 use serde::Serialize;
 
 use crate::control::lookahead::{self, InflatedBox, LookaheadParams, Prediction, RobotShapes};
+use crate::control::replan::ReplanStats;
 use crate::control::ssm::{self, Separation, SsmInputs, SsmParams, StoppingModel};
 use crate::control::state::{Input, Reason, State, transition};
 use crate::control::tracking::{Obstacle, Tracker, TrackingParams};
@@ -308,6 +309,12 @@ pub trait Replanner: Send {
     fn plans_around(&self) -> bool {
         false
     }
+
+    /// Wall-clock statistics of its planner calls, if it keeps them (never logged: they are
+    /// not deterministic).
+    fn stats(&self) -> Option<ReplanStats> {
+        None
+    }
 }
 
 /// The planner used until one is set: always resume the original path.
@@ -492,6 +499,11 @@ impl Controller {
     /// Replaces the planner (the default resumes the original path).
     pub fn set_replanner(&mut self, replanner: Box<dyn Replanner>) {
         self.replanner = replanner;
+    }
+
+    /// Wall-clock statistics of the replanner's planner calls, if it keeps them.
+    pub fn replan_stats(&self) -> Option<ReplanStats> {
+        self.replanner.stats()
     }
 
     /// The parameters.

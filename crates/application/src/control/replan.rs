@@ -123,6 +123,8 @@ pub struct ReplanStats {
     pub over_budget: u64,
     /// Slowest query, seconds.
     pub worst: f64,
+    /// All queries together, seconds.
+    pub total: f64,
     /// Detours refused because the start touches the static scene.
     pub start_blocked: u64,
 }
@@ -218,8 +220,24 @@ impl PlanningReplanner {
         let spent = t0.elapsed();
         self.stats.queries += 1;
         self.stats.worst = self.stats.worst.max(spent.as_secs_f64());
+        self.stats.total += spent.as_secs_f64();
         if spent > self.config.budget {
             self.stats.over_budget += 1;
+        }
+        match &result {
+            Ok(path) => tracing::debug!(
+                call = self.calls,
+                ms = spent.as_secs_f64() * 1e3,
+                duration = path.trajectory.duration(),
+                "replanner query found a path"
+            ),
+            Err(e) => tracing::debug!(
+                call = self.calls,
+                ms = spent.as_secs_f64() * 1e3,
+                from = ?from,
+                to = ?to,
+                "replanner query failed: {e}"
+            ),
         }
         match &result {
             Ok(path) => tracing::debug!(
@@ -336,6 +354,14 @@ impl PlanningReplanner {
                 self.config.retreat_reaction,
                 Some(assumed),
             )?;
+            // A goal inside an obstacle's inflation has no path: say so before any search
+            // (the planner would first weigh the start against every swept point). The call
+            // counts as a query for the seeds of the later ones.
+            if !self.planner.is_valid(goal).unwrap_or(false) {
+                tracing::debug!("replanner: the goal is inside an obstacle's inflation");
+                self.calls += 1;
+                return Ok(Replan::NoPath);
+            }
             let Some((path, duration)) = self.query(request.joints, goal) else {
                 if self.start_blocked {
                     // The robot stands touching the static scene (the tool at a part in the
@@ -490,5 +516,9 @@ impl Replanner for PlanningReplanner {
 
     fn plans_around(&self) -> bool {
         true
+    }
+
+    fn stats(&self) -> Option<ReplanStats> {
+        Some(self.stats)
     }
 }

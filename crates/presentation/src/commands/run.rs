@@ -213,6 +213,17 @@ fn print_control(
                 )?;
             }
         }
+        if let Some(p) = ctrl.replan_stats().filter(|p| p.queries > 0) {
+            writeln!(
+                out,
+                "  planner queries (wall)     {} ({} found), mean {:.2} ms, worst {:.2} ms, {} over the budget",
+                p.queries,
+                p.found,
+                p.total / p.queries as f64 * 1e3,
+                p.worst * 1e3,
+                p.over_budget
+            )?;
+        }
     }
     Ok(())
 }
