@@ -15,8 +15,8 @@
 //! In front of that sits a [`ClassGrid`]: a finer dense grid (side `s = 0.9999 r / sqrt(3)`,
 //! 2 bits a cell) classified once per build. A cell holding a baseline point is "drop": any
 //! two points of one cell are at most `sqrt(3) s < r` apart, so every query in it is static.
-//! A cell whose box is farther than `1.001 r` from every baseline point is "keep". Only the
-//! "border" cells between go on to the exact search above. The margins (1e-4 and 1e-3 of
+//! A cell more than two cells from every occupied one is farther than `1.15 r` from every
+//! baseline point: "keep". Only the "border" cells between go on to the exact search above. The margins (1e-4 and 1e-3 of
 //! `r`) are thousands of times larger than the `f32` rounding of [`within`] (below 1e-6
 //! relative) and the `f64` rounding of locating a cell, so the classes are proofs, not
 //! guesses: the answers stay the brute force's, bit for bit. Most queries are one load.
@@ -44,8 +44,8 @@ const CELL_GROWTH: f64 = 1.0 + 1.0 / 1024.0;
 /// Shrink of the class cell below `r / sqrt(3)`: a cell's diagonal stays `1e-4 r` short of
 /// the radius, far above any rounding of the distance test or of locating a cell.
 const CLASS_SHRINK: f64 = 1.0 - 1e-4;
-/// A cell is "border" (not "keep") when its box comes within this many radii of a baseline
-/// point: the slack over 1 covers rounding, and a border cell is only slower, never wrong.
+/// A "keep" cell's box is farther than this many radii from every baseline point: the slack
+/// over 1 covers rounding (a border cell is only slower, never wrong).
 const BORDER_REACH: f64 = 1.0 + 1e-3;
 /// Empty cells around the baseline's box: a point outside the class grid is at least this
 /// many cells (over `r`) from every baseline point.
@@ -59,6 +59,8 @@ const CLASS_CELLS_PER_DENSE_CELL: u64 = 4;
 const KEEP: u64 = 0;
 const BORDER: u64 = 1;
 const DROP: u64 = 3;
+/// "Border" in each of the 8 cells of a brick row (16 bits).
+const BORDER_ROW: u64 = BORDER * 0x5555;
 
 /// A brick of 8 x 8 x 4 class cells (x fastest), 2 bits each: one aligned cache line. A
 /// surface crosses few bricks, so a frame's queries touch few lines (row-major cells would
@@ -82,6 +84,8 @@ struct ClassGrid {
     bricks_x: usize,
     bricks_y: usize,
     bricks: Vec<Brick>,
+    /// Build scratch: the occupied cells.
+    occupied: Vec<[usize; 3]>,
 }
 
 impl ClassGrid {
@@ -130,42 +134,44 @@ impl ClassGrid {
         let dims = self.limit.map(|n| n as usize);
         self.bricks
             .resize(bricks[0] * bricks[1] * bricks[2], Brick::default());
-        let reach = radius as f64 * BORDER_REACH * self.inv_cell; // in cells
+        // Occupied cells ("drop"), each once, located exactly as queries are.
+        self.occupied.clear();
         let finite = |p: &&[f32; 3]| p.iter().all(|c| c.is_finite());
         for p in baseline.iter().filter(finite) {
-            let t = [0, 1, 2].map(|a| (p[a] as f64 - self.origin[a]) * self.inv_cell);
-            // Distance, in cells, from coordinate t to cell c's interval [c, c + 1].
-            let gap = |t: f64, c: usize| (c as f64 - t).max(t - (c as f64 + 1.0)).max(0.0);
-            // Cells within `half` of t along an axis (t >= CLASS_MARGIN > half: truncation is
-            // floor).
-            let span = |a: usize, half: f64| {
-                let first = (t[a] - half).max(0.0) as usize;
-                let last = ((t[a] + half) as usize).min(dims[a] - 1);
-                first..=last
-            };
-            for z in span(2, reach) {
-                let rz2 = reach * reach - gap(t[2], z).powi(2);
-                if rz2 < 0.0 {
-                    continue;
-                }
-                for y in span(1, rz2.sqrt()) {
-                    let ry2 = rz2 - gap(t[1], y).powi(2);
-                    if ry2 < 0.0 {
-                        continue;
-                    }
-                    let xs = span(0, ry2.sqrt());
-                    let (row, word, row_shift) = self.slot([0, y, z]);
-                    for x in xs {
-                        let shift = row_shift + ((x as u32 & 7) << 1);
-                        self.bricks[row + (x >> BRICK_SHIFT[0])].0[word] |= BORDER << shift;
-                    }
-                }
-            }
-            // The own cell, located exactly as queries are.
             if let Some(c) = self.cell_of(*p) {
-                self.mark(c, DROP);
+                let (brick, word, shift) = self.slot(c);
+                let bits = &mut self.bricks[brick].0[word];
+                if (*bits >> shift) & 3 != DROP {
+                    *bits |= DROP << shift;
+                    self.occupied.push(c);
+                }
             }
         }
+        // Everything within two cells of an occupied cell is at least "border": a cell three
+        // or more away along an axis is two cell sides (2 s = 1.1546 r > BORDER_REACH r) from
+        // every point of it. Per occupied cell, not per point: a few times fewer marks.
+        debug_assert!(2.0 * cell >= radius as f64 * BORDER_REACH);
+        let occupied = std::mem::take(&mut self.occupied);
+        for &[x, y, z] in &occupied {
+            // CLASS_MARGIN (3) cells around the baseline: x - 2 and x + 2 stay in the grid.
+            let (x0, x1) = (x.saturating_sub(2), (x + 2).min(dims[0] - 1));
+            for zz in z.saturating_sub(2)..=(z + 2).min(dims[2] - 1) {
+                for yy in y.saturating_sub(2)..=(y + 2).min(dims[1] - 1) {
+                    let (row, word, row_shift) = self.slot([0, yy, zz]);
+                    // The run x0..=x1 as at most two masks, one per brick it touches.
+                    let mut xx = x0;
+                    while xx <= x1 {
+                        let last = (xx | 7).min(x1);
+                        let (first, len) = ((xx & 7) as u32, (last - xx + 1) as u32);
+                        let run = BORDER_ROW & ((1u64 << (2 * len)) - 1);
+                        self.bricks[row + (xx >> BRICK_SHIFT[0])].0[word] |=
+                            run << (row_shift + 2 * first);
+                        xx = last + 1;
+                    }
+                }
+            }
+        }
+        self.occupied = occupied;
     }
 
     /// Brick index, word in the brick and bit shift of a cell.
@@ -177,12 +183,6 @@ impl ClassGrid {
         let word = ((z & 3) << 1) | ((y & 7) >> 2);
         let shift = ((((y & 3) << 3) | (x & 7)) << 1) as u32;
         (brick, word, shift)
-    }
-
-    #[inline]
-    fn mark(&mut self, cell: [usize; 3], class: u64) {
-        let (brick, word, shift) = self.slot(cell);
-        self.bricks[brick].0[word] |= class << shift;
     }
 
     /// The cell holding `p`, `None` outside the grid (or not finite).
