@@ -91,8 +91,11 @@ fn key(ix: i64, iy: i64, iz: i64) -> u64 {
 #[inline]
 fn cell_index(c: f32, inv: f64, limit: f64) -> i64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    let x = (c as f64 * inv).clamp(-limit, limit);
+    let x = c as f64 * inv;
+    // NaN to 0, then the clamp as two selects (`f64::clamp` keeps NaN and checks its bounds).
     let x = if x.is_nan() { 0.0 } else { x };
+    let x = if x < -limit { -limit } else { x };
+    let x = if x > limit { limit } else { x };
     let y = x + MAGIC;
     let rounded = (y.to_bits() as i64) - (MAGIC.to_bits() as i64);
     rounded - ((y - MAGIC) > x) as i64
