@@ -292,6 +292,7 @@ impl Checker {
             let influence = slot_influence(&model);
             let mut scratch = vec![Affine32::IDENTITY; model.links().len()];
             let gap = 2.0 * pad;
+            let mut budget = NEVER_WITHIN_TOTAL;
             sphere_pairs
                 .iter()
                 .copied()
@@ -299,6 +300,7 @@ impl Checker {
                     let ra = spheres.link_motion_radii(&model, a);
                     let rb = spheres.link_motion_radii(&model, b);
                     !never_within(
+                        &mut budget,
                         &fk,
                         &bounds,
                         (&ra, &rb),
@@ -1101,8 +1103,10 @@ fn slot_influence(model: &RobotModel) -> Option<(Vec<u64>, bool)> {
     Some((out, joints.iter().any(|j| j.mimic.is_some())))
 }
 
-/// Most boxes one pair's proof may visit (bounds the planner's construction time).
-const NEVER_WITHIN_NODES: usize = 8000;
+/// Most boxes one pair's proof may visit, and all pairs together (bounds the planner's
+/// construction time to a few milliseconds; pairs past the total budget stay in the test).
+const NEVER_WITHIN_NODES: usize = 6000;
+const NEVER_WITHIN_TOTAL: usize = 24_000;
 
 /// Whether links `a` and `b` are farther apart than `gap` in every configuration within
 /// `bounds`, proven by branch and bound over the slots that move one link relative to the
@@ -1113,6 +1117,7 @@ const NEVER_WITHIN_NODES: usize = 8000;
 /// split along its widest slot. `false` when unproven (a contact found, or the node budget spent).
 #[allow(clippy::too_many_arguments)]
 fn never_within(
+    budget: &mut usize,
     fk: &FastFk,
     bounds: &(Vec<f64>, Vec<f64>),
     (radii_a, radii_b): (&[f64], &[f64]),
@@ -1165,9 +1170,10 @@ fn never_within(
     let mut wb = vec![WorldProxy::default(); pb.len()];
     while let Some(cell) = stack.pop() {
         nodes += 1;
-        if nodes > NEVER_WITHIN_NODES {
+        if nodes > NEVER_WITHIN_NODES || *budget == 0 {
             return false;
         }
+        *budget -= 1;
         let mut slack = 0.0f64;
         for (&s, &(lo, hi)) in slots.iter().zip(&cell) {
             q[s] = 0.5 * (lo + hi);
