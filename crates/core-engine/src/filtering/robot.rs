@@ -572,6 +572,10 @@ impl RobotFilter {
     /// The padding that applies at point `p` seen from `camera`.
     #[inline]
     fn padding_at(&self, p: &[f32; 3], camera: &[f32; 3]) -> f32 {
+        // Constant padding (the default): the same value without the f64 arithmetic.
+        if self.params.padding_per_m2 == 0.0 {
+            return self.params.padding as f32;
+        }
         let d2 =
             (p[0] - camera[0]).powi(2) + (p[1] - camera[1]).powi(2) + (p[2] - camera[2]).powi(2);
         (self.params.padding + self.params.padding_per_m2 * d2 as f64) as f32
