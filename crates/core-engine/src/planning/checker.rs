@@ -4,12 +4,15 @@
 //!
 //! Two levels:
 //! - [`Checker::valid`], the planning check: spheres grown by half the edge resolution
-//!   against the points grid, exact parry tests for the scene and self-collision pairs whose
-//!   spheres come close (with the same padding). Conservative: it may refuse a configuration
-//!   that is free by less than the padding, never the other way round.
-//! - [`Checker::valid_exact`], the validation check: the exact parry shapes (robot vs.
-//!   points by parry point distance, [`RobotCollider`] for self-collision and the scene), no
-//!   padding.
+//!   against the points grid; for the scene and self-collision pairs whose spheres come
+//!   close, the cheap `f32` shape bounds of [`super::self_proxy`] (boxes, capsules: "surely
+//!   apart" or "surely in contact"), parry only where they cannot tell (with the same
+//!   padding). Self pairs proven apart in every configuration within the joint limits are
+//!   left out. Conservative: it may refuse a configuration that is free by less than the
+//!   padding, never the other way round.
+//! - [`Checker::valid_exact`], the validation check: the exact shapes (robot vs. points by
+//!   parry point distance, the scene and every self pair by parry where the cheap bounds
+//!   cannot prove them apart), no padding.
 //!
 //! Edge resolution: by [`SphereModel::motion_radii`], moving from `a` to `b` moves no point of
 //! the robot farther than `L = sum_j |b_j - a_j| r_j`. An edge is checked at

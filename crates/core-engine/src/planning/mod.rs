@@ -10,7 +10,7 @@
 //! | [`spheres`] | the robot as conservative spheres per link (VAMP style), the Lipschitz radii of the edge resolution bound |
 //! | [`obstacles`] | obstacle points in a flat grid (SoA, counting sort, distance-transform lower bounds), per-group inflation for clearance and predicted motion |
 //! | [`self_proxy`] | cheap `f32` self-collision bounds (boxes, capsules) that settle most pairs before parry |
-//! | [`checker`] | configuration and edge validity: spheres vs. points, exact parry tests vs. scene shapes and for self-collision (SRDF pairs), exact validation |
+//! | [`checker`] | configuration and edge validity: spheres vs. points, cheap shape bounds then parry vs. scene shapes and for self-collision (SRDF pairs; pairs that never meet within the limits left out of planning), exact validation |
 //! | [`rrt_connect`] | the seeded, deterministic bidirectional tree search |
 //! | [`shortcut`] | pruning, random shortcuts, smoothing |
 //! | [`time_param`] | rest-to-rest synchronized trapezoids within velocity and acceleration limits |
