@@ -52,6 +52,22 @@ fn the_drone_hits_the_blind_arm_and_never_the_controlled_one() {
 }
 
 #[test]
+fn no_seed_lets_the_drone_touch_the_controlled_arm() {
+    // Before retreats had to be no worse than standing still, seeds 2 and 4 (full
+    // resolution) retreated into the drone's way and touched it.
+    for seed in 2..=5 {
+        let options = SimOptions {
+            seed: Some(seed),
+            ..small(true)
+        };
+        let mut sim = Simulation::open_with(&scenario("drone_flyover.ron"), &options).unwrap();
+        let summary = sim.run_to_end().unwrap();
+        assert_eq!(summary.contacts, 0, "seed {seed}: {:?}", summary.obstacles);
+        assert!(summary.control.as_ref().unwrap().task_completed, "seed {seed}");
+    }
+}
+
+#[test]
 fn a_box_leaving_no_path_makes_the_robot_wait_then_resume_when_it_leaves() {
     let (summary, tr) = run("bin_picking_blocked.ron", true);
     let c = summary.control.as_ref().unwrap();

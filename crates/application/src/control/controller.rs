@@ -278,6 +278,9 @@ pub struct ReplanRequest<'a> {
     pub evade_horizon: f64,
     /// Distance a retreat keeps from an obstacle's swept path, metres.
     pub evade_clearance: f64,
+    /// Longest time the robot takes to reach full speed from rest, seconds: a path is
+    /// followed up to this much later than its own timing says.
+    pub resume_ramp: f64,
     /// The robot's shapes (links and tool) at its joints now, for the retreat's checks.
     pub robot: &'a RobotShapes,
     /// Whether the original path ahead has been clear for the hold time (and the robot is on
@@ -868,6 +871,10 @@ impl Controller {
                 protective_at_rest: &self.rest_separation,
                 evade_horizon: cfg.evade_horizon,
                 evade_clearance: cfg.evade_clearance,
+                resume_ramp: {
+                    let rate = cfg.stopping.scale_rate();
+                    if rate.is_finite() { 1.0 / rate } else { 0.0 }
+                },
                 robot: &self.robot,
                 original_clear: self.clear_for + 1e-9 >= cfg.resume_hold && !motion.parked,
             };

@@ -19,7 +19,11 @@
 //!   The path to it is planned against the points now, inflated by their speed times the
 //!   path's duration (so during the retreat no obstacle can reach it), starting inside the
 //!   clearance if need be (the planner's start tolerance: the first edge never comes closer to
-//!   the points). The answer is [`Replan::Retreat`].
+//!   the points). The timed path is then checked against every obstacle moving along its
+//!   tracked velocity (allowing for the robot's ramp from rest): wherever it comes inside
+//!   the clearance, it must stay at least as far as the standing robot would, so a retreat
+//!   is never worse than staying. The nearest [`RETREAT_TRIES`] goals are tried in turn. The
+//!   answer is [`Replan::Retreat`].
 //!
 //! - **Resume**: when the original path ahead has been clear for the hold time (and the robot
 //!   is on it), [`Replan::ResumeOriginal`]: no detour is needed.
@@ -39,7 +43,9 @@ use std::time::{Duration, Instant};
 
 use reflex_core::Pose;
 use reflex_core::collision::SceneShape;
-use reflex_core::planning::{CheckerConfig, ObstacleGroup, Planner, PlannerConfig, Rng};
+use reflex_core::planning::{
+    CheckerConfig, ObstacleGroup, PlannedPath, Planner, PlannerConfig, Rng,
+};
 use reflex_core::robot::{CollisionShape, RobotModel};
 
 use crate::control::controller::{Replan, ReplanRequest, Replanner};
@@ -48,6 +54,62 @@ use crate::error::Result;
 
 /// One obstacle's points, its speed (m/s) and velocity.
 type PointSet = (Vec<[f32; 3]>, f64, [f64; 3]);
+
+/// Retreat goals tried (each a planner query) before the robot stays stopped.
+pub const RETREAT_TRIES: usize = 3;
+
+/// Time step of the retreat's check against moving obstacles, seconds.
+const RETREAT_CHECK_STEP: f64 = 0.02;
+
+/// Whether the robot, following `trajectory` (up to [`ReplanRequest::resume_ramp`] later
+/// than it says: it starts from rest), keeps at every moment at least as far from every
+/// obstacle's box, moved along its tracked velocity, as the robot standing still would, or
+/// `clearance`: a retreat must never be worse than staying.
+fn retreat_keeps_off(
+    request: &ReplanRequest<'_>,
+    trajectory: &reflex_core::planning::Trajectory,
+    clearance: f64,
+) -> bool {
+    let mut moving = request.robot.clone();
+    let mut standing = request.robot.clone();
+    if standing.place(request.joints).is_err() {
+        return false;
+    }
+    let duration = trajectory.duration();
+    let slack = request.resume_ramp.max(0.0);
+    let steps = (duration / RETREAT_CHECK_STEP).ceil().max(1.0) as usize;
+    for k in 0..=steps {
+        let tau = duration * k as f64 / steps as f64;
+        let Some(point) = trajectory.sample(tau) else {
+            return false;
+        };
+        if moving.place(&point.position).is_err() {
+            return false;
+        }
+        for o in request.obstacles {
+            // The box over [tau, tau + slack]: the hull of its two ends.
+            let (a, b) = (o.velocity * tau, o.velocity * (tau + slack));
+            let min = [
+                o.min[0] + a.x.min(b.x),
+                o.min[1] + a.y.min(b.y),
+                o.min[2] + a.z.min(b.z),
+            ];
+            let max = [
+                o.max[0] + a.x.max(b.x),
+                o.max[1] + a.y.max(b.y),
+                o.max[2] + a.z.max(b.z),
+            ];
+            let d = moving.box_distance_moving(&min, &max).0;
+            if d >= clearance {
+                continue;
+            }
+            if d < standing.box_distance_moving(&min, &max).0 - 1e-3 {
+                return false;
+            }
+        }
+    }
+    true
+}
 
 /// Whether a tracked obstacle is parked: its speed is known and below `threshold`.
 fn is_parked(o: &Obstacle, threshold: f64) -> bool {
@@ -204,7 +266,7 @@ impl PlanningReplanner {
         self.stats
     }
 
-    fn query(&mut self, from: &[f64], to: &[f64]) -> Option<(Vec<Vec<f64>>, f64)> {
+    fn query(&mut self, from: &[f64], to: &[f64]) -> Option<PlannedPath> {
         let seed = self
             .config
             .seed
@@ -262,8 +324,7 @@ impl PlanningReplanner {
             }
             Err(_) => return None,
         };
-        let duration = path.trajectory.duration();
-        Some((path.waypoints, duration))
+        Some(path)
     }
 
     /// Sets the obstacles: each obstacle's points (with `sweep`, also its points moved along
@@ -362,7 +423,12 @@ impl PlanningReplanner {
                 self.calls += 1;
                 return Ok(Replan::NoPath);
             }
-            let Some((path, duration)) = self.query(request.joints, goal) else {
+            let Some(PlannedPath {
+                waypoints: path,
+                trajectory,
+                ..
+            }) = self.query(request.joints, goal)
+            else {
                 if self.start_blocked {
                     // The robot stands touching the static scene (the tool at a part in the
                     // bin: a grasp): no planned path leaves such a start, the task's own path
@@ -374,6 +440,7 @@ impl PlanningReplanner {
             };
             // Only a moving obstacle makes the path's duration matter (its sweep); a parked
             // one's tracked speed is noise.
+            let duration = trajectory.duration();
             let moving = sets
                 .iter()
                 .zip(request.obstacles)
@@ -418,53 +485,60 @@ impl PlanningReplanner {
                 })
             })
         };
-        let mut goal: Option<Vec<f64>> = None;
+        // Retreat goals, best first: the previous waypoint, the goal, then the nearest few
+        // random configurations clear of every swept path.
+        let mut goals: Vec<Vec<f64>> = Vec::new();
         for c in [request.previous, request.goal].into_iter().flatten() {
             if c.len() == request.joints.len()
                 && self.planner.is_valid(c).unwrap_or(false)
                 && clear_of_sweep(c)
             {
-                goal = Some(c.to_vec());
-                break;
+                goals.push(c.to_vec());
             }
         }
-        if goal.is_none() {
-            let mut rng = Rng::new(self.config.seed ^ 0x5eed_0fe7_a5e0 ^ self.calls);
-            let mut best: Option<(f64, Vec<f64>)> = None;
-            for _ in 0..self.config.retreat_samples {
-                // Near the joints now: a short retreat.
-                let q: Vec<f64> = (0..request.joints.len())
-                    .map(|k| {
-                        let r = self.config.retreat_range;
-                        let lo = self.lower[k].max(request.joints[k] - r);
-                        let hi = self.upper[k].min(request.joints[k] + r);
-                        rng.uniform(lo, hi.max(lo))
-                    })
-                    .collect();
-                let d: f64 = q
-                    .iter()
-                    .zip(request.joints)
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum();
-                if best.as_ref().is_some_and(|b| b.0 <= d) {
-                    continue;
-                }
-                if self.planner.is_valid(&q).unwrap_or(false) && clear_of_sweep(&q) {
-                    best = Some((d, q));
-                }
+        let mut rng = Rng::new(self.config.seed ^ 0x5eed_0fe7_a5e0 ^ self.calls);
+        // The nearest RETREAT_TRIES candidates, nearest first.
+        let mut nearest: Vec<(f64, Vec<f64>)> = Vec::with_capacity(RETREAT_TRIES + 1);
+        for _ in 0..self.config.retreat_samples {
+            // Near the joints now: a short retreat.
+            let q: Vec<f64> = (0..request.joints.len())
+                .map(|k| {
+                    let r = self.config.retreat_range;
+                    let lo = self.lower[k].max(request.joints[k] - r);
+                    let hi = self.upper[k].min(request.joints[k] + r);
+                    rng.uniform(lo, hi.max(lo))
+                })
+                .collect();
+            let d: f64 = q
+                .iter()
+                .zip(request.joints)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum();
+            if nearest.len() == RETREAT_TRIES && nearest.last().is_some_and(|b| b.0 <= d) {
+                continue;
             }
-            goal = best.map(|b| b.1);
+            if self.planner.is_valid(&q).unwrap_or(false) && clear_of_sweep(&q) {
+                let at = nearest.partition_point(|b| b.0 <= d);
+                nearest.insert(at, (d, q));
+                nearest.truncate(RETREAT_TRIES);
+            }
         }
-        let Some(goal) = goal else {
-            return Ok(Replan::NoPath);
-        };
-        match self.query(request.joints, &goal) {
-            Some((path, _)) => {
+        goals.extend(nearest.into_iter().map(|b| b.1));
+        // A retreat must not carry the robot into an obstacle's way: its timed path is
+        // checked against each obstacle moving along its tracked velocity, and must never
+        // be worse than standing still (the first path to pass wins; the robot stays
+        // stopped when none does).
+        for goal in goals.iter().take(RETREAT_TRIES) {
+            let Some(planned) = self.query(request.joints, goal) else {
+                continue;
+            };
+            if retreat_keeps_off(request, &planned.trajectory, clearance) {
                 self.stats.found += 1;
-                Ok(Replan::Retreat(path))
+                return Ok(Replan::Retreat(planned.waypoints));
             }
-            None => Ok(Replan::NoPath),
+            tracing::debug!("replanner: a retreat path would meet a moving obstacle; next goal");
         }
+        Ok(Replan::NoPath)
     }
 
     fn answer(&mut self, request: &ReplanRequest<'_>) -> Result<Replan> {
