@@ -16,12 +16,13 @@
 //! bounds rejects the rest, then per-link bounds before any OBB or shape test.
 //!
 //! The exact test is parry's `distance_to_point <= padding`. Before it, each shape has an
-//! analytic `f32` test in its own frame (ball, box, cylinder, capsule; a convex hull's face
-//! planes, whose largest `n . p - d` bounds the distance from below and is negative only
-//! inside). Where that test clears the padded surface by more than [`BAND`] (its own and
-//! parry's rounding are orders of magnitude smaller; [`HULL_BAND`] for hulls, which parry
-//! answers by GJK) it answers; only points in that thin band, and triangle meshes, go to
-//! parry, so the answers stay parry's.
+//! analytic `f32` test in its own frame (ball, box, cylinder, capsule). Where that test
+//! clears the padded surface by more than [`BAND`] (its own and parry's rounding are orders
+//! of magnitude smaller) it answers; only points in that thin band go to parry, so the
+//! answers stay parry's. Convex hulls have their face planes: a point more than
+//! [`HULL_BAND`] below all of them is inside (parry's answer too). Parry answers the rest of
+//! a hull's points by GJK, which can call points millimetres outside "inside", so those keep
+//! parry's answer, as do triangle meshes.
 
 use nalgebra::{Point3, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
@@ -139,8 +140,8 @@ impl WorldBox {
 const BAND: f32 = 1e-4;
 /// Growth of [`BAND`] with the size of the coordinates (their `f32` rounding grows too).
 const BAND_PER_M: f32 = 1e-6;
-/// The band of convex hulls: parry answers them by GJK, whose tolerance (and its "inside"
-/// when it does not converge) can be off by a fraction of a millimetre near the surface.
+/// How deep inside a convex hull's face planes a point must be to be called inside without
+/// parry (whose GJK answer is fuzzy near the surface).
 const HULL_BAND: f32 = 2e-3;
 
 /// The analytic test of a shape, in its own frame.
@@ -159,7 +160,7 @@ enum FastShape {
         radius: f32,
     },
     /// Face planes `[nx, ny, nz, d]` in [`HullPlanes::planes`]; `inside` when the planes
-    /// bound the hull tightly enough to also prove "inside".
+    /// bound the hull tightly enough to prove "inside".
     Hull {
         planes: std::ops::Range<usize>,
         inside: bool,
@@ -177,7 +178,19 @@ struct HullPlanes {
     planes: Vec<[f32; 4]>,
 }
 
+/// Hull shapes remembered at most; beyond, the cache starts over at the next update (a host
+/// attaching a new hull at every pick must not grow it without bound).
+const MAX_CACHED_HULLS: usize = 1024;
+
 impl HullPlanes {
+    /// Forgets everything when full. Only between updates: placed shapes index the planes.
+    fn trim(&mut self) {
+        if self.shapes.len() > MAX_CACHED_HULLS {
+            self.shapes.clear();
+            self.planes.clear();
+        }
+    }
+
     fn planes_of(&mut self, shape: &parry3d::shape::SharedShape) -> FastShape {
         if let Some((_, fast)) = self
             .shapes
@@ -195,7 +208,7 @@ impl HullPlanes {
         for face in hull.faces() {
             let n = face.normal;
             // The supporting plane of all the hull's points: the hull lies below it whatever
-            // the face list looks like, so `n . p - d` bounds the distance from below.
+            // the face list looks like.
             let d = points
                 .iter()
                 .map(|&v| n.dot(v))
@@ -333,9 +346,10 @@ impl PlacedShape {
                     .iter()
                     .map(|n| n[0] * x + n[1] * y + n[2] * z - n[3])
                     .fold(f32::NEG_INFINITY, f32::max);
-                if m > pad + band {
-                    return false;
-                }
+                // Only "inside" is decided here. Parry answers hulls by GJK, which reports
+                // some points up to millimetres outside as inside (distance 0; seen on the
+                // Panda's and UR5's hulls at zero padding), so an "outside" from the planes
+                // could contradict the rule; those points keep parry's answer.
                 if *inside && m <= -band {
                     return true; // inside: distance 0
                 }
@@ -531,6 +545,7 @@ impl RobotFilter {
         self.links.clear();
         self.boxes.clear();
         self.shapes.clear();
+        self.hulls.trim();
         self.robot = Aabb::new_invalid();
         for (index, (link, pose)) in model.links().iter().zip(poses).enumerate() {
             let attached = self.attached.iter().filter(|a| a.link == index);
