@@ -135,6 +135,13 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 #[derive(Debug, Clone, Copy)]
 enum Motion {
     Fixed,
+    /// About a coordinate axis (`axis` 0, 1, 2 for x, y, z; `negative` for the opposite
+    /// direction): the rotation only mixes two columns of the pose (the same products as
+    /// the general case without the zeros).
+    RevoluteUnit {
+        axis: usize,
+        negative: bool,
+    },
     Revolute([f64; 3]),
     Prismatic([f32; 3]),
 }
@@ -154,6 +161,8 @@ enum Source {
 struct FkLink {
     parent: usize,
     origin: Affine32,
+    /// The origin has the identity rotation (only its translation applies).
+    translation_only: bool,
     motion: Motion,
     source: Source,
 }
@@ -183,7 +192,16 @@ impl FastFk {
                 let motion = match joint.kind {
                     JointKind::Fixed => Motion::Fixed,
                     JointKind::Revolute | JointKind::Continuous => {
-                        Motion::Revolute([a.x, a.y, a.z])
+                        let v = [a.x, a.y, a.z];
+                        let unit = (0..3)
+                            .find(|&k| v[k].abs() == 1.0 && (0..3).all(|m| m == k || v[m] == 0.0));
+                        match unit {
+                            Some(axis) => Motion::RevoluteUnit {
+                                axis,
+                                negative: v[axis] < 0.0,
+                            },
+                            None => Motion::Revolute(v),
+                        }
                     }
                     JointKind::Prismatic => Motion::Prismatic([a.x as f32, a.y as f32, a.z as f32]),
                 };
@@ -201,9 +219,11 @@ impl FastFk {
                 } else {
                     slot_of(k).map_or(Source::Zero, Source::Slot)
                 };
+                let origin = Affine32::from_pose(&joint.origin);
                 FkLink {
                     parent: joint.parent,
-                    origin: Affine32::from_pose(&joint.origin),
+                    translation_only: origin.r == Affine32::IDENTITY.r,
+                    origin,
                     motion,
                     source,
                 }
@@ -247,9 +267,29 @@ impl FastFk {
                 } => multiplier * q[slot] + offset,
             };
             let parent = poses[link.parent];
-            let mut pose = parent.compose(&link.origin);
+            let mut pose = if link.translation_only {
+                Affine32 {
+                    r: parent.r,
+                    t: parent.apply(link.origin.t),
+                }
+            } else {
+                parent.compose(&link.origin)
+            };
             match link.motion {
                 Motion::Fixed => {}
+                Motion::RevoluteUnit { axis, negative } => {
+                    let (s, c) = sin_cos(value);
+                    let (s, c) = (if negative { -s } else { s } as f32, c as f32);
+                    // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
+                    // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
+                    let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
+                    let r = &mut pose.r;
+                    for row in 0..3 {
+                        let (x, y) = (r[3 * row + i], r[3 * row + j]);
+                        r[3 * row + i] = x * c + y * s;
+                        r[3 * row + j] = y * c - x * s;
+                    }
+                }
                 Motion::Revolute(a) => {
                     // Rodrigues in f64 (nine products), rounded once.
                     let (s, c) = sin_cos(value);
@@ -351,6 +391,59 @@ mod tests {
         assert!(worst < 1e-5, "worst sphere centre error {worst} m");
         assert!((worst as f32) < FK_SLACK);
         assert!(!fk.poses(&[0.0; 5], &mut p32), "wrong length is refused");
+    }
+
+    /// The same chain with every fast path turned off (general Rodrigues, full compose).
+    fn general(fk: &FastFk) -> FastFk {
+        let mut g = fk.clone();
+        for link in &mut g.links {
+            link.translation_only = false;
+            if let Motion::RevoluteUnit { axis, negative } = link.motion {
+                let mut a = [0.0; 3];
+                a[axis] = if negative { -1.0 } else { 1.0 };
+                link.motion = Motion::Revolute(a);
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn unit_axis_and_translation_fast_paths_equal_the_general_chain() {
+        let model = arm();
+        let base = pose_from_xyz_rpy([0.3, -0.2, 0.1], [0.05, -0.1, 0.7]);
+        let fk = FastFk::new(&model, &base);
+        assert!(
+            fk.links
+                .iter()
+                .any(|l| matches!(l.motion, Motion::RevoluteUnit { .. }))
+        );
+        assert!(fk.links.iter().any(|l| l.translation_only));
+        // Negative axes too: flip every unit axis.
+        let mut flipped = fk.clone();
+        for link in &mut flipped.links {
+            if let Motion::RevoluteUnit { negative, .. } = &mut link.motion {
+                *negative = !*negative;
+            }
+        }
+        let mut rng = Rng::new(11);
+        for fast in [fk, flipped] {
+            let slow = general(&fast);
+            let mut a = vec![Affine32::IDENTITY; fast.link_count()];
+            let mut b = a.clone();
+            for _ in 0..2000 {
+                let q: Vec<f64> = model
+                    .independent_joints()
+                    .map(|j| rng.uniform(j.limits.lower - 1.0, j.limits.upper + 1.0))
+                    .collect();
+                assert!(fast.poses(&q, &mut a));
+                assert!(slow.poses(&q, &mut b));
+                for (x, y) in a.iter().zip(&b) {
+                    // The same products less those with zeros: equal up to the sign of zero.
+                    assert_eq!(x.r, y.r, "q {q:?}");
+                    assert_eq!(x.t, y.t, "q {q:?}");
+                }
+            }
+        }
     }
 
     #[test]
