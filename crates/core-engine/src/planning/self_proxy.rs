@@ -238,10 +238,59 @@ pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
         }
         // Two boxes: the separating axis theorem is exact for intersection.
         (Inner::Box, Inner::Box) => box_separation(a, b) < -PROXY_SLACK,
-        (Inner::Capsule(p0, p1, r), Inner::Box) => segment_box_upper(p0, p1, b) - r < limit,
-        (Inner::Box, Inner::Capsule(p0, p1, r)) => segment_box_upper(p0, p1, a) - r < limit,
+        (Inner::Capsule(p0, p1, r), Inner::Box) => segment_box_below(p0, p1, b, r, limit),
+        (Inner::Box, Inner::Capsule(p0, p1, r)) => segment_box_below(p0, p1, a, r, limit),
         _ => false,
     }
+}
+
+/// Whether `segment_box_upper(p0, p1, b) - r < limit`, with early exits: `true` at the first
+/// sampled distance `d` with `d - r < limit` (the smallest sample then passes too, the
+/// subtraction being monotone), `false` once a Lipschitz lower bound of the distance in
+/// the bracket (every bracket point lies within 2/3 of its width of both samples; the
+/// segment's length bounds the slope), less a rounding margin, shows that no sample can get
+/// there. `false` is the "not known" answer, so the second exit is safe in any case.
+pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, limit: f32) -> bool {
+    let local = |p: [f32; 3]| {
+        let d = sub(p, b.c);
+        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
+    };
+    let (a, e) = (local(p0), local(p1));
+    let d = sub(e, a);
+    let h = b.half;
+    let f = |t: f32| {
+        let mut s = 0.0f32;
+        for k in 0..3 {
+            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
+            s += x * x;
+        }
+        s.sqrt()
+    };
+    let below = |x: f32| x - r < limit;
+    if below(f(0.0)) || below(f(1.0)) {
+        return true;
+    }
+    let len = dot(d, d).sqrt();
+    const ROUNDING: f32 = 1e-4;
+    let (mut lo, mut hi) = (0.0f32, 1.0f32);
+    for _ in 0..TERNARY_STEPS {
+        let m1 = lo + (hi - lo) / 3.0;
+        let m2 = hi - (hi - lo) / 3.0;
+        let (f1, f2) = (f(m1), f(m2));
+        if below(f1) || below(f2) {
+            return true;
+        }
+        let lower = f1.max(f2) - len * (2.0 / 3.0) * (hi - lo) - ROUNDING;
+        if lower - r >= limit {
+            return false;
+        }
+        if f1 < f2 {
+            hi = m2;
+        } else {
+            lo = m1;
+        }
+    }
+    false
 }
 
 /// An upper bound of the distance from segment `p0 p1` to box `b`: the smallest distance
@@ -512,6 +561,32 @@ mod tests {
             if surely_within(&wa, &wb, gap) {
                 prop_assert!(d <= gap, "surely within but parry distance {d} > gap {gap}");
                 prop_assert!(!apart(&wa, &wb, gap));
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// The early-exit test answers as the full ternary search does (its "true" always
+        /// is the full search's; its early "false" only where the full search is not within
+        /// the rounding margin of the limit).
+        #[test]
+        fn segment_box_below_equals_the_full_search(
+            db in prop::array::uniform3(0.01f64..0.25),
+            p0 in prop::array::uniform3(-0.5f32..0.5), p1 in prop::array::uniform3(-0.5f32..0.5),
+            rb in prop::array::uniform3(-1.0f64..1.0), ab in -3.2f64..3.2,
+            lb in prop::array::uniform3(-0.2f64..0.2),
+            r in 0.0f32..0.1, limit in -0.05f32..0.05,
+        ) {
+            let bx = shape(0, db, Pose::identity());
+            let w = ShapeProxy::new(&bx, None).place(&Affine32::from_pose(&pose(lb, rb, ab)));
+            let full = segment_box_upper(p0, p1, &w);
+            let fast = segment_box_below(p0, p1, &w, r, limit);
+            if fast {
+                prop_assert!(full - r < limit);
+            } else if full - r < limit {
+                prop_assert!(full - r > limit - 2e-4, "full {full} r {r} limit {limit}");
             }
         }
     }
