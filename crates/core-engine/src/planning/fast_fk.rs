@@ -102,7 +102,10 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
     const PIO2_HI: f64 = 1.570_796_326_734_125_6; // first 33 bits of pi/2
     const PIO2_LO: f64 = 6.077_100_506_506_192e-11; // pi/2 - PIO2_HI
-    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    // Round to nearest (ties to even) by the 1.5 * 2^52 shift: no libm `round` call on
+    // targets without SSE4.1, exact for |y| < 2^51.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let k = (x * std::f64::consts::FRAC_2_PI + SHIFT) - SHIFT;
     let r = (x - k * PIO2_HI) - k * PIO2_LO;
     let r2 = r * r;
     // sin r = r (1 - r^2/3! + r^4/5! - ... - r^14/15!), cos r = 1 - r^2/2! + ... + r^16/16!.
@@ -124,12 +127,13 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                             + r2 * (1.0 / 479_001_600.0
                                 + r2 * (-1.0 / 87_178_291_200.0
                                     + r2 * (1.0 / 20_922_789_888_000.0))))))));
-    match (k as i64).rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // Quadrant without branches (random angles mispredict a `match`): 0 (s, c),
+    // 1 (c, -s), 2 (-s, -c), 3 (-c, s).
+    let q = (k as i64) as u64;
+    let swap = q & 1 != 0;
+    let (s0, c0) = if swap { (c, s) } else { (s, c) };
+    let sign = |negative: bool| f64::from_bits(((negative as u64) << 63) | 1f64.to_bits());
+    (s0 * sign(q & 2 != 0), c0 * sign(q.wrapping_add(1) & 2 != 0))
 }
 
 #[derive(Debug, Clone, Copy)]
