@@ -63,7 +63,10 @@ fn no_seed_lets_the_drone_touch_the_controlled_arm() {
         let mut sim = Simulation::open_with(&scenario("drone_flyover.ron"), &options).unwrap();
         let summary = sim.run_to_end().unwrap();
         assert_eq!(summary.contacts, 0, "seed {seed}: {:?}", summary.obstacles);
-        assert!(summary.control.as_ref().unwrap().task_completed, "seed {seed}");
+        assert!(
+            summary.control.as_ref().unwrap().task_completed,
+            "seed {seed}"
+        );
     }
 }
 
