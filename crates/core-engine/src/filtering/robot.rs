@@ -15,6 +15,13 @@
 //! Cost follows the points near the robot: one box test against the whole robot's padded
 //! bounds rejects the rest, then per-link bounds before any OBB or shape test.
 //!
+//! At constant padding (`padding_per_m2 == 0`, the default) the padded link bounds and boxes
+//! are computed once per update, and the cells of the candidate grid are classified as points
+//! reach them: a cell whose corners all pass one link's bounds, box and shape with a margin
+//! (the sets are convex, so the whole cell does) is the robot's, and its points need no
+//! test. Other cells' points are tested link by link, the last link hit first. The answers
+//! are the per-point path's, point for point (tested).
+//!
 //! The exact test is parry's `distance_to_point <= padding`. Before it, each shape has an
 //! analytic `f32` test in its own frame (ball, box, cylinder, capsule). Where that test
 //! clears the padded surface by more than [`BAND`] (its own and parry's rounding are orders
@@ -119,6 +126,30 @@ impl WorldBox {
             }
             c
         })
+    }
+
+    /// This box with `pad` added to its half extents (as [`contains`](Self::contains) adds
+    /// it), for the constant-padding path.
+    fn padded(&self, pad: f32) -> Self {
+        Self {
+            half: self.half.map(|h| h + pad),
+            ..*self
+        }
+    }
+
+    /// [`contains`](Self::contains) of a box from [`padded`](Self::padded): the same
+    /// comparisons without the addition.
+    #[inline]
+    fn contains_padded(&self, p: &[f32; 3]) -> bool {
+        let d = [
+            p[0] - self.centre[0],
+            p[1] - self.centre[1],
+            p[2] - self.centre[2],
+        ];
+        self.axes
+            .iter()
+            .zip(&self.half)
+            .all(|(a, h)| (a[0] * d[0] + a[1] * d[1] + a[2] * d[2]).abs() <= *h)
     }
 
     #[inline]
@@ -301,16 +332,52 @@ impl PlacedShape {
     /// it clears the band.
     #[inline]
     fn within(&self, p: &[f32; 3], pad: f32, planes: &[[f32; 4]]) -> bool {
+        let band = self.band;
+        let Some(distance) = self.analytic(p, planes) else {
+            return self.exact(p, pad);
+        };
+        if let FastShape::Hull { inside, .. } = self.fast {
+            // Only "inside" is decided here. Parry answers hulls by GJK, which reports some
+            // points up to millimetres outside as inside (distance 0; seen on the Panda's and
+            // UR5's hulls at zero padding), so an "outside" from the planes could contradict
+            // the rule; those points keep parry's answer.
+            return (inside && distance <= -band) || self.exact(p, pad);
+        }
+        if distance <= pad - band {
+            true
+        } else if distance > pad + band {
+            false
+        } else {
+            self.exact(p, pad)
+        }
+    }
+
+    /// Whether the analytic test proves `p` within `pad` with `margin` to spare (metres
+    /// beyond the band): then so does [`within`](Self::within) for every point whose
+    /// distance is at most this one's plus `margin` (well above the `f32` rounding).
+    /// Distances to convex shapes and the hull plane bound are convex in `p`, so all corners
+    /// of a box passing means the whole box does.
+    fn surely_within(&self, p: &[f32; 3], pad: f32, margin: f32, planes: &[[f32; 4]]) -> bool {
+        let Some(distance) = self.analytic(p, planes) else {
+            return false;
+        };
+        match self.fast {
+            FastShape::Hull { inside, .. } => inside && distance <= -self.band - margin,
+            _ => distance <= pad - self.band - margin,
+        }
+    }
+
+    /// The analytic distance of `p` to the shape (0 inside), or for hulls the largest face
+    /// plane value (a lower bound, negative only inside); `None` without an analytic test.
+    #[inline]
+    fn analytic(&self, p: &[f32; 3], planes: &[[f32; 4]]) -> Option<f32> {
         let d = [
             p[0] - self.origin[0],
             p[1] - self.origin[1],
             p[2] - self.origin[2],
         ];
         let [x, y, z] = self.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2]);
-        let band = self.band;
-        // Distance to the shape (0 inside), or for hulls a lower bound that is negative only
-        // inside.
-        let distance = match &self.fast {
+        Some(match &self.fast {
             FastShape::Ball(r) => (x * x + y * y + z * z).sqrt() - r,
             FastShape::Cuboid(h) => {
                 let ox = (x.abs() - h[0]).max(0.0);
@@ -338,32 +405,12 @@ impl PlacedShape {
                 let e = [aq[0] - t * ab[0], aq[1] - t * ab[1], aq[2] - t * ab[2]];
                 (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - radius
             }
-            FastShape::Hull {
-                planes: range,
-                inside,
-            } => {
-                let m = planes[range.clone()]
-                    .iter()
-                    .map(|n| n[0] * x + n[1] * y + n[2] * z - n[3])
-                    .fold(f32::NEG_INFINITY, f32::max);
-                // Only "inside" is decided here. Parry answers hulls by GJK, which reports
-                // some points up to millimetres outside as inside (distance 0; seen on the
-                // Panda's and UR5's hulls at zero padding), so an "outside" from the planes
-                // could contradict the rule; those points keep parry's answer.
-                if *inside && m <= -band {
-                    return true; // inside: distance 0
-                }
-                return self.exact(p, pad);
-            }
-            FastShape::Exact => return self.exact(p, pad),
-        };
-        if distance <= pad - band {
-            true
-        } else if distance > pad + band {
-            false
-        } else {
-            self.exact(p, pad)
-        }
+            FastShape::Hull { planes: range, .. } => planes[range.clone()]
+                .iter()
+                .map(|n| n[0] * x + n[1] * y + n[2] * z - n[3])
+                .fold(f32::NEG_INFINITY, f32::max),
+            FastShape::Exact => return None,
+        })
     }
 
     /// Parry's exact padded containment (the rule itself).
@@ -396,7 +443,51 @@ pub struct RobotFilter {
     hulls: HullPlanes,
     robot: Aabb,
     grid: CandidateGrid,
+    /// Constant padding (`padding_per_m2 == 0`) with a candidate grid: that padding, and per
+    /// link its bounds and boxes already padded, computed once per update rather than per
+    /// point (the same `f32` values the per-point path computes).
+    fixed: FixedPadding,
 }
+
+/// The padded geometry of [`RobotFilter::fixed`].
+#[derive(Debug, Clone, Default)]
+struct FixedPadding {
+    /// `None`: padding not constant, or no grid (the per-point path).
+    pad: Option<f32>,
+    /// Per link: `aabb.loosened(pad * sqrt(3))` as `[lo, hi]`.
+    bounds: Vec<[[f32; 3]; 2]>,
+    /// `boxes[i].padded(pad)`, indexed by the links' box ranges.
+    boxes: Vec<WorldBox>,
+    /// Per grid cell: [`UNKNOWN`], [`INSIDE`] (every point of the cell is the robot's) or
+    /// [`NOT_PROVEN`] (test point by point). Filled as points reach the cells (the filter
+    /// takes `&self`, hence atomics; racing threads store the same value).
+    cells: CellStates,
+}
+
+const UNKNOWN: u8 = 0;
+const INSIDE: u8 = 1;
+const NOT_PROVEN: u8 = 2;
+
+/// See [`FixedPadding::cells`].
+#[derive(Debug, Default)]
+struct CellStates(Vec<std::sync::atomic::AtomicU8>);
+
+impl Clone for CellStates {
+    fn clone(&self) -> Self {
+        use std::sync::atomic::{AtomicU8, Ordering};
+        Self(
+            self.0
+                .iter()
+                .map(|s| AtomicU8::new(s.load(Ordering::Relaxed)))
+                .collect(),
+        )
+    }
+}
+
+/// How far (metres) a cell's corners are moved out for [`CandidateGrid::corners`], and how
+/// far inside every test of the robot filter they must be for the whole cell to be called the
+/// robot's: both far above the `f32` rounding of coordinates of a few metres (about 1e-6).
+const CELL_MARGIN: f32 = 1e-4;
 
 /// Padding is assumed to stay below its value at this range when the candidate grid is built
 /// (beyond it, the filter falls back to testing every link's bounds).
@@ -410,6 +501,8 @@ const GRID_MAX_CELLS: f64 = 65_536.0;
 #[derive(Debug, Clone, Default)]
 struct CandidateGrid {
     min: [f32; 3],
+    /// Edge of a cell, and its inverse.
+    cell: f32,
     inv_cell: f32,
     dims: [usize; 3],
     fdims: [f32; 3],
@@ -437,6 +530,7 @@ impl CandidateGrid {
             (size.z / cell).ceil().max(1.0) as usize,
         ];
         self.min = [lo.x, lo.y, lo.z];
+        self.cell = cell;
         self.inv_cell = 1.0 / cell;
         self.dims = dims;
         self.fdims = [dims[0] as f32, dims[1] as f32, dims[2] as f32];
@@ -464,16 +558,37 @@ impl CandidateGrid {
     /// The candidate links of the cell holding `p` (0 outside the grid).
     #[inline]
     fn candidates(&self, p: &[f32; 3]) -> u32 {
+        self.index(p).map_or(0, |i| self.masks[i])
+    }
+
+    /// The cell holding `p`, if inside the grid.
+    #[inline]
+    fn index(&self, p: &[f32; 3]) -> Option<usize> {
         let x = (p[0] - self.min[0]) * self.inv_cell;
         let y = (p[1] - self.min[1]) * self.inv_cell;
         let z = (p[2] - self.min[2]) * self.inv_cell;
         // One combined test (also false for NaN), then plain conversions.
         let [fx, fy, fz] = self.fdims;
         if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
-            return 0;
+            return None;
         }
-        let (x, y, z) = (x as usize, y as usize, z as usize);
-        self.masks[(z * self.dims[1] + y) * self.dims[0] + x]
+        // In range (checked above), so `as i32` truncates as `as usize` would, cheaper.
+        let (x, y, z) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
+        Some((z * self.dims[1] + y) * self.dims[0] + x)
+    }
+
+    /// The corners of cell `index`, grown by [`CELL_MARGIN`] (so that they hold every point
+    /// [`index`](Self::index) puts in the cell, whatever its rounding).
+    fn corners(&self, index: usize) -> [[f32; 3]; 8] {
+        let [dx, dy, _] = self.dims;
+        let at = [index % dx, (index / dx) % dy, index / (dx * dy)];
+        let cell = self.cell as f64;
+        let m = CELL_MARGIN as f64;
+        let lo: [f64; 3] = std::array::from_fn(|k| self.min[k] as f64 + at[k] as f64 * cell - m);
+        let hi: [f64; 3] = std::array::from_fn(|k| lo[k] + cell + 2.0 * m);
+        std::array::from_fn(|i| {
+            std::array::from_fn(|k| if i & (1 << k) == 0 { lo[k] } else { hi[k] } as f32)
+        })
     }
 }
 
@@ -507,6 +622,7 @@ impl RobotFilter {
             hulls: HullPlanes::default(),
             robot: Aabb::new_invalid(),
             grid: CandidateGrid::default(),
+            fixed: FixedPadding::default(),
         })
     }
 
@@ -581,7 +697,151 @@ impl RobotFilter {
         }
         let grid_pad = self.params.padding + self.params.padding_per_m2 * GRID_RANGE * GRID_RANGE;
         self.grid.build(&self.links, &self.robot, grid_pad as f32);
+        self.fix_padding();
         Ok(())
+    }
+
+    /// Fills [`RobotFilter::fixed`] when the padding is constant and the grid covers it (its
+    /// buffers are reused across updates).
+    fn fix_padding(&mut self) {
+        let fixed = &mut self.fixed;
+        let pad = self.params.padding as f32;
+        fixed.pad = None;
+        if self.params.padding_per_m2 != 0.0 || !self.grid.pad.is_some_and(|g| pad <= g) {
+            return;
+        }
+        fixed.pad = Some(pad);
+        fixed.bounds.clear();
+        fixed.bounds.extend(self.links.iter().map(|link| {
+            let b = link.aabb.loosened(pad * SQRT_3);
+            [b.mins.into(), b.maxs.into()]
+        }));
+        fixed.boxes.clear();
+        fixed.boxes.extend(self.boxes.iter().map(|b| b.padded(pad)));
+        let cells = &mut fixed.cells.0;
+        cells.truncate(self.grid.masks.len());
+        for s in cells.iter_mut() {
+            *s.get_mut() = UNKNOWN;
+        }
+        cells.resize_with(self.grid.masks.len(), Default::default);
+    }
+
+    /// Whether every point of grid cell `index` (candidate links `mask`) is the robot's:
+    /// [`INSIDE`] when all the cell's corners pass some link's bounds, one of its boxes and
+    /// one of its shapes with [`CELL_MARGIN`] to spare. The sets are convex (bounds, boxes,
+    /// shapes; for hulls the plane bound), so the whole cell passes too, and its points get
+    /// the answer the point-by-point tests give.
+    #[cold]
+    #[inline(never)]
+    fn classify(&self, pad: f32, index: usize, mut mask: u32) -> u8 {
+        let corners = self.grid.corners(index);
+        let fixed = &self.fixed;
+        let m = CELL_MARGIN;
+        while mask != 0 {
+            let bit = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let [lo, hi] = &fixed.bounds[bit];
+            if !corners
+                .iter()
+                .all(|c| (0..3).all(|k| c[k] >= lo[k] + m && c[k] <= hi[k] - m))
+            {
+                continue;
+            }
+            let link = &self.links[bit];
+            if !fixed.boxes[link.boxes.clone()].iter().any(|b| {
+                let shrunk = WorldBox {
+                    half: b.half.map(|h| h - m),
+                    ..*b
+                };
+                corners.iter().all(|c| shrunk.contains_padded(c))
+            }) {
+                continue;
+            }
+            let shapes_pass = match self.params.mode {
+                RobotFilterMode::Obb => true,
+                RobotFilterMode::Exact => self.shapes[link.shapes.clone()].iter().any(|s| {
+                    corners
+                        .iter()
+                        .all(|c| s.surely_within(c, pad, m, &self.hulls.planes))
+                }),
+            };
+            if shapes_pass {
+                return INSIDE;
+            }
+        }
+        NOT_PROVEN
+    }
+
+    /// [`is_robot_near`](Self::is_robot_near) at constant padding: the candidate links of
+    /// the point's grid cell against their precomputed padded bounds and boxes. `hint` is the
+    /// link (as a one-bit mask) that held the last robot point: neighbouring pixels mostly
+    /// lie on the same link, so it is tried first (the answer is the same in any order).
+    #[inline(never)]
+    fn is_robot_fixed(&self, pad: f32, p: &[f32; 3], hint: &mut u32) -> bool {
+        use std::sync::atomic::Ordering;
+        let Some(index) = self.grid.index(p) else {
+            return false;
+        };
+        let mask = self.grid.masks[index];
+        if mask == 0 {
+            return false;
+        }
+        let state = &self.fixed.cells.0[index];
+        match state.load(Ordering::Relaxed) {
+            INSIDE => return true,
+            UNKNOWN => {
+                let s = self.classify(pad, index, mask);
+                state.store(s, Ordering::Relaxed);
+                if s == INSIDE {
+                    return true;
+                }
+            }
+            _ => {}
+        }
+        let first = mask & *hint;
+        if first != 0 && self.fixed_link_contains(pad, first.trailing_zeros() as usize, p) {
+            return true;
+        }
+        let mut rest = mask & !first;
+        while rest != 0 {
+            let link = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if self.fixed_link_contains(pad, link, p) {
+                *hint = 1 << link;
+                return true;
+            }
+        }
+        false
+    }
+
+    /// [`link_contains`](Self::link_contains) at the constant padding of `fixed`.
+    #[inline]
+    fn fixed_link_contains(&self, pad: f32, index: usize, p: &[f32; 3]) -> bool {
+        let fixed = &self.fixed;
+        let [lo, hi] = &fixed.bounds[index];
+        // As parry's `contains_local_point` on the loosened bounds.
+        if p[0] < lo[0]
+            || p[0] > hi[0]
+            || p[1] < lo[1]
+            || p[1] > hi[1]
+            || p[2] < lo[2]
+            || p[2] > hi[2]
+        {
+            return false;
+        }
+        let link = &self.links[index];
+        if !fixed.boxes[link.boxes.clone()]
+            .iter()
+            .any(|b| b.contains_padded(p))
+        {
+            return false;
+        }
+        match self.params.mode {
+            RobotFilterMode::Obb => true,
+            RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
+                .iter()
+                .any(|s| s.within(p, pad, &self.hulls.planes)),
+        }
     }
 
     /// The padding that applies at point `p` seen from `camera`.
@@ -615,15 +875,7 @@ impl RobotFilter {
         max_pad: f32,
         reach: &[[f32; 3]; 2],
     ) -> bool {
-        let [lo, hi] = reach;
-        // Written so that NaN is outside too.
-        if !(p[0] >= lo[0]
-            && p[1] >= lo[1]
-            && p[2] >= lo[2]
-            && p[0] <= hi[0]
-            && p[1] <= hi[1]
-            && p[2] <= hi[2])
-        {
+        if !in_reach(p, reach) {
             return false;
         }
         self.is_robot_near(p, camera, max_pad)
@@ -680,7 +932,14 @@ impl RobotFilter {
     pub fn filter(&self, input: &PointCloud, camera: [f32; 3], out: &mut PointCloud) -> usize {
         let max_pad = self.max_padding(&camera);
         let reach = self.reach(max_pad);
-        out.assign_retained(input, |p, _| !self.is_robot(p, &camera, max_pad, &reach));
+        if let Some(pad) = self.fixed.pad {
+            let mut hint = 0;
+            out.assign_retained(input, |p, _| {
+                !(in_reach(p, &reach) && self.is_robot_fixed(pad, p, &mut hint))
+            });
+        } else {
+            out.assign_retained(input, |p, _| !self.is_robot(p, &camera, max_pad, &reach));
+        }
         input.len() - out.len()
     }
 
@@ -693,8 +952,13 @@ impl RobotFilter {
     ) {
         let max_pad = self.max_padding(&camera);
         let reach = self.reach(max_pad);
+        let mut hint = 0;
         for (p, &pixel) in input.points.iter().zip(&input.pixels) {
-            if self.is_robot(p, &camera, max_pad, &reach) {
+            let robot = match self.fixed.pad {
+                Some(pad) => in_reach(p, &reach) && self.is_robot_fixed(pad, p, &mut hint),
+                None => self.is_robot(p, &camera, max_pad, &reach),
+            };
+            if robot {
                 on_robot(pixel);
             }
         }
@@ -728,6 +992,18 @@ impl RobotFilter {
             Point3::new(hi.x as f64, hi.y as f64, hi.z as f64),
         )
     }
+}
+
+/// Whether `p` is within `reach` (`[lo, hi]`); false for NaN.
+#[inline]
+fn in_reach(p: &[f32; 3], reach: &[[f32; 3]; 2]) -> bool {
+    let [lo, hi] = reach;
+    p[0] >= lo[0]
+        && p[1] >= lo[1]
+        && p[2] >= lo[2]
+        && p[0] <= hi[0]
+        && p[1] <= hi[1]
+        && p[2] <= hi[2]
 }
 
 #[cfg(test)]
@@ -888,6 +1164,148 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Points around every placed shape of `filter`: random ones near it and ones pushed onto
+    /// its surface padded by `pad` (and a hair either side), where cells straddle the boundary.
+    fn points_around_shapes(filter: &RobotFilter, pad: f32, seed: u64) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for (j, placed) in filter.shapes.iter().enumerate() {
+            let centre = placed.pose.translation;
+            for r in random_points(seed ^ ((j as u64 + 1) * 0x9e37), 300) {
+                let p = [
+                    centre.x + r[0] * 0.15,
+                    centre.y + r[1] * 0.15,
+                    centre.z + (r[2] - 0.7) * 0.15,
+                ];
+                out.push(p);
+                let q = array_to_parry(p);
+                let proj = placed.shape.project_point(&placed.pose, q, true);
+                let dir = (q - proj.point).normalize_or_zero();
+                if dir != parry3d::math::Vec3::ZERO {
+                    for f in [-2e-4f32, -1e-6, 0.0, 1e-6, 2e-4, -0.02] {
+                        let on = proj.point + dir * (pad + f);
+                        out.push([on.x, on.y, on.z]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The robot points of `input` as pixels, by `filter` and by `for_each_robot_point`
+    /// (which must agree).
+    fn robot_pixels(filter: &RobotFilter, input: &PointCloud, camera: [f32; 3]) -> Vec<u32> {
+        let mut out = PointCloud::default();
+        filter.filter(input, camera, &mut out);
+        let kept: std::collections::BTreeSet<u32> = out.pixels.iter().copied().collect();
+        let removed: Vec<u32> = input
+            .pixels
+            .iter()
+            .copied()
+            .filter(|p| !kept.contains(p))
+            .collect();
+        let mut each = Vec::new();
+        filter.for_each_robot_point(input, camera, |p| each.push(p));
+        assert_eq!(each, removed);
+        removed
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// The constant-padding path (bounds and boxes padded once per update, whole grid cells
+        /// proven inside) answers as the per-point path, point for point, in both modes, with
+        /// an attached object, at zero and larger paddings; and every point of a cell it
+        /// calls inside (corners and edges included) is the robot's by the per-point path.
+        #[test]
+        fn constant_padding_path_equals_the_per_point_path(
+            q in proptest::collection::vec(-1.5f64..1.5, 6),
+            seed in any::<u64>(),
+            pad in prop::sample::select(vec![0.0f64, 0.01, 0.03, 0.1]),
+            exact in any::<bool>(),
+        ) {
+            let mode = if exact { RobotFilterMode::Exact } else { RobotFilterMode::Obb };
+            let model = arm();
+            let mut poses = model.pose_buffer();
+            model.forward_kinematics(&q, &mut poses).unwrap();
+            let mut fast = RobotFilter::new(RobotFilterParams { padding: pad, padding_per_m2: 0.0, mode }).unwrap();
+            let tool = model.link_index("tool0").unwrap();
+            fast.attach(&model, tool, CollisionShape::cuboid(
+                pose_from_xyz_rpy([0.07, 0.0, 0.0], [0.3, 0.0, 0.0]),
+                [0.1, 0.06, 0.08],
+            )).unwrap();
+            fast.update(&model, &poses).unwrap();
+            prop_assert_eq!(fast.fixed.pad, Some(pad as f32));
+            let mut slow = fast.clone();
+            slow.fixed.pad = None;
+            let mut points = random_points(seed, 2000);
+            points.extend(points_around_shapes(&fast, pad as f32, seed));
+            let input = cloud(&points);
+            let camera = [2.0, 1.0, 1.5];
+            let expected = robot_pixels(&slow, &input, camera);
+            prop_assert_eq!(robot_pixels(&fast, &input, camera), expected.clone());
+            // Again with the cells already classified, and from a clone.
+            prop_assert_eq!(robot_pixels(&fast.clone(), &input, camera), expected);
+
+            let states: Vec<u8> = fast.fixed.cells.0.iter().map(|s| s.load(std::sync::atomic::Ordering::Relaxed)).collect();
+            let inside: Vec<usize> = (0..states.len()).filter(|&i| states[i] == INSIDE).collect();
+            if pad >= 0.01 {
+                prop_assert!(!inside.is_empty());
+            }
+            let g = &fast.grid;
+            let mut probes = Vec::new();
+            for (n, &index) in inside.iter().enumerate().take(200) {
+                let [dx, dy, _] = g.dims;
+                let at = [index % dx, (index / dx) % dy, index / (dx * dy)];
+                let lo: [f32; 3] = std::array::from_fn(|k| g.min[k] + at[k] as f32 * g.cell);
+                let r = random_points(seed ^ n as u64, 8);
+                for (i, r) in r.iter().enumerate() {
+                    // A corner (the nearest f32 to it), then random points in the cell.
+                    probes.push(std::array::from_fn(|k| lo[k] + if i & (1 << k) == 0 { 0.0 } else { g.cell }));
+                    let unit = [(r[0] + 1.0) / 2.0, (r[1] + 1.0) / 2.0, r[2] / 1.4];
+                    probes.push(std::array::from_fn(|k| lo[k] + g.cell * unit[k].min(1.0)));
+                }
+            }
+            let probes = cloud(&probes);
+            prop_assert_eq!(robot_pixels(&fast, &probes, camera), robot_pixels(&slow, &probes, camera));
+            for p in &probes.points {
+                if g.index(p).is_some_and(|i| states[i] == INSIDE) {
+                    let max_pad = slow.max_padding(&camera);
+                    prop_assert!(slow.is_robot(p, &camera, max_pad, &slow.reach(max_pad)), "{:?}", p);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn range_dependent_padding_keeps_the_per_point_path() {
+        let model = arm();
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(&[0.0; 6], &mut poses).unwrap();
+        let mut filter = RobotFilter::new(RobotFilterParams {
+            padding_per_m2: 0.005,
+            ..Default::default()
+        })
+        .unwrap();
+        filter.update(&model, &poses).unwrap();
+        assert_eq!(filter.fixed.pad, None);
+        // Constant padding takes the fixed path, and leaves it when the padding changes.
+        let mut constant = RobotFilter::new(RobotFilterParams::default()).unwrap();
+        constant.update(&model, &poses).unwrap();
+        assert_eq!(constant.fixed.pad, Some(0.03));
+        let near = points_around_shapes(&constant, 0.03, 7);
+        let input = cloud(&near);
+        // Far from the camera the growing padding removes more than the constant one.
+        let camera = [4.0, 0.0, 1.0];
+        let growing = robot_pixels(&filter, &input, camera);
+        let fixed = robot_pixels(&constant, &input, camera);
+        assert!(
+            growing.len() > fixed.len(),
+            "{} {}",
+            growing.len(),
+            fixed.len()
+        );
+        assert!(fixed.iter().all(|p| growing.contains(p)));
     }
 
     #[test]
