@@ -150,6 +150,9 @@ pub struct Checker {
     /// radius + padding + slack).
     link_range: Vec<std::ops::Range<usize>>,
     link_bounding: Vec<Option<([f32; 3], f32)>>,
+    /// The bounding spheres placed for the current configuration (by `update`: every test
+    /// starts with them, several times per link).
+    bounding_placed: Vec<Option<([f32; 3], f32)>>,
     /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides: all of
     /// them for the exact test, less those proven apart everywhere within the joint limits
     /// ([`never_within`]) for the planning test.
@@ -341,6 +344,7 @@ impl Checker {
             sphere_radius,
             exact_radius,
             link_range,
+            bounding_placed: link_bounding.clone(),
             link_bounding,
             sphere_pairs,
             plan_pairs,
@@ -472,6 +476,14 @@ impl Checker {
         }
         self.q_cur.copy_from_slice(q);
         self.poses_fresh = false;
+        for ((placed, local), pose) in self
+            .bounding_placed
+            .iter_mut()
+            .zip(&self.link_bounding)
+            .zip(&self.pose32)
+        {
+            *placed = local.map(|(c, r)| (pose.apply(c), r));
+        }
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
             self.link_stamp.fill(0);
@@ -534,7 +546,7 @@ impl Checker {
 
     #[inline]
     fn bounding_world(&self, l: usize) -> Option<([f32; 3], f32)> {
-        self.link_bounding[l].map(|(c, r)| (self.pose32[l].apply(c), r))
+        self.bounding_placed[l]
     }
 
     /// The planning check (spheres, padded; see the module docs). `q` must have the model's

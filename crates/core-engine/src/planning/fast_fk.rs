@@ -136,6 +136,39 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     (s0 * sign(q & 2 != 0), c0 * sign(q.wrapping_add(1) & 2 != 0))
 }
 
+/// `(sin x, cos x)` for the `f32` chain: the reduction of [`sin_cos`], shorter polynomials
+/// (truncation below `1e-11` on `[-pi/4, pi/4]`, far below the `f32` rounding that follows)
+/// and the quadrant read from the bits of the shifted quotient (no branches, no
+/// float-to-int conversion). Falls back to libm for `|x| > 1e6` and non-finite `x`.
+#[inline(always)]
+pub fn sin_cos_fk(x: f64) -> (f64, f64) {
+    const PIO2_HI: f64 = 1.570_796_326_734_125_6;
+    const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let y = x * std::f64::consts::FRAC_2_PI + SHIFT;
+    // The low mantissa bits of `y` are `k` (two's complement, 2^51 being a multiple of 4).
+    let q = y.to_bits();
+    let k = y - SHIFT;
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let r2 = r * r;
+    let s = r
+        * (1.0
+            + r2 * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0 + r2 * (-1.0 / 39_916_800.0))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0 + r2 * (1.0 / 479_001_600.0))))));
+    let swap = q & 1 != 0;
+    let (s0, c0) = if swap { (c, s) } else { (s, c) };
+    let sign = |negative: bool| f64::from_bits(((negative as u64) << 63) | 1f64.to_bits());
+    let out = (s0 * sign(q & 2 != 0), c0 * sign(q.wrapping_add(1) & 2 != 0));
+    if x.abs() <= 1e6 { out } else { x.sin_cos() }
+}
+
 #[derive(Debug, Clone, Copy)]
 enum Motion {
     Fixed,
@@ -260,16 +293,18 @@ impl FastFk {
             return false;
         }
         poses[0] = self.base;
+        let value_of = |link: &FkLink| match link.source {
+            Source::Zero => 0.0,
+            Source::Slot(s) => q[s],
+            Source::Mimic {
+                slot,
+                multiplier,
+                offset,
+            } => multiplier * q[slot] + offset,
+        };
         for (i, link) in self.links.iter().enumerate() {
-            let value = match link.source {
-                Source::Zero => 0.0,
-                Source::Slot(s) => q[s],
-                Source::Mimic {
-                    slot,
-                    multiplier,
-                    offset,
-                } => multiplier * q[slot] + offset,
-            };
+            let value = value_of(link);
+            let trig = || sin_cos_fk(value);
             let parent = poses[link.parent];
             let mut pose = if link.translation_only {
                 Affine32 {
@@ -282,7 +317,7 @@ impl FastFk {
             match link.motion {
                 Motion::Fixed => {}
                 Motion::RevoluteUnit { axis, negative } => {
-                    let (s, c) = sin_cos(value);
+                    let (s, c) = trig();
                     let (s, c) = (if negative { -s } else { s } as f32, c as f32);
                     // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
                     // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
@@ -296,7 +331,7 @@ impl FastFk {
                 }
                 Motion::Revolute(a) => {
                     // Rodrigues in f64 (nine products), rounded once.
-                    let (s, c) = sin_cos(value);
+                    let (s, c) = trig();
                     let v = 1.0 - c;
                     let m = [
                         c + v * a[0] * a[0],
@@ -360,6 +395,33 @@ mod tests {
         }
         assert!(sin_cos(f64::NAN).0.is_nan());
         assert_eq!(sin_cos(1e300), 1e300f64.sin_cos());
+    }
+
+    #[test]
+    fn sin_cos_fk_matches_libm() {
+        let mut rng = Rng::new(10);
+        for i in 0..200_000 {
+            let x = match i % 3 {
+                0 => rng.uniform(-7.0, 7.0),
+                1 => rng.uniform(-1e3, 1e3),
+                _ => (i as f64 - 1e5) * std::f64::consts::FRAC_PI_4,
+            };
+            let (s, c) = sin_cos_fk(x);
+            let (s0, c0) = x.sin_cos();
+            let tol = 1e-11 + 4e-16 * x.abs();
+            assert!(
+                (s - s0).abs() <= tol && (c - c0).abs() <= tol,
+                "x {x}: {s} {c} vs {s0} {c0}"
+            );
+            // Rounded to f32 (as the chain uses them) at most one f32 step apart from libm's.
+            let step = |v: f64| (v as f32).abs().max(1e-11) * f32::EPSILON + 1e-11;
+            assert!((s as f32 - s0 as f32).abs() <= step(s0), "x {x}");
+            assert!((c as f32 - c0 as f32).abs() <= step(c0), "x {x}");
+        }
+        assert!(sin_cos_fk(f64::NAN).0.is_nan());
+        assert!(sin_cos_fk(f64::INFINITY).1.is_nan());
+        assert_eq!(sin_cos_fk(1e300), 1e300f64.sin_cos());
+        assert_eq!(sin_cos_fk(-2e6), (-2e6f64).sin_cos());
     }
 
     #[test]
