@@ -169,6 +169,16 @@ pub fn sin_cos_fk(x: f64) -> (f64, f64) {
     if x.abs() <= 1e6 { out } else { x.sin_cos() }
 }
 
+/// `col_I' = c col_I + s col_J`, `col_J' = c col_J - s col_I` of a row-major rotation.
+#[inline(always)]
+fn mix_columns<const I: usize, const J: usize>(r: &mut [f32; 9], c: f32, s: f32) {
+    for row in 0..3 {
+        let (x, y) = (r[3 * row + I], r[3 * row + J]);
+        r[3 * row + I] = x * c + y * s;
+        r[3 * row + J] = y * c - x * s;
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 enum Motion {
     Fixed,
@@ -321,12 +331,13 @@ impl FastFk {
                     let (s, c) = (if negative { -s } else { s } as f32, c as f32);
                     // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
                     // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
-                    let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
-                    let r = &mut pose.r;
-                    for row in 0..3 {
-                        let (x, y) = (r[3 * row + i], r[3 * row + j]);
-                        r[3 * row + i] = x * c + y * s;
-                        r[3 * row + j] = y * c - x * s;
+                    // Constant indices per axis keep the pose in registers (runtime indices
+                    // sent it through the stack, and the scalar stores stalled the vector
+                    // loads that copied it).
+                    match axis {
+                        0 => mix_columns::<1, 2>(&mut pose.r, c, s),
+                        1 => mix_columns::<2, 0>(&mut pose.r, c, s),
+                        _ => mix_columns::<0, 1>(&mut pose.r, c, s),
                     }
                 }
                 Motion::Revolute(a) => {
