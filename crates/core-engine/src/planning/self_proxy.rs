@@ -572,6 +572,35 @@ mod tests {
         Pose::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rot)
     }
 
+    /// The distance between two segments in f64, by ternary search over the first one's
+    /// parameter (the distance from a point moving along a segment to a segment is convex)
+    /// with the exact point-to-segment distance inside: an oracle independent of
+    /// [`segment_distance`].
+    fn segment_distance_f64(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f64 {
+        let v = |p: [f32; 3]| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        let (p0, p1, q0, q1) = (v(p0), v(p1), v(q0), v(q1));
+        let to_q = |x: Vector3<f64>| {
+            let d = q1 - q0;
+            let t = if d.norm_squared() > 0.0 {
+                ((x - q0).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (x - (q0 + d * t)).norm()
+        };
+        let f = |s: f64| to_q(p0 + (p1 - p0) * s);
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..200 {
+            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if f(m1) < f(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
+        f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
+    }
+
     fn parry_distance(a: &CollisionShape, pa: &Pose, b: &CollisionShape, pb: &Pose) -> f32 {
         parry3d::query::distance(
             &a.parry_pose(pa),
@@ -606,7 +635,15 @@ mod tests {
             let (pa, pb) = (pose(la, lra, laa), pose(lb, lrb, lab));
             let (xa, xb) = (ShapeProxy::new(&a, None), ShapeProxy::new(&b, None));
             let (wa, wb) = (xa.place(&Affine32::from_pose(&pa)), xb.place(&Affine32::from_pose(&pb)));
-            let d = parry_distance(&a, &pa, &b, &pb);
+            // Two capsules have an exact distance (their axes' distance less the radii);
+            // parry's GJK on such round shapes was seen 3.5 mm long (fat capsules: 8.1 mm
+            // apart, parry 11.5 mm), so it is no oracle there.
+            let d = match (wa.inner, wb.inner) {
+                (Inner::Capsule(a0, a1, r0), Inner::Capsule(b0, b1, r1)) if ka % 4 == 3 && kb % 4 == 3 => {
+                    (segment_distance_f64(a0, a1, b0, b1) - r0 as f64 - r1 as f64) as f32
+                }
+                _ => parry_distance(&a, &pa, &b, &pb),
+            };
             if apart(&wa, &wb, gap) {
                 prop_assert!(d > gap, "apart but parry distance {d} <= gap {gap}");
             }
