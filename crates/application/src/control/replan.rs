@@ -301,21 +301,6 @@ impl PlanningReplanner {
                 "replanner query failed: {e}"
             ),
         }
-        match &result {
-            Ok(path) => tracing::debug!(
-                call = self.calls,
-                ms = spent.as_secs_f64() * 1e3,
-                duration = path.trajectory.duration(),
-                "replanner query found a path"
-            ),
-            Err(e) => tracing::debug!(
-                call = self.calls,
-                ms = spent.as_secs_f64() * 1e3,
-                from = ?from,
-                to = ?to,
-                "replanner query failed: {e}"
-            ),
-        }
         let path = match result {
             Ok(path) => path,
             Err(reflex_core::CoreError::ConfigurationInCollision { which: "start", .. }) => {

@@ -888,23 +888,22 @@ impl Checker {
     /// The exact check: parry shapes against the points (distance within each point's
     /// inflation, less the start tolerance), the scene and the robot itself, no padding.
     pub fn valid_exact(&mut self, q: &[f64]) -> bool {
-        self.checks += 1;
-        if !self.update(q) {
-            return false;
-        }
-        self.first_exact_point_contact(false).is_none()
-            && self.scene_exact().is_none()
-            && self.self_exact().is_none()
+        self.exact_free(q, false)
     }
 
     /// Whether the exact shapes at `q` are free: no point inside or on a shape (inflation
     /// ignored), no scene contact, no self-collision. The start tolerance requires this.
     pub fn valid_exact_raw_points(&mut self, q: &[f64]) -> bool {
+        self.exact_free(q, true)
+    }
+
+    /// The exact check, with the points' inflation (`raw_points` false) or without it.
+    fn exact_free(&mut self, q: &[f64], raw_points: bool) -> bool {
         self.checks += 1;
         if !self.update(q) {
             return false;
         }
-        self.first_exact_point_contact(true).is_none()
+        self.first_exact_point_contact(raw_points).is_none()
             && self.scene_exact().is_none()
             && self.self_exact().is_none()
     }

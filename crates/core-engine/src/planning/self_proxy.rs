@@ -244,13 +244,9 @@ pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
     }
 }
 
-/// Whether `segment_box_upper(p0, p1, b) - r < limit`, with early exits: `true` at the first
-/// sampled distance `d` with `d - r < limit` (the smallest sample then passes too, the
-/// subtraction being monotone), `false` once a Lipschitz lower bound of the distance in
-/// the bracket (every bracket point lies within 2/3 of its width of both samples; the
-/// segment's length bounds the slope), less a rounding margin, shows that no sample can get
-/// there. `false` is the "not known" answer, so the second exit is safe in any case.
-pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, limit: f32) -> bool {
+/// The distance from the point at parameter `t` of segment `p0 p1` to box `b` (worked in
+/// the box's frame), and the segment's length.
+fn box_distance_along(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> (impl Fn(f32) -> f32, f32) {
     let local = |p: [f32; 3]| {
         let d = sub(p, b.c);
         [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
@@ -258,7 +254,7 @@ pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, lim
     let (a, e) = (local(p0), local(p1));
     let d = sub(e, a);
     let h = b.half;
-    let f = |t: f32| {
+    let f = move |t: f32| {
         let mut s = 0.0f32;
         for k in 0..3 {
             let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
@@ -266,11 +262,21 @@ pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, lim
         }
         s.sqrt()
     };
+    (f, dot(d, d).sqrt())
+}
+
+/// Whether `segment_box_upper(p0, p1, b) - r < limit`, with early exits: `true` at the first
+/// sampled distance `d` with `d - r < limit` (the smallest sample then passes too, the
+/// subtraction being monotone), `false` once a Lipschitz lower bound of the distance in
+/// the bracket (every bracket point lies within 2/3 of its width of both samples; the
+/// segment's length bounds the slope), less a rounding margin, shows that no sample can get
+/// there. `false` is the "not known" answer, so the second exit is safe in any case.
+pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, limit: f32) -> bool {
+    let (f, len) = box_distance_along(p0, p1, b);
     let below = |x: f32| x - r < limit;
     if below(f(0.0)) || below(f(1.0)) {
         return true;
     }
-    let len = dot(d, d).sqrt();
     const ROUNDING: f32 = 1e-4;
     let (mut lo, mut hi) = (0.0f32, 1.0f32);
     for _ in 0..TERNARY_STEPS {
@@ -296,21 +302,7 @@ pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, lim
 /// An upper bound of the distance from segment `p0 p1` to box `b`: the smallest distance
 /// sampled by a ternary search for the minimum.
 pub fn segment_box_upper(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
-    let local = |p: [f32; 3]| {
-        let d = sub(p, b.c);
-        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
-    };
-    let (a, e) = (local(p0), local(p1));
-    let d = sub(e, a);
-    let h = b.half;
-    let f = |t: f32| {
-        let mut s = 0.0f32;
-        for k in 0..3 {
-            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
-            s += x * x;
-        }
-        s.sqrt()
-    };
+    let (f, _) = box_distance_along(p0, p1, b);
     let (mut lo, mut hi) = (0.0f32, 1.0f32);
     let mut best = f(0.0).min(f(1.0));
     for _ in 0..TERNARY_STEPS {
