@@ -192,6 +192,15 @@ impl Planner {
         Ok(self.checker.valid(q))
     }
 
+    /// The planning edge test with every point's inflation reduced by `relief` (an escape
+    /// from a start inside the clearance); the full inflation is back afterwards.
+    fn edge_valid_relieved(&mut self, a: &[f64], b: &[f64], relief: f32) -> bool {
+        self.checker.set_point_relief(relief);
+        let ok = self.checker.edge_valid(a, b, false);
+        self.checker.set_point_relief(0.0);
+        ok
+    }
+
     fn check_input(&self, which: &str, q: &[f64]) -> Result<()> {
         let model = self.checker.model();
         if q.len() != model.dof() {
@@ -487,10 +496,7 @@ impl Planner {
                     .zip(&target)
                     .map(|(a, b)| a + (b - a) * t)
                     .collect();
-                self.checker.set_point_relief(relief);
-                let ok = self.checker.edge_valid(&prev, &q, false);
-                self.checker.set_point_relief(0.0);
-                if !ok {
+                if !self.edge_valid_relieved(&prev, &q, relief) {
                     break;
                 }
                 if self.checker.valid(&q) {
@@ -561,10 +567,7 @@ impl Planner {
                 for ((x, a), b) in q.iter_mut().zip(&cur).zip(&target) {
                     *x = a + (b - a) * f;
                 }
-                self.checker.set_point_relief(current);
-                let ok = self.checker.edge_valid(&cur, &q, false);
-                self.checker.set_point_relief(0.0);
-                if !ok {
+                if !self.edge_valid_relieved(&cur, &q, current) {
                     continue;
                 }
                 if self.checker.valid(&q) {

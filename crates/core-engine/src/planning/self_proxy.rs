@@ -322,13 +322,11 @@ pub fn segment_box_upper(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
     best
 }
 
-/// `box_separation(a, b) > need`, stopping at the first axis that shows it (face axes
-/// first) and without the square roots: an edge axis' gap `(d - ra - rb) / sqrt(len2)`
-/// exceeds `need >= 0` exactly when `d - ra - rb > 0` and `(d - ra - rb)^2 > need^2 len2`.
-pub fn boxes_apart(a: &WorldProxy, b: &WorldProxy, need: f32) -> bool {
-    if need < 0.0 {
-        return box_separation(a, b) > need;
-    }
+/// The separating-axis frame of two boxes: `b`'s centre in `a`'s axes, the rotation from
+/// `b`'s axes to `a`'s, and its absolute values.
+type SatFrame = ([f32; 3], [[f32; 3]; 3], [[f32; 3]; 3]);
+
+fn sat_frame(a: &WorldProxy, b: &WorldProxy) -> SatFrame {
     let t = sub(b.c, a.c);
     let ta = [dot(t, a.axes[0]), dot(t, a.axes[1]), dot(t, a.axes[2])];
     let mut rm = [[0.0f32; 3]; 3];
@@ -339,6 +337,17 @@ pub fn boxes_apart(a: &WorldProxy, b: &WorldProxy, need: f32) -> bool {
             ar[i][j] = rm[i][j].abs();
         }
     }
+    (ta, rm, ar)
+}
+
+/// `box_separation(a, b) > need`, stopping at the first axis that shows it (face axes
+/// first) and without the square roots: an edge axis' gap `(d - ra - rb) / sqrt(len2)`
+/// exceeds `need >= 0` exactly when `d - ra - rb > 0` and `(d - ra - rb)^2 > need^2 len2`.
+pub fn boxes_apart(a: &WorldProxy, b: &WorldProxy, need: f32) -> bool {
+    if need < 0.0 {
+        return box_separation(a, b) > need;
+    }
+    let (ta, rm, ar) = sat_frame(a, b);
     let (ea, eb) = (a.half, b.half);
     for i in 0..3 {
         let rb = eb[0] * ar[i][0] + eb[1] * ar[i][1] + eb[2] * ar[i][2];
@@ -377,16 +386,7 @@ pub fn boxes_apart(a: &WorldProxy, b: &WorldProxy, need: f32) -> bool {
 /// A lower bound of the distance between two boxes: the largest gap along the 15 axes of the
 /// separating axis theorem (negative when they overlap).
 pub fn box_separation(a: &WorldProxy, b: &WorldProxy) -> f32 {
-    let t = sub(b.c, a.c);
-    let ta = [dot(t, a.axes[0]), dot(t, a.axes[1]), dot(t, a.axes[2])];
-    let mut rm = [[0.0f32; 3]; 3];
-    let mut ar = [[0.0f32; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            rm[i][j] = dot(a.axes[i], b.axes[j]);
-            ar[i][j] = rm[i][j].abs();
-        }
-    }
+    let (ta, rm, ar) = sat_frame(a, b);
     let (ea, eb) = (a.half, b.half);
     let mut best = f32::NEG_INFINITY;
     for i in 0..3 {
