@@ -1,10 +1,12 @@
 //! Forward kinematics in `f32`, specialised for the planning check (the CAPT/VAMP recipe):
-//! joint origins precomputed as `f32` 3x4 transforms, one `sin_cos` per revolute joint, link
-//! poses composed as plain 3x3 + 3 arrays, and sphere centres written straight into
-//! structure-of-arrays buffers (`x`, `y`, `z`), no nalgebra isometries on the way.
+//! joint origins precomputed as `f32` 3x4 transforms, the sines and cosines of eight joints
+//! at once ([`sin_cos_lanes`]), link poses composed as plain 3x3 + 3 arrays, and sphere
+//! centres written straight into structure-of-arrays buffers (`x`, `y`, `z`), no nalgebra
+//! isometries on the way.
 //!
-//! Accuracy: the joint angle and its sine and cosine are computed in `f64` and rounded once;
-//! the chain of `f32` products then stays within a few `1e-6` m over a metre-scale arm
+//! Accuracy: the joint angle is reduced in `f64`, its sine and cosine come out within
+//! `2.5e-7` of libm's; the chain of `f32` products then stays within a few `1e-6` m over a
+//! metre-scale arm
 //! (tested below against [`RobotModel::forward_kinematics`] at `1e-5` m for every sphere
 //! centre). The checker adds [`FK_SLACK`] to every planning radius so that rounding never
 //! makes the sphere check unconservative.
@@ -136,37 +138,48 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     (s0 * sign(q & 2 != 0), c0 * sign(q.wrapping_add(1) & 2 != 0))
 }
 
-/// `(sin x, cos x)` for the `f32` chain: the reduction of [`sin_cos`], shorter polynomials
-/// (truncation below `1e-11` on `[-pi/4, pi/4]`, far below the `f32` rounding that follows)
-/// and the quadrant read from the bits of the shifted quotient (no branches, no
-/// float-to-int conversion). Falls back to libm for `|x| > 1e6` and non-finite `x`.
-#[inline(always)]
-pub fn sin_cos_fk(x: f64) -> (f64, f64) {
+/// Lanes of [`sin_cos_lanes`]: the joints of up to this many links are taken at once.
+const LANES: usize = 8;
+
+/// `(sin x, cos x)` of eight angles in `f32`, within 2.5e-7 of libm (tested): the reduction
+/// of [`sin_cos`] by multiples of pi/2 in `f64` (exact enough for any joint angle), then
+/// the short `f32` polynomials of Cephes' `sinf`/`cosf` on `[-pi/4, pi/4]` and the quadrant
+/// from the bits of the shifted quotient. Written lane-wise without branches, so the
+/// compiler runs the lanes as vectors; the separate Horner chains of a joint loop were a
+/// fifth of a planning check. Lanes with `|x| > 1e6` or non-finite `x` take libm.
+#[inline]
+pub fn sin_cos_lanes(x: &[f64; LANES]) -> ([f32; LANES], [f32; LANES]) {
     const PIO2_HI: f64 = 1.570_796_326_734_125_6;
     const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
     const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let y = x * std::f64::consts::FRAC_2_PI + SHIFT;
-    // The low mantissa bits of `y` are `k` (two's complement, 2^51 being a multiple of 4).
-    let q = y.to_bits();
-    let k = y - SHIFT;
-    let r = (x - k * PIO2_HI) - k * PIO2_LO;
-    let r2 = r * r;
-    let s = r
-        * (1.0
-            + r2 * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0
-                    + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0 + r2 * (-1.0 / 39_916_800.0))))));
-    let c = 1.0
-        + r2 * (-0.5
-            + r2 * (1.0 / 24.0
-                + r2 * (-1.0 / 720.0
-                    + r2 * (1.0 / 40_320.0
-                        + r2 * (-1.0 / 3_628_800.0 + r2 * (1.0 / 479_001_600.0))))));
-    let swap = q & 1 != 0;
-    let (s0, c0) = if swap { (c, s) } else { (s, c) };
-    let sign = |negative: bool| f64::from_bits(((negative as u64) << 63) | 1f64.to_bits());
-    let out = (s0 * sign(q & 2 != 0), c0 * sign(q.wrapping_add(1) & 2 != 0));
-    if x.abs() <= 1e6 { out } else { x.sin_cos() }
+    let mut r = [0.0f32; LANES];
+    let mut q = [0u32; LANES];
+    for i in 0..LANES {
+        let y = x[i] * std::f64::consts::FRAC_2_PI + SHIFT;
+        q[i] = y.to_bits() as u32;
+        let k = y - SHIFT;
+        r[i] = ((x[i] - k * PIO2_HI) - k * PIO2_LO) as f32;
+    }
+    let (mut sin, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for i in 0..LANES {
+        let (r, z) = (r[i], r[i] * r[i]);
+        let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+        let c =
+            ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+        // Quadrant 0 (s, c), 1 (c, -s), 2 (-s, -c), 3 (-c, s).
+        let swap = q[i] & 1 != 0;
+        let (s0, c0) = if swap { (c, s) } else { (s, c) };
+        let flip = |v: f32, negative: bool| f32::from_bits(v.to_bits() ^ ((negative as u32) << 31));
+        sin[i] = flip(s0, q[i] & 2 != 0);
+        cos[i] = flip(c0, q[i].wrapping_add(1) & 2 != 0);
+    }
+    for i in 0..LANES {
+        if x[i].is_nan() || x[i].abs() > 1e6 {
+            let (s, c) = x[i].sin_cos();
+            (sin[i], cos[i]) = (s as f32, c as f32);
+        }
+    }
+    (sin, cos)
 }
 
 /// `col_I' = c col_I + s col_J`, `col_J' = c col_J - s col_I` of a row-major rotation.
@@ -312,67 +325,81 @@ impl FastFk {
                 offset,
             } => multiplier * q[slot] + offset,
         };
-        for (i, link) in self.links.iter().enumerate() {
-            let value = value_of(link);
-            let trig = || sin_cos_fk(value);
-            let parent = poses[link.parent];
-            let mut pose = if link.translation_only {
-                Affine32 {
-                    r: parent.r,
-                    t: parent.apply(link.origin.t),
-                }
-            } else {
-                parent.compose(&link.origin)
-            };
-            match link.motion {
-                Motion::Fixed => {}
-                Motion::RevoluteUnit { axis, negative } => {
-                    let (s, c) = trig();
-                    let (s, c) = (if negative { -s } else { s } as f32, c as f32);
-                    // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
-                    // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
-                    // Constant indices per axis keep the pose in registers (runtime indices
-                    // sent it through the stack, and the scalar stores stalled the vector
-                    // loads that copied it).
-                    match axis {
-                        0 => mix_columns::<1, 2>(&mut pose.r, c, s),
-                        1 => mix_columns::<2, 0>(&mut pose.r, c, s),
-                        _ => mix_columns::<0, 1>(&mut pose.r, c, s),
-                    }
-                }
-                Motion::Revolute(a) => {
-                    // Rodrigues in f64 (nine products), rounded once.
-                    let (s, c) = trig();
-                    let v = 1.0 - c;
-                    let m = [
-                        c + v * a[0] * a[0],
-                        v * a[0] * a[1] - s * a[2],
-                        v * a[0] * a[2] + s * a[1],
-                        v * a[1] * a[0] + s * a[2],
-                        c + v * a[1] * a[1],
-                        v * a[1] * a[2] - s * a[0],
-                        v * a[2] * a[0] - s * a[1],
-                        v * a[2] * a[1] + s * a[0],
-                        c + v * a[2] * a[2],
-                    ];
-                    let rot = Affine32 {
-                        r: m.map(|x| x as f32),
-                        t: [0.0; 3],
-                    };
-                    let t = pose.t;
-                    pose = pose.compose(&rot);
-                    pose.t = t;
-                }
-                Motion::Prismatic(a) => {
-                    let d = value as f32;
-                    let r = &pose.r;
-                    for k in 0..3 {
-                        pose.t[k] +=
-                            d * (r[3 * k] * a[0] + r[3 * k + 1] * a[1] + r[3 * k + 2] * a[2]);
-                    }
-                }
+        // The last pose stays in registers: in a chain the next link's parent is the link
+        // just computed, and reading it back from `poses` waited on its scalar stores.
+        let mut last = self.base;
+        for (chunk_index, chunk) in self.links.chunks(LANES).enumerate() {
+            let mut values = [0.0f64; LANES];
+            for (v, link) in values.iter_mut().zip(chunk) {
+                *v = value_of(link);
             }
-            poses[i + 1] = pose;
+            let (sin, cos) = sin_cos_lanes(&values);
+            for (k, link) in chunk.iter().enumerate() {
+                let i = chunk_index * LANES + k;
+                let parent = if link.parent == i {
+                    last
+                } else {
+                    poses[link.parent]
+                };
+                let mut pose = if link.translation_only {
+                    Affine32 {
+                        r: parent.r,
+                        t: parent.apply(link.origin.t),
+                    }
+                } else {
+                    parent.compose(&link.origin)
+                };
+                let (s, c) = (sin[k], cos[k]);
+                match link.motion {
+                    Motion::Fixed => {}
+                    Motion::RevoluteUnit { axis, negative } => {
+                        let s = if negative { -s } else { s };
+                        // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
+                        // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
+                        // Constant indices per axis keep the pose in registers (runtime
+                        // indices sent it through the stack, and the scalar stores stalled
+                        // the vector loads that copied it).
+                        match axis {
+                            0 => mix_columns::<1, 2>(&mut pose.r, c, s),
+                            1 => mix_columns::<2, 0>(&mut pose.r, c, s),
+                            _ => mix_columns::<0, 1>(&mut pose.r, c, s),
+                        }
+                    }
+                    Motion::Revolute(a) => {
+                        // Rodrigues in f64 (nine products), rounded once.
+                        let (s, c) = (s as f64, c as f64);
+                        let v = 1.0 - c;
+                        let m = [
+                            c + v * a[0] * a[0],
+                            v * a[0] * a[1] - s * a[2],
+                            v * a[0] * a[2] + s * a[1],
+                            v * a[1] * a[0] + s * a[2],
+                            c + v * a[1] * a[1],
+                            v * a[1] * a[2] - s * a[0],
+                            v * a[2] * a[0] - s * a[1],
+                            v * a[2] * a[1] + s * a[0],
+                            c + v * a[2] * a[2],
+                        ];
+                        let rot = Affine32 {
+                            r: m.map(|x| x as f32),
+                            t: [0.0; 3],
+                        };
+                        let t = pose.t;
+                        pose = pose.compose(&rot);
+                        pose.t = t;
+                    }
+                    Motion::Prismatic(a) => {
+                        let d = values[k] as f32;
+                        let r = &pose.r;
+                        for k in 0..3 {
+                            pose.t[k] +=
+                                d * (r[3 * k] * a[0] + r[3 * k + 1] * a[1] + r[3 * k + 2] * a[2]);
+                        }
+                    }
+                }
+                poses[i + 1] = pose;
+                last = pose;
+            }
         }
         true
     }
@@ -409,30 +436,33 @@ mod tests {
     }
 
     #[test]
-    fn sin_cos_fk_matches_libm() {
-        let mut rng = Rng::new(10);
-        for i in 0..200_000 {
-            let x = match i % 3 {
+    fn sin_cos_lanes_match_libm() {
+        let mut rng = Rng::new(12);
+        let mut worst = 0.0f64;
+        for i in 0..40_000 {
+            let x: [f64; LANES] = std::array::from_fn(|k| match (i + k) % 4 {
                 0 => rng.uniform(-7.0, 7.0),
                 1 => rng.uniform(-1e3, 1e3),
-                _ => (i as f64 - 1e5) * std::f64::consts::FRAC_PI_4,
-            };
-            let (s, c) = sin_cos_fk(x);
-            let (s0, c0) = x.sin_cos();
-            let tol = 1e-11 + 4e-16 * x.abs();
-            assert!(
-                (s - s0).abs() <= tol && (c - c0).abs() <= tol,
-                "x {x}: {s} {c} vs {s0} {c0}"
-            );
-            // Rounded to f32 (as the chain uses them) at most one f32 step apart from libm's.
-            let step = |v: f64| (v as f32).abs().max(1e-11) * f32::EPSILON + 1e-11;
-            assert!((s as f32 - s0 as f32).abs() <= step(s0), "x {x}");
-            assert!((c as f32 - c0 as f32).abs() <= step(c0), "x {x}");
+                2 => ((i * LANES + k) as f64 - 1.6e5) * std::f64::consts::FRAC_PI_4,
+                _ => rng.uniform(-1e6, 1e6),
+            });
+            let (s, c) = sin_cos_lanes(&x);
+            for k in 0..LANES {
+                let (s0, c0) = x[k].sin_cos();
+                worst = worst
+                    .max((s[k] as f64 - s0).abs())
+                    .max((c[k] as f64 - c0).abs());
+            }
         }
-        assert!(sin_cos_fk(f64::NAN).0.is_nan());
-        assert!(sin_cos_fk(f64::INFINITY).1.is_nan());
-        assert_eq!(sin_cos_fk(1e300), 1e300f64.sin_cos());
-        assert_eq!(sin_cos_fk(-2e6), (-2e6f64).sin_cos());
+        assert!(worst < 2.5e-7, "worst {worst}");
+        // Lanes past the reduction's range or not finite take libm, each on its own.
+        let x = [f64::NAN, f64::INFINITY, 1e300, -2e6, 0.5, 0.0, 1e6, -1e6];
+        let (s, c) = sin_cos_lanes(&x);
+        assert!(s[0].is_nan() && c[0].is_nan() && s[1].is_nan() && c[1].is_nan());
+        for k in 2..LANES {
+            let (s0, c0) = x[k].sin_cos();
+            assert!((s[k] as f64 - s0).abs() < 2.5e-7 && (c[k] as f64 - c0).abs() < 2.5e-7);
+        }
     }
 
     #[test]
