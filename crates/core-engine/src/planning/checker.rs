@@ -442,6 +442,7 @@ impl Checker {
                         capsule: None,
                         radius: (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
                         inner: Inner::Box,
+                        cylinder: false,
                     }
                 });
                 PlacedScene {

@@ -37,6 +37,57 @@ pub struct ShapeProxy {
     /// Inside the shape, for the opposite proof (certainly in contact): the box itself is
     /// the shape (boxes), or a capsule within it (spheres, capsules, cylinders).
     pub inner: Inner,
+    /// The shape is a cylinder whose axis and radius are `capsule`'s (flat caps at the
+    /// segment's ends): the segment-to-cylinder distance is then exact.
+    pub cylinder: bool,
+    /// Radius of the box's circumscribed sphere.
+    radius: f32,
+    /// Where the box axes are the link's axes permuted and signed (primitives whose origin
+    /// turns by multiples of 90 degrees, which is nearly every URDF primitive): box axis `i`
+    /// is `sign * column j` of the link rotation, so placing the box needs no product.
+    axis_map: Option<[(usize, f32); 3]>,
+    /// Where the capsule's (and the inner capsule's) segment runs along box axis `k`
+    /// through the box centre: `(k, half length)`, so its ends are placed from the axes.
+    capsule_axis: Option<(usize, f32)>,
+    inner_axis: Option<(usize, f32)>,
+}
+
+/// Box axis `i` of `r` (row-major, columns are the axes) as `sign * e_j`, where every axis
+/// is one (entries within `1e-6` of 0 or of 1 in size; the box's growth covers the turn).
+fn signed_permutation(r: &[f32; 9]) -> Option<[(usize, f32); 3]> {
+    let mut map = [(0usize, 1.0f32); 3];
+    let mut used = [false; 3];
+    for (i, slot) in map.iter_mut().enumerate() {
+        let column = [r[i], r[3 + i], r[6 + i]];
+        let j = (0..3).find(|&j| (column[j].abs() - 1.0).abs() < 1e-6)?;
+        if used[j] || (0..3).any(|m| m != j && column[m].abs() > 1e-6) {
+            return None;
+        }
+        used[j] = true;
+        *slot = (j, column[j].signum());
+    }
+    Some(map)
+}
+
+/// The segment `a b` as `(k, h)`: the ends at `-h` and `+h` along box axis `k` of `frame`
+/// (within `1e-6` m; `h` the larger end, grown (`grow`) or shrunk by a hair).
+fn segment_on_axis(frame: &Affine32, a: [f32; 3], b: [f32; 3], grow: bool) -> Option<(usize, f32)> {
+    let local = |p: [f32; 3]| frame.inverse().apply(p);
+    let (la, lb) = (local(a), local(b));
+    let k = (0..3).max_by(|&i, &j| la[i].abs().total_cmp(&la[j].abs()))?;
+    let off = (0..3).any(|m| m != k && (la[m].abs() > 1e-6 || lb[m].abs() > 1e-6));
+    if off || (la[k] + lb[k]).abs() > 1e-6 {
+        return None;
+    }
+    let h = la[k].abs().max(lb[k].abs());
+    Some((
+        k,
+        if grow {
+            h * (1.0 + 1e-6) + 1e-6
+        } else {
+            (h * (1.0 - 1e-6) - 1e-6).max(0.0)
+        },
+    ))
 }
 
 /// A part of a shape known to lie inside it.
@@ -65,6 +116,8 @@ pub struct WorldProxy {
     pub radius: f32,
     /// Inside the shape (see [`ShapeProxy::inner`]).
     pub inner: Inner,
+    /// See [`ShapeProxy::cylinder`].
+    pub cylinder: bool,
 }
 
 impl Default for WorldProxy {
@@ -76,6 +129,7 @@ impl Default for WorldProxy {
             capsule: None,
             radius: 0.0,
             inner: Inner::None,
+            cylinder: false,
         }
     }
 }
@@ -151,17 +205,67 @@ impl ShapeProxy {
             },
             _ => Inner::None,
         };
+        let half = [grow(half.x), grow(half.y), grow(half.z)];
         Self {
             frame,
-            half: [grow(half.x), grow(half.y), grow(half.z)],
+            half,
             capsule: capsule.map(|(a, b, r)| (a, b, r * (1.0 + 1e-6) + 1e-6)),
             inner,
+            cylinder: matches!(shape.kind, ShapeKind::Cylinder { .. }) && capsule.is_some(),
+            radius: (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
+            axis_map: signed_permutation(&frame.r),
+            capsule_axis: capsule.and_then(|(a, b, _)| segment_on_axis(&frame, a, b, true)),
+            inner_axis: match inner {
+                Inner::Capsule(a, b, _) => segment_on_axis(&frame, a, b, false),
+                _ => None,
+            },
         }
     }
 
-    /// The bounds placed by the link pose `link`.
+    /// The bounds placed by the link pose `link` (the shortcuts of `axis_map` and the
+    /// segments on an axis where they apply; [`ShapeProxy::place_general`] otherwise).
     #[inline]
     pub fn place(&self, link: &Affine32) -> WorldProxy {
+        let Some(map) = self.axis_map else {
+            return self.place_general(link);
+        };
+        let r = &link.r;
+        let column = |(j, s): (usize, f32)| [s * r[j], s * r[3 + j], s * r[6 + j]];
+        let axes = [column(map[0]), column(map[1]), column(map[2])];
+        let c = link.apply(self.frame.t);
+        let along = |(k, h): (usize, f32)| {
+            let a = axes[k];
+            (
+                [c[0] - h * a[0], c[1] - h * a[1], c[2] - h * a[2]],
+                [c[0] + h * a[0], c[1] + h * a[1], c[2] + h * a[2]],
+            )
+        };
+        let ends = |axis: Option<(usize, f32)>, a: [f32; 3], b: [f32; 3]| match axis {
+            Some(on) => along(on),
+            None => (link.apply(a), link.apply(b)),
+        };
+        WorldProxy {
+            c,
+            axes,
+            half: self.half,
+            capsule: self.capsule.map(|(a, b, rad)| {
+                let (p0, p1) = ends(self.capsule_axis, a, b);
+                (p0, p1, rad)
+            }),
+            radius: self.radius,
+            inner: match self.inner {
+                Inner::Capsule(a, b, rad) => {
+                    let (p0, p1) = ends(self.inner_axis, a, b);
+                    Inner::Capsule(p0, p1, rad)
+                }
+                other => other,
+            },
+            cylinder: self.cylinder,
+        }
+    }
+
+    /// The bounds placed by the link pose `link`, by the full products.
+    pub fn place_general(&self, link: &Affine32) -> WorldProxy {
         let f = link.compose(&self.frame);
         let r = &f.r;
         WorldProxy {
@@ -172,14 +276,12 @@ impl ShapeProxy {
             capsule: self
                 .capsule
                 .map(|(a, b, rad)| (link.apply(a), link.apply(b), rad)),
-            radius: (self.half[0] * self.half[0]
-                + self.half[1] * self.half[1]
-                + self.half[2] * self.half[2])
-                .sqrt(),
+            radius: self.radius,
             inner: match self.inner {
                 Inner::Capsule(a, b, r) => Inner::Capsule(link.apply(a), link.apply(b), r),
                 other => other,
             },
+            cylinder: self.cylinder,
         }
     }
 }
@@ -222,6 +324,20 @@ pub fn apart(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
     {
         return true;
     }
+    // A cylinder against the other shape's capsule: exact for capsules and spheres (a
+    // wrist disc beside the forearm's capsule was most of the pairs left to parry).
+    if let (Some(ca), Some(cb)) = (a.capsule, b.capsule) {
+        if let Some(cyl) = Cylinder::of(b)
+            && segment_cylinder_apart(ca.0, ca.1, &cyl, need + ca.2)
+        {
+            return true;
+        }
+        if let Some(cyl) = Cylinder::of(a)
+            && segment_cylinder_apart(cb.0, cb.1, &cyl, need + cb.2)
+        {
+            return true;
+        }
+    }
     false
 }
 
@@ -232,7 +348,7 @@ pub fn apart(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
 pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
     // Distances of inner parts bound the shapes' distance from above.
     let limit = gap - PROXY_SLACK;
-    match (a.inner, b.inner) {
+    let known = match (a.inner, b.inner) {
         (Inner::Capsule(a0, a1, ra), Inner::Capsule(b0, b1, rb)) => {
             segment_distance(a0, a1, b0, b1) - ra - rb < limit
         }
@@ -241,7 +357,113 @@ pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
         (Inner::Capsule(p0, p1, r), Inner::Box) => segment_box_below(p0, p1, b, r, limit),
         (Inner::Box, Inner::Capsule(p0, p1, r)) => segment_box_below(p0, p1, a, r, limit),
         _ => false,
+    };
+    // Else one shape's inner capsule against the other where that is a cylinder (taken
+    // whole, grown by a hair that the slack covers).
+    let to_cylinder = |inner: Inner, other: &WorldProxy| match (inner, Cylinder::of(other)) {
+        (Inner::Capsule(p0, p1, r), Some(cyl)) => segment_cylinder_below(p0, p1, &cyl, r, limit),
+        _ => false,
+    };
+    known || to_cylinder(a.inner, b) || to_cylinder(b.inner, a)
+}
+
+/// Whether the two shapes are certainly closer than `gap` even after their points move by
+/// up to `motion` in all (the proofs of [`super::pair_table`]): the tests of
+/// [`surely_within`] on distances, which change by at most the motion, with `gap - motion`;
+/// two boxes by their overlap on every separating axis, which shrinks by at most the motion
+/// too.
+pub fn surely_within_moved(a: &WorldProxy, b: &WorldProxy, gap: f32, motion: f32) -> bool {
+    match (a.inner, b.inner) {
+        (Inner::Box, Inner::Box) => box_separation(a, b) < -PROXY_SLACK - motion,
+        _ => surely_within(a, b, gap - motion),
     }
+}
+
+/// A placed cylinder: axis middle `m`, unit axis `u`, half height `h`, radius `r`.
+#[derive(Debug, Clone, Copy)]
+pub struct Cylinder {
+    m: [f32; 3],
+    u: [f32; 3],
+    h: f32,
+    r: f32,
+}
+
+impl Cylinder {
+    /// The cylinder of a placed proxy (from its capsule's segment and radius), if it is one
+    /// with an axis of positive length.
+    #[inline]
+    pub fn of(p: &WorldProxy) -> Option<Self> {
+        if !p.cylinder {
+            return None;
+        }
+        let (p0, p1, r) = p.capsule?;
+        let d = sub(p1, p0);
+        let len = dot(d, d).sqrt();
+        if len.is_nan() || len <= 0.0 {
+            return None;
+        }
+        let inv = 1.0 / len;
+        Some(Self {
+            m: [
+                0.5 * (p0[0] + p1[0]),
+                0.5 * (p0[1] + p1[1]),
+                0.5 * (p0[2] + p1[2]),
+            ],
+            u: [d[0] * inv, d[1] * inv, d[2] * inv],
+            h: 0.5 * len,
+            r,
+        })
+    }
+
+    /// The distance from the point at parameter `t` of segment `p0 p1` to the cylinder,
+    /// and the segment's length. Worked in the cylinder's frame: the axial coordinate and
+    /// the radial vector are linear in `t`.
+    fn distance_along(&self, p0: [f32; 3], p1: [f32; 3]) -> (impl Fn(f32) -> f32, f32) {
+        let split = |p: [f32; 3]| {
+            let v = sub(p, self.m);
+            let y = dot(v, self.u);
+            (
+                y,
+                [
+                    v[0] - y * self.u[0],
+                    v[1] - y * self.u[1],
+                    v[2] - y * self.u[2],
+                ],
+            )
+        };
+        let ((ya, wa), (ye, we)) = (split(p0), split(p1));
+        let (dy, dw) = (ye - ya, sub(we, wa));
+        let (h, r) = (self.h, self.r);
+        let f = move |t: f32| {
+            let w = [wa[0] + dw[0] * t, wa[1] + dw[1] * t, wa[2] + dw[2] * t];
+            let radial = (dot(w, w).sqrt() - r).max(0.0);
+            let axial = ((ya + dy * t).abs() - h).max(0.0);
+            (radial * radial + axial * axial).sqrt()
+        };
+        let d = sub(p1, p0);
+        (f, dot(d, d).sqrt())
+    }
+}
+
+/// Whether segment `p0 p1` is farther than `need` from the cylinder (the search of
+/// [`segment_box_apart`] on the point-to-cylinder distance, which is convex along the
+/// segment too).
+pub fn segment_cylinder_apart(p0: [f32; 3], p1: [f32; 3], c: &Cylinder, need: f32) -> bool {
+    let (f, len) = c.distance_along(p0, p1);
+    convex_above(f, len, need)
+}
+
+/// Whether the smallest sampled distance from segment `p0 p1` to the cylinder, less `r`, is
+/// below `limit` (the search of [`segment_box_below`]).
+pub fn segment_cylinder_below(
+    p0: [f32; 3],
+    p1: [f32; 3],
+    c: &Cylinder,
+    r: f32,
+    limit: f32,
+) -> bool {
+    let (f, len) = c.distance_along(p0, p1);
+    convex_below(f, len, r, limit)
 }
 
 /// The distance from the point at parameter `t` of segment `p0 p1` to box `b` (worked in
@@ -273,6 +495,12 @@ fn box_distance_along(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> (impl Fn(f3
 /// there. `false` is the "not known" answer, so the second exit is safe in any case.
 pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, limit: f32) -> bool {
     let (f, len) = box_distance_along(p0, p1, b);
+    convex_below(f, len, r, limit)
+}
+
+/// The search of [`segment_box_below`] for any convex distance `f` along a segment of
+/// length `len` (its slope bound).
+fn convex_below(f: impl Fn(f32) -> f32, len: f32, r: f32, limit: f32) -> bool {
     let below = |x: f32| x - r < limit;
     if below(f(0.0)) || below(f(1.0)) {
         return true;
@@ -489,7 +717,14 @@ pub fn segment_box_apart(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, need: f32) 
         }
         s.sqrt()
     };
-    let len = dot(d, d).sqrt();
+    convex_above(f, dot(d, d).sqrt(), need)
+}
+
+/// Whether a convex `f` on `[0, 1]` with slope at most `len` stays above `need`: a ternary
+/// search brackets the minimum; the value at the bracket's middle less `len` times half the
+/// bracket is a lower bound there. Stops as soon as that bound exceeds `need` (true) or a
+/// sample is within `need` (false); false after the last step.
+fn convex_above(f: impl Fn(f32) -> f32, len: f32, need: f32) -> bool {
     let (mut lo, mut hi) = (0.0f32, 1.0f32);
     for _ in 0..TERNARY_STEPS {
         let m = 0.5 * (lo + hi);
@@ -593,6 +828,78 @@ mod tests {
         f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
     }
 
+    /// The distance from segment `p0 p1` to a cylinder (axis ends `c0 c1`, radius `r`) in
+    /// f64: ternary search along the segment (convex) over the exact point-to-cylinder
+    /// distance, written from the definition (radial and axial excess), independent of
+    /// [`Cylinder`].
+    fn segment_cylinder_distance_f64(
+        p0: [f32; 3],
+        p1: [f32; 3],
+        c0: [f32; 3],
+        c1: [f32; 3],
+        r: f32,
+    ) -> f64 {
+        let v = |p: [f32; 3]| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        let (p0, p1, c0, c1) = (v(p0), v(p1), v(c0), v(c1));
+        let axis = c1 - c0;
+        let (half, u) = (0.5 * axis.norm(), axis.normalize());
+        let mid = 0.5 * (c0 + c1);
+        let to_cylinder = |x: Vector3<f64>| {
+            let d = x - mid;
+            let y = d.dot(&u);
+            let radial = ((d - u * y).norm() - r as f64).max(0.0);
+            let axial = (y.abs() - half).max(0.0);
+            radial.hypot(axial)
+        };
+        let f = |s: f64| to_cylinder(p0 + (p1 - p0) * s);
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..200 {
+            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if f(m1) < f(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
+        f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// The segment-to-cylinder tests against the f64 oracle: "apart" only beyond the
+        /// distance, "below" only short of it, and both decided away from the threshold.
+        #[test]
+        fn segment_cylinder_tests_match_the_oracle(
+            p0 in prop::array::uniform3(-0.3f32..0.3), p1 in prop::array::uniform3(-0.3f32..0.3),
+            axis in prop::array::uniform3(-1.0f64..1.0), angle in -3.2f64..3.2,
+            centre in prop::array::uniform3(-0.1f64..0.1),
+            radius in 0.005f64..0.15, half in 0.002f64..0.15,
+            need in -0.02f32..0.1, r in 0.0f32..0.05,
+        ) {
+            let cyl = CollisionShape::cylinder(pose(centre, axis, angle), radius, 2.0 * half);
+            let w = ShapeProxy::new(&cyl, None).place(&Affine32::IDENTITY);
+            let c = Cylinder::of(&w).expect("a cylinder proxy");
+            let (c0, c1, cr) = w.capsule.expect("cylinders carry their axis");
+            let d = segment_cylinder_distance_f64(p0, p1, c0, c1, cr);
+            // The grown proxy against the true cylinder: within 1e-5 of the oracle's.
+            let truth = segment_cylinder_distance_f64(p0, p1, c0, c1, radius as f32);
+            prop_assert!((d - truth).abs() < 1e-5);
+            let apart = segment_cylinder_apart(p0, p1, &c, need);
+            if apart {
+                prop_assert!(d > need as f64, "apart at {need} but the distance is {d}");
+            } else if need >= 0.0 {
+                prop_assert!(d < need as f64 + 2e-4, "not apart at {need}, distance {d}");
+            }
+            let limit = need;
+            if segment_cylinder_below(p0, p1, &c, r, limit) {
+                prop_assert!(d - (r as f64) < limit as f64 + 1e-6, "below but {d} - {r} >= {limit}");
+            } else {
+                prop_assert!(d - (r as f64) > limit as f64 - 2e-4, "not below, {d} - {r} < {limit}");
+            }
+        }
+    }
+
     fn parry_distance(a: &CollisionShape, pa: &Pose, b: &CollisionShape, pb: &Pose) -> f32 {
         parry3d::query::distance(
             &a.parry_pose(pa),
@@ -633,6 +940,17 @@ mod tests {
             let d = match (wa.inner, wb.inner) {
                 (Inner::Capsule(a0, a1, r0), Inner::Capsule(b0, b1, r1)) if ka % 4 == 3 && kb % 4 == 3 => {
                     (segment_distance_f64(a0, a1, b0, b1) - r0 as f64 - r1 as f64) as f32
+                }
+                // A round shape (sphere, capsule) against a cylinder: GJK's answer on these
+                // can be long as well, so the oracle is the f64 segment-to-cylinder distance
+                // less the round shape's radius (its true size, not the proxy's).
+                (Inner::Capsule(a0, a1, _), _) if matches!(ka % 4, 1 | 3) && kb % 4 == 2 => {
+                    let (c0, c1, _) = wb.capsule.expect("cylinders carry their axis");
+                    (segment_cylinder_distance_f64(a0, a1, c0, c1, db[0] as f32) - da[0]) as f32
+                }
+                (_, Inner::Capsule(b0, b1, _)) if matches!(kb % 4, 1 | 3) && ka % 4 == 2 => {
+                    let (c0, c1, _) = wa.capsule.expect("cylinders carry their axis");
+                    (segment_cylinder_distance_f64(b0, b1, c0, c1, da[0] as f32) - db[0]) as f32
                 }
                 _ => parry_distance(&a, &pa, &b, &pb),
             };
@@ -678,6 +996,57 @@ mod tests {
             } else if full - r < limit {
                 prop_assert!(full - r > limit - 2e-4, "full {full} r {r} limit {limit}");
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// Shapes turned by multiples of 90 degrees (as URDF primitives are) take the
+        /// placement shortcuts, and the shortcuts place every part where the full products
+        /// do (within 2e-6 m; the slack is 2e-4).
+        #[test]
+        fn placement_shortcuts_match_the_full_products(
+            kind in 0u8..4,
+            dims in prop::array::uniform3(0.01f64..0.25),
+            xyz in prop::array::uniform3(-0.2f64..0.2),
+            quarter in prop::array::uniform3(0i32..4),
+            link in prop::array::uniform3(-1.0f64..1.0),
+            link_axis in prop::array::uniform3(-1.0f64..1.0), link_angle in -3.2f64..3.2,
+        ) {
+            let q = |k: i32| k as f64 * std::f64::consts::FRAC_PI_2;
+            let turn = crate::math::pose_from_xyz_rpy(xyz, [q(quarter[0]), q(quarter[1]), q(quarter[2])]);
+            let x = ShapeProxy::new(&shape(kind, dims, turn), None);
+            prop_assert!(x.axis_map.is_some(), "a quarter-turned primitive has permuted axes");
+            prop_assert!(x.capsule.is_none() || x.capsule_axis.is_some());
+            prop_assert!(!matches!(x.inner, Inner::Capsule(..)) || x.inner_axis.is_some());
+            let l = Affine32::from_pose(&pose(link, link_axis, link_angle));
+            let (fast, full) = (x.place(&l), x.place_general(&l));
+            let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 2e-6);
+            prop_assert!(close(fast.c, full.c));
+            for i in 0..3 {
+                prop_assert!(close(fast.axes[i], full.axes[i]), "axis {i}: {:?} vs {:?}", fast.axes[i], full.axes[i]);
+            }
+            // The segments may come out reversed; their ends must match as sets.
+            let same_segment = |a: ([f32; 3], [f32; 3]), b: ([f32; 3], [f32; 3])| {
+                (close(a.0, b.0) && close(a.1, b.1)) || (close(a.0, b.1) && close(a.1, b.0))
+            };
+            match (fast.capsule, full.capsule) {
+                (Some(a), Some(b)) => {
+                    prop_assert!(same_segment((a.0, a.1), (b.0, b.1)));
+                    prop_assert_eq!(a.2, b.2);
+                }
+                (None, None) => {}
+                _ => prop_assert!(false, "capsule on one path only"),
+            }
+            match (fast.inner, full.inner) {
+                (Inner::Capsule(a0, a1, ra), Inner::Capsule(b0, b1, rb)) => {
+                    prop_assert!(same_segment((a0, a1), (b0, b1)));
+                    prop_assert_eq!(ra, rb);
+                }
+                (a, b) => prop_assert_eq!(a, b),
+            }
+            prop_assert_eq!(fast.radius, full.radius);
         }
     }
 

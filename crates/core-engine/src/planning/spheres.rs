@@ -251,7 +251,9 @@ fn principal_axes(shape: &CollisionShape) -> Option<Rotation3<f64>> {
 
 /// A box that contains `shape` (link frame): axes, centre, half extents. Candidate
 /// orientations: the shape's own frame (exact for boxes and cylinders), the link's OBB, the
-/// mesh's principal axes; the smallest box wins.
+/// mesh's principal axes; the smallest box wins, and the shape's own frame wins ties
+/// within `1e-9` relative (a cylinder's box is the same turned about its axis, and its own
+/// frame keeps its axis on a box axis, which the self-collision bounds place cheaply).
 pub(crate) fn bounding_box(
     shape: &CollisionShape,
     link_axes: Option<UnitQuaternion<f64>>,
@@ -263,13 +265,20 @@ pub(crate) fn bounding_box(
     if let Some(r) = principal_axes(shape) {
         candidates.push(r);
     }
+    let volume = |h: &Vector3<f64>| h.x * h.y * h.z;
     candidates
         .into_iter()
         .map(|axes| {
             let (c, h) = fit_box(shape, &axes);
             (axes, c, h)
         })
-        .min_by(|a, b| (a.2.x * a.2.y * a.2.z).total_cmp(&(b.2.x * b.2.y * b.2.z)))
+        .reduce(|best, next| {
+            if volume(&next.2) < volume(&best.2) * (1.0 - 1e-9) {
+                next
+            } else {
+                best
+            }
+        })
         .expect("at least one candidate")
 }
 
