@@ -5,11 +5,17 @@
 //! Two levels:
 //! - [`Checker::valid`], the planning check: spheres grown by half the edge resolution
 //!   against the points grid; for the scene and self-collision pairs whose spheres come
-//!   close, the cheap `f32` shape bounds of [`super::self_proxy`] (boxes, capsules: "surely
-//!   apart" or "surely in contact"), parry only where they cannot tell (with the same
-//!   padding). Self pairs proven apart in every configuration within the joint limits are
-//!   left out. Conservative: it may refuse a configuration that is free by less than the
-//!   padding, never the other way round.
+//!   close, the cheap `f32` shape bounds of [`super::self_proxy`] (boxes, capsules,
+//!   cylinders: "surely apart" or "surely in contact"), parry only where they cannot tell
+//!   (with the same padding). Self pairs proven apart in every configuration within the
+//!   joint limits are left out; pairs moved by at most two joints read a table of answers
+//!   proven once ([`super::pair_table`]). Conservative where the cheap bounds decide: it may
+//!   refuse a configuration that is free by less than the padding, never the other way
+//!   round. Where parry decides a padded test, its GJK distance is an upper bound that can
+//!   come out long on round and flat-capped shapes (seen up to 11 mm for a capsule against
+//!   a cylinder), so the padding can be short there; the final validation below uses
+//!   parry's intersection tests, whose "apart" is certified, and is what the path's safety
+//!   rests on.
 //! - [`Checker::valid_exact`], the validation check: the exact shapes (robot vs. points by
 //!   parry point distance, the scene and every self pair by parry where the cheap bounds
 //!   cannot prove them apart), no padding.
@@ -36,6 +42,7 @@ use crate::robot::RobotModel;
 
 use super::fast_fk::{Affine32, FK_SLACK, FastFk};
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
+use super::pair_table::{Cell, PairTable, TableInputs};
 use super::self_proxy::{Inner, ShapeProxy, WorldProxy, apart, surely_within};
 use super::spheres::SphereModel;
 
@@ -158,6 +165,9 @@ pub struct Checker {
     /// ([`never_within`]) for the planning test.
     sphere_pairs: Vec<(usize, usize)>,
     plan_pairs: Vec<(usize, usize)>,
+    /// Per planning pair: its table of precomputed answers, for pairs moved by at most two
+    /// joints ([`PairTable`]).
+    plan_tables: Vec<Option<PairTable>>,
     /// Per shape (link by link, in the links' shape order): the cheap `f32` bounds that
     /// settle most self-collision pairs before parry; `link_proxies[l]` is link `l`'s run.
     proxies: Vec<ShapeProxy>,
@@ -322,6 +332,31 @@ impl Checker {
                 })
                 .collect::<Vec<_>>()
         };
+        let plan_tables = {
+            let bounds = super::ik::sampling_bounds(&model);
+            let influence = slot_influence(&model);
+            plan_pairs
+                .iter()
+                .map(|&(a, b)| {
+                    let slots = relative_slots(&fk, &influence, a, b)?;
+                    let ra = spheres.link_motion_radii(&model, a);
+                    let rb = spheres.link_motion_radii(&model, b);
+                    let radii: Vec<f64> = ra.iter().zip(&rb).map(|(x, y)| x + y).collect();
+                    PairTable::build(&TableInputs {
+                        fk: &fk,
+                        links: (a, b),
+                        proxies: (
+                            &proxies[link_proxies[a].clone()],
+                            &proxies[link_proxies[b].clone()],
+                        ),
+                        radii: &radii,
+                        slots: &slots,
+                        bounds: &bounds,
+                        gap: 2.0 * pad,
+                    })
+                })
+                .collect()
+        };
         let poses = model.pose_buffer();
         let n = sphere_link.len();
         let dof = model.dof();
@@ -348,6 +383,7 @@ impl Checker {
             link_bounding,
             sphere_pairs,
             plan_pairs,
+            plan_tables,
             motion_radii,
             scene: Vec::new(),
             moves,
@@ -553,18 +589,20 @@ impl Checker {
     /// The planning check (spheres, padded; see the module docs). `q` must have the model's
     /// length (checked by the planner); a wrong length is reported as invalid.
     ///
-    /// Cheapest first: the scene and self-collision tests start with one bounding sphere per
-    /// link, the points test with one distance-transform read per link; only a "maybe" looks
-    /// at the link's fine spheres. Self-collision is spheres only (exact shapes in the final
-    /// validation).
+    /// Each test starts cheap: self-collision with the pair tables and one bounding sphere
+    /// per link, the scene with the bounding spheres too, the points with one
+    /// distance-transform read per link; only a "maybe" looks at the link's fine spheres or
+    /// cheap shape bounds, and parry only where those cannot tell.
     pub fn valid(&mut self, q: &[f64]) -> bool {
         self.checks += 1;
         if !self.update(q) {
             return false;
         }
-        // Cheapest first: the scene (a few boxes), the points (one distance read per link),
-        // then self-collision.
-        self.scene_spheres().is_none() && self.points_clear() && self.self_spheres().is_none()
+        // Self-collision first: over the joint ranges it is the test that fails most often
+        // (38% of the benchmark's random configurations, against 8% for the scene and 5% for
+        // the points), and it costs about what the others cost when it passes. The order
+        // changes no answer.
+        self.self_spheres().is_none() && self.scene_spheres().is_none() && self.points_clear()
     }
 
     fn points_clear(&mut self) -> bool {
@@ -723,6 +761,11 @@ impl Checker {
         let gap = 2.0 * self.pad;
         for k in 0..self.plan_pairs.len() {
             let (a, b) = self.plan_pairs[k];
+            match self.plan_tables[k].as_ref().map(|t| t.lookup(&self.q_cur)) {
+                Some(Cell::Free) => continue,
+                Some(Cell::Hit) => return Some((a, b)),
+                _ => {}
+            }
             if self.pair_collides(a, b, gap, true) {
                 return Some((a, b));
             }
@@ -848,6 +891,25 @@ impl Checker {
     /// apart than the edge resolution in every configuration within the joint limits.
     pub fn planning_self_pairs(&self) -> &[(usize, usize)] {
         &self.plan_pairs
+    }
+
+    /// The planning pairs with a table of precomputed answers ([`PairTable`]), each with the
+    /// shares of its cells that are free, hit and unknown.
+    pub fn pair_tables(&self) -> Vec<((usize, usize), [f64; 3])> {
+        self.plan_pairs
+            .iter()
+            .zip(&self.plan_tables)
+            .filter_map(|(&pair, t)| t.as_ref().map(|t| (pair, t.shares())))
+            .collect()
+    }
+
+    /// Each table's answer at `q` (see [`Checker::pair_tables`]).
+    pub fn pair_table_answers(&self, q: &[f64]) -> Vec<((usize, usize), Cell)> {
+        self.plan_pairs
+            .iter()
+            .zip(&self.plan_tables)
+            .filter_map(|(&pair, t)| t.as_ref().map(|t| (pair, t.lookup(q))))
+            .collect()
     }
 
     /// The sphere-only self-collision test: the first SRDF pair whose padded spheres overlap
@@ -1118,6 +1180,36 @@ fn slot_influence(model: &RobotModel) -> Option<(Vec<u64>, bool)> {
     Some((out, joints.iter().any(|j| j.mimic.is_some())))
 }
 
+/// The slots that move link `b` relative to link `a` (`None` when there are none or the
+/// influence is unknown). Slots on the common root path move both links rigidly and can
+/// stay fixed. In a chain (one link an ancestor of the other) without mimic joints they are
+/// exactly the slots in both masks; otherwise every slot that moves either link counts.
+fn relative_slots(
+    fk: &FastFk,
+    influence: &Option<(Vec<u64>, bool)>,
+    a: usize,
+    b: usize,
+) -> Option<Vec<usize>> {
+    let (influence, mimic) = influence.as_ref()?;
+    let (ia, ib) = (influence[a], influence[b]);
+    let ancestor = |up: usize, down: usize| {
+        let mut l = down;
+        loop {
+            if l == up {
+                return true;
+            }
+            match fk.parent(l) {
+                Some(p) => l = p,
+                None => return false,
+            }
+        }
+    };
+    let serial = !mimic && (ancestor(a, b) || ancestor(b, a));
+    let relevant = if serial { ia ^ ib } else { ia | ib };
+    let slots: Vec<usize> = (0..64).filter(|s| relevant & (1 << s) != 0).collect();
+    (!slots.is_empty()).then_some(slots)
+}
+
 /// Most boxes one pair's proof may visit, and all pairs together (bounds the planner's
 /// construction time to a few milliseconds; pairs past the total budget stay in the test).
 const NEVER_WITHIN_NODES: usize = 6000;
@@ -1142,32 +1234,13 @@ fn never_within(
     gap: f32,
     poses: &mut [Affine32],
 ) -> bool {
-    let Some((influence, mimic)) = influence else {
-        return false;
-    };
     if pa.is_empty() || pb.is_empty() {
         return false;
     }
-    let (ia, ib) = (influence[a], influence[b]);
-    // Slots on the common root path move both links rigidly and can stay fixed. In a chain
-    // (one link an ancestor of the other) without mimic joints they are exactly the slots in
-    // both masks; otherwise every slot that moves either link is searched.
-    let ancestor = |up: usize, down: usize| {
-        let mut l = down;
-        loop {
-            if l == up {
-                return true;
-            }
-            match fk.parent(l) {
-                Some(p) => l = p,
-                None => return false,
-            }
-        }
+    let Some(slots) = relative_slots(fk, influence, a, b) else {
+        return false;
     };
-    let serial = !mimic && (ancestor(a, b) || ancestor(b, a));
-    let relevant = if serial { ia ^ ib } else { ia | ib };
-    let slots: Vec<usize> = (0..64).filter(|s| relevant & (1 << s) != 0).collect();
-    if slots.is_empty() || slots.len() > 3 {
+    if slots.len() > 3 {
         return false;
     }
     // Relative motion: the motions of both links add up.

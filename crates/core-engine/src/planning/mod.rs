@@ -9,7 +9,8 @@
 //! | --- | --- |
 //! | [`spheres`] | the robot as conservative spheres per link (VAMP style), the Lipschitz radii of the edge resolution bound |
 //! | [`obstacles`] | obstacle points in a flat grid (SoA, counting sort, distance-transform lower bounds), per-group inflation for clearance and predicted motion |
-//! | [`self_proxy`] | cheap `f32` self-collision bounds (boxes, capsules) that settle most pairs before parry |
+//! | [`self_proxy`] | cheap `f32` self-collision bounds (boxes, capsules, cylinders) that settle most pairs before parry |
+//! | [`pair_table`] | precomputed planning answers for link pairs moved by at most two joints (elbow, wrist) |
 //! | [`checker`] | configuration and edge validity: spheres vs. points, cheap shape bounds then parry vs. scene shapes and for self-collision (SRDF pairs; pairs that never meet within the limits left out of planning), exact validation |
 //! | [`rrt_connect`] | the seeded, deterministic bidirectional tree search |
 //! | [`shortcut`] | pruning, random shortcuts, smoothing |
@@ -43,6 +44,7 @@ pub mod checker;
 pub mod fast_fk;
 pub mod ik;
 pub mod obstacles;
+pub mod pair_table;
 pub mod planner;
 pub mod problems;
 pub mod rng;
