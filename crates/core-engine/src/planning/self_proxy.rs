@@ -1050,6 +1050,24 @@ mod tests {
         }
     }
 
+    /// Every shape of the project's arm (URDF primitives, quarter turns) takes the placement
+    /// shortcuts: the box ties of round shapes go to their own frame.
+    #[test]
+    fn the_arm_places_every_shape_by_the_shortcuts() {
+        let model = crate::planning::test_support::arm();
+        let mut shapes = 0;
+        for link in model.links() {
+            let axes = link.obb.as_ref().map(|o| o.pose.rotation);
+            for s in &link.shapes {
+                let x = ShapeProxy::new(s, axes);
+                assert!(x.axis_map.is_some(), "{}: {:?}", link.name, x.frame);
+                assert_eq!(x.capsule.is_some(), x.capsule_axis.is_some(), "{}", link.name);
+                shapes += 1;
+            }
+        }
+        assert_eq!(shapes, 9);
+    }
+
     #[test]
     fn apart_decides_clear_cases() {
         // Two unit boxes 5 cm apart face to face; a capsule beside a box; crossed capsules.

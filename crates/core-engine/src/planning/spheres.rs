@@ -252,8 +252,9 @@ fn principal_axes(shape: &CollisionShape) -> Option<Rotation3<f64>> {
 /// A box that contains `shape` (link frame): axes, centre, half extents. Candidate
 /// orientations: the shape's own frame (exact for boxes and cylinders), the link's OBB, the
 /// mesh's principal axes; the smallest box wins, and the shape's own frame wins ties
-/// within `1e-9` relative (a cylinder's box is the same turned about its axis, and its own
-/// frame keeps its axis on a box axis, which the self-collision bounds place cheaply).
+/// within `1e-5` relative (a cylinder's box is the same turned about its axis, but for the
+/// `f32` rounding of the support points, and its own frame keeps its axis on a box axis,
+/// which the self-collision bounds place cheaply).
 pub(crate) fn bounding_box(
     shape: &CollisionShape,
     link_axes: Option<UnitQuaternion<f64>>,
@@ -273,7 +274,7 @@ pub(crate) fn bounding_box(
             (axes, c, h)
         })
         .reduce(|best, next| {
-            if volume(&next.2) < volume(&best.2) * (1.0 - 1e-9) {
+            if volume(&next.2) < volume(&best.2) * (1.0 - 1e-5) {
                 next
             } else {
                 best
