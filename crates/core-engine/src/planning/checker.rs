@@ -118,7 +118,53 @@ struct PlacedScene {
     proxy: Option<WorldProxy>,
 }
 
+/// Links per lane block of the scene's first test.
+const LINK_LANES: usize = 8;
+
+/// Where a lane holds no moving link: far from everything (and finite, so that its
+/// squares stay finite).
+const FAR_LANE: f32 = 1e18;
+
+/// The bounding spheres of up to [`LINK_LANES`] links as lanes: x, y, z, radius.
+type BoundLanes = [[f32; LINK_LANES]; 4];
+
 impl PlacedScene {
+    /// Which lanes' spheres may meet the shape, as bits: [`PlacedScene::sphere_meets`] for
+    /// a block of links at once, with the same operations in the same order (so the same
+    /// answers), written lane-wise for the compiler to vectorize.
+    #[inline]
+    fn lanes_meet(&self, lanes: &BoundLanes) -> u32 {
+        let [x, y, z, r] = lanes;
+        let mut hit = [false; LINK_LANES];
+        match &self.cuboid {
+            Some((inverse, half)) => {
+                let (m, t) = (&inverse.r, &inverse.t);
+                for k in 0..LINK_LANES {
+                    let p = [
+                        m[0] * x[k] + m[1] * y[k] + m[2] * z[k] + t[0],
+                        m[3] * x[k] + m[4] * y[k] + m[5] * z[k] + t[1],
+                        m[6] * x[k] + m[7] * y[k] + m[8] * z[k] + t[2],
+                    ];
+                    let mut d2 = 0.0f32;
+                    for j in 0..3 {
+                        let e = (p[j].abs() - half[j]).max(0.0);
+                        d2 += e * e;
+                    }
+                    hit[k] = d2 <= r[k] * r[k];
+                }
+            }
+            None => {
+                for k in 0..LINK_LANES {
+                    let c = [x[k], y[k], z[k]];
+                    hit[k] = (0..3).all(|j| c[j] + r[k] >= self.lo[j] && c[j] - r[k] <= self.hi[j]);
+                }
+            }
+        }
+        hit.iter()
+            .enumerate()
+            .fold(0, |bits, (k, &h)| bits | ((h as u32) << k))
+    }
+
     /// Whether a sphere (world centre `c`, radius `r`) may meet the shape: exact for boxes
     /// (grown by the margin), AABB overlap otherwise.
     #[inline]
@@ -134,6 +180,27 @@ impl PlacedScene {
                 d2 <= r * r
             }
             None => (0..3).all(|k| c[k] + r >= self.lo[k] && c[k] - r <= self.hi[k]),
+        }
+    }
+}
+
+/// The three tests of the planning check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Test {
+    SelfPairs,
+    Scene,
+    Points,
+}
+
+impl Test {
+    /// The order of the tests when `self` leads: self-collision first otherwise, since over
+    /// the joint ranges it is the test that fails most often (38% of the benchmark's random
+    /// configurations, against 8% for the scene and 5% for the points).
+    const fn order(self) -> [Test; 3] {
+        match self {
+            Test::SelfPairs => [Test::SelfPairs, Test::Scene, Test::Points],
+            Test::Scene => [Test::Scene, Test::SelfPairs, Test::Points],
+            Test::Points => [Test::Points, Test::SelfPairs, Test::Scene],
         }
     }
 }
@@ -160,6 +227,8 @@ pub struct Checker {
     /// The bounding spheres placed for the current configuration (by `update`: every test
     /// starts with them, several times per link).
     bounding_placed: Vec<Option<([f32; 3], f32)>>,
+    /// The same for the moving links, as lane blocks (the scene test's first step).
+    bound_lanes: Vec<BoundLanes>,
     /// Self-collision pairs (SRDF and adjacency removed) with spheres on both sides: all of
     /// them for the exact test, less those proven apart everywhere within the joint limits
     /// ([`never_within`]) for the planning test.
@@ -182,6 +251,14 @@ pub struct Checker {
     moves: Vec<bool>,
     /// A contact of a link that never moves with the scene (then every configuration fails).
     static_contact: Option<(usize, usize)>,
+    /// The fine spheres of the links that never move (index, world centre), and whether one
+    /// of them is within the points' inflation (less the relief): then every configuration
+    /// fails the planning check, which answers at once (an obstacle beside the base).
+    static_spheres: Vec<(usize, [f32; 3])>,
+    static_point_contact: bool,
+    /// The planning test that failed last runs first in the next check (obstacles come in
+    /// runs: a cloud beside the base fails every configuration on the points).
+    lead: Test,
     grid: ObstacleGrid,
     pad: f32,
     /// Subtracted from every point's inflation (start tolerance; 0 otherwise).
@@ -357,6 +434,25 @@ impl Checker {
                 })
                 .collect()
         };
+        let static_spheres = {
+            let mut pose32 = vec![Affine32::IDENTITY; model.links().len()];
+            // Any configuration places the links that never move.
+            let q = vec![0.0; model.dof()];
+            let placed = fk.poses(&q, &mut pose32);
+            (0..sphere_link.len())
+                .filter(|&i| placed && !moves[sphere_link[i]])
+                .map(|i| (i, pose32[sphere_link[i]].apply([lx[i], ly[i], lz[i]])))
+                .collect()
+        };
+        let bound_lanes = vec![
+            [
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [0.0; LINK_LANES],
+            ];
+            model.links().len().div_ceil(LINK_LANES)
+        ];
         let poses = model.pose_buffer();
         let n = sphere_link.len();
         let dof = model.dof();
@@ -380,6 +476,7 @@ impl Checker {
             exact_radius,
             link_range,
             bounding_placed: link_bounding.clone(),
+            bound_lanes,
             link_bounding,
             sphere_pairs,
             plan_pairs,
@@ -388,6 +485,9 @@ impl Checker {
             scene: Vec::new(),
             moves,
             static_contact: None,
+            static_spheres,
+            static_point_contact: false,
+            lead: Test::SelfPairs,
             grid: ObstacleGrid::empty(),
             pad,
             point_relief: 0.0,
@@ -449,6 +549,16 @@ impl Checker {
         } else {
             0.0
         };
+        self.refresh_static_points();
+    }
+
+    /// Whether a link that never moves is within the points' inflation (less the relief).
+    fn refresh_static_points(&mut self) {
+        let relief = self.point_relief;
+        self.static_point_contact = self
+            .static_spheres
+            .iter()
+            .any(|&(i, c)| self.grid.hits(&c, self.sphere_radius[i] - relief));
     }
 
     /// Replaces the static scene shapes.
@@ -501,6 +611,7 @@ impl Checker {
     pub fn set_obstacles(&mut self, groups: &[ObstacleGroup<'_>]) -> Result<()> {
         let reach = self.spheres.max_radius() + self.pad as f64 + FK_SLACK as f64;
         self.grid = ObstacleGrid::build(groups, self.config.grid_cell, reach)?;
+        self.refresh_static_points();
         Ok(())
     }
 
@@ -520,6 +631,13 @@ impl Checker {
             .zip(&self.pose32)
         {
             *placed = local.map(|(c, r)| (pose.apply(c), r));
+        }
+        for (l, placed) in self.bounding_placed.iter().enumerate() {
+            let lanes = &mut self.bound_lanes[l / LINK_LANES];
+            let k = l % LINK_LANES;
+            if let (Some((c, r)), true) = (placed, self.moves[l]) {
+                (lanes[0][k], lanes[1][k], lanes[2][k], lanes[3][k]) = (c[0], c[1], c[2], *r);
+            }
         }
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
@@ -595,14 +713,22 @@ impl Checker {
     /// cheap shape bounds, and parry only where those cannot tell.
     pub fn valid(&mut self, q: &[f64]) -> bool {
         self.checks += 1;
-        if !self.update(q) {
+        if self.static_point_contact || !self.update(q) {
             return false;
         }
-        // Self-collision first: over the joint ranges it is the test that fails most often
-        // (38% of the benchmark's random configurations, against 8% for the scene and 5% for
-        // the points), and it costs about what the others cost when it passes. The order
-        // changes no answer.
-        self.self_spheres().is_none() && self.scene_spheres().is_none() && self.points_clear()
+        // The order changes no answer, only how soon a failure shows.
+        for test in self.lead.order() {
+            let pass = match test {
+                Test::SelfPairs => self.self_spheres().is_none(),
+                Test::Scene => self.scene_spheres().is_none(),
+                Test::Points => self.points_clear(),
+            };
+            if !pass {
+                self.lead = test;
+                return false;
+            }
+        }
+        true
     }
 
     fn points_clear(&mut self) -> bool {
@@ -611,6 +737,10 @@ impl Checker {
         }
         let relief = self.point_relief;
         for l in 0..self.link_range.len() {
+            // Links that never move were found clear when the points came.
+            if !self.moves[l] {
+                continue;
+            }
             let Some((c, r)) = self.bounding_world(l) else {
                 continue;
             };
@@ -638,36 +768,36 @@ impl Checker {
             return self.static_contact;
         }
         for si in 0..self.scene.len() {
-            for l in 0..self.link_range.len() {
-                if !self.moves[l] {
-                    continue;
-                }
-                let Some((c, r)) = self.bounding_world(l) else {
-                    continue;
-                };
-                if !self.scene[si].sphere_meets(c, r) {
-                    continue;
-                }
-                self.ensure_link(l);
-                let s = &self.scene[si];
-                let near = self.link_range[l]
-                    .clone()
-                    .any(|i| s.sphere_meets(self.world(i), self.sphere_radius[i]));
-                if !near {
-                    continue;
-                }
-                if s.cuboid.is_some() {
-                    if self.link_apart_from_box(l, si, true) {
-                        continue;
+            for block in 0..self.bound_lanes.len() {
+                let mut bits = self.scene[si].lanes_meet(&self.bound_lanes[block]);
+                while bits != 0 {
+                    let l = block * LINK_LANES + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if let Some(hit) = self.link_meets_scene(l, si) {
+                        return Some(hit);
                     }
-                    return Some((l, si));
-                }
-                if self.link_scene_exact(l, si, true) {
-                    return Some((l, si));
                 }
             }
         }
         None
+    }
+
+    /// The planning test of moving link `l` against scene shape `si`, once its bounding
+    /// sphere meets the shape: the fine spheres, then the cheap shape bounds (boxes) or
+    /// parry.
+    fn link_meets_scene(&mut self, l: usize, si: usize) -> Option<(usize, usize)> {
+        self.ensure_link(l);
+        let s = &self.scene[si];
+        let near = self.link_range[l]
+            .clone()
+            .any(|i| s.sphere_meets(self.world(i), self.sphere_radius[i]));
+        let hit = near
+            && if s.cuboid.is_some() {
+                !self.link_apart_from_box(l, si, true)
+            } else {
+                self.link_scene_exact(l, si, true)
+            };
+        hit.then_some((l, si))
     }
 
     /// Whether every shape of link `l` is proven, by its cheap bounds, farther than the margin
@@ -1349,5 +1479,71 @@ mod tests {
             i != 8
         }));
         assert_eq!(calls, 2, "the end first, then the middle");
+    }
+
+    /// The scene's lane test answers as the one-sphere test, lane by lane: boxes turned and
+    /// not, a cylinder (its AABB), spheres across the boxes' faces and edges, empty lanes.
+    #[test]
+    fn lanes_meet_as_sphere_meets() {
+        use crate::math::pose_from_xyz_rpy;
+        use parry3d::shape::{Cuboid, Cylinder, SharedShape};
+        let model = crate::planning::test_support::arm();
+        let config = CheckerConfig {
+            scene_margin: 0.01,
+            ..Default::default()
+        };
+        let mut checker = Checker::new(model.into(), &DisabledPairs::none(), config).unwrap();
+        let shape = |name: &str, xyz: [f64; 3], rpy: [f64; 3], s: SharedShape| SceneShape {
+            name: name.into(),
+            pose: pose_from_xyz_rpy(xyz, rpy),
+            shape: s,
+        };
+        let cuboid = || SharedShape::new(Cuboid::new(parry3d::math::Vec3::new(0.2, 0.1, 0.05)));
+        checker.set_scene(&[
+            shape("level", [0.3, 0.0, 0.2], [0.0; 3], cuboid()),
+            shape("turned", [0.0, 0.3, 0.4], [0.4, -0.3, 1.1], cuboid()),
+            shape(
+                "cylinder",
+                [-0.2, -0.2, 0.3],
+                [0.2, 0.0, 0.5],
+                SharedShape::new(Cylinder::new(0.1, 0.05)),
+            ),
+        ]);
+        let mut rng = crate::planning::Rng::new(4);
+        let mut hits = [0usize; 2];
+        for _ in 0..20_000 {
+            let mut lanes: BoundLanes = [
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [0.0; LINK_LANES],
+            ];
+            let filled = rng.below(LINK_LANES + 1);
+            let spheres: Vec<([f32; 3], f32)> = (0..filled)
+                .map(|_| {
+                    let c = [0, 1, 2].map(|_| rng.uniform(-0.6, 0.8) as f32);
+                    (c, rng.uniform(0.0, 0.3) as f32)
+                })
+                .collect();
+            for (k, &(c, r)) in spheres.iter().enumerate() {
+                (lanes[0][k], lanes[1][k], lanes[2][k], lanes[3][k]) = (c[0], c[1], c[2], r);
+            }
+            for scene in &checker.scene {
+                let bits = scene.lanes_meet(&lanes);
+                for k in 0..LINK_LANES {
+                    let want = spheres
+                        .get(k)
+                        .is_some_and(|&(c, r)| scene.sphere_meets(c, r));
+                    assert_eq!(
+                        bits >> k & 1 == 1,
+                        want,
+                        "lane {k} of {filled}, {}",
+                        scene.shape.name
+                    );
+                    hits[want as usize] += 1;
+                }
+            }
+        }
+        assert!(hits[1] > 10_000 && hits[0] > 10_000, "{hits:?}");
     }
 }

@@ -1061,7 +1061,12 @@ mod tests {
             for s in &link.shapes {
                 let x = ShapeProxy::new(s, axes);
                 assert!(x.axis_map.is_some(), "{}: {:?}", link.name, x.frame);
-                assert_eq!(x.capsule.is_some(), x.capsule_axis.is_some(), "{}", link.name);
+                assert_eq!(
+                    x.capsule.is_some(),
+                    x.capsule_axis.is_some(),
+                    "{}",
+                    link.name
+                );
                 shapes += 1;
             }
         }

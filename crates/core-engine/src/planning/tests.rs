@@ -821,3 +821,85 @@ fn pairs_dropped_from_the_planning_self_test_never_come_close() {
         }
     }
 }
+
+#[test]
+fn the_planning_check_answers_as_its_plain_reading_whatever_the_order() {
+    // `valid` runs its tests in an order that follows the last failure and answers at once
+    // when a link that never moves is within the points' inflation (found when the points
+    // come); `explain` reads every fine sphere of every link against the points, then runs
+    // the scene and pair tests in a fixed order. They must agree everywhere, also with a
+    // cloud beside the base (every configuration fails) and once a relief lets the base go.
+    // (The scene's lane test is checked against the one-sphere test in `checker`.)
+    let model = arm();
+    let set = reflex_arm6_set(1);
+    let mut checker = Checker::new(
+        model.clone().into(),
+        &DisabledPairs::none(),
+        CheckerConfig::default(),
+    )
+    .unwrap();
+    checker.set_scene(&set.scene);
+    // A ring 2 cm beyond the base's spheres (padding included), halfway up the base.
+    let reach = checker.spheres().links()[0]
+        .spheres
+        .iter()
+        .map(|s| s.center.xy().norm() + s.radius)
+        .fold(0.0, f64::max) as f32
+        + checker.config().edge_resolution as f32;
+    let beside_base: Vec<[f32; 3]> = (0..400)
+        .map(|i| {
+            let a = i as f32 * std::f32::consts::TAU / 400.0;
+            [(reach + 0.02) * a.cos(), (reach + 0.02) * a.sin(), 0.075]
+        })
+        .collect();
+    let mut rng = Rng::new(17);
+    let mut q_of = || -> Vec<f64> {
+        model
+            .independent_joints()
+            .map(|j| rng.uniform(j.limits.lower, j.limits.upper))
+            .collect()
+    };
+    for (cloud, inflation, relief, expect_all_fail, every_test_fails) in [
+        (&set.cloud, set.inflation, 0.0, false, true),
+        (&beside_base, 0.05, 0.0, true, false),
+        (&beside_base, 0.05, 0.05, false, false),
+    ] {
+        checker
+            .set_obstacles(&[ObstacleGroup {
+                points: cloud,
+                inflation,
+            }])
+            .unwrap();
+        checker.set_point_relief(relief);
+        let (mut valid, mut failures) = (0, [0usize; 3]);
+        for _ in 0..3000 {
+            let q = q_of();
+            let fast = checker.valid(&q);
+            let why = checker.explain(&q, true);
+            assert_eq!(fast, why.is_none(), "at {q:?}: {why:?}");
+            valid += fast as usize;
+            if let Some(why) = why {
+                let kind = if why.contains("obstacle point") {
+                    0
+                } else if why.contains("scene shape") {
+                    1
+                } else {
+                    2
+                };
+                failures[kind] += 1;
+            }
+        }
+        if expect_all_fail {
+            assert_eq!(valid, 0, "the base is within the inflation");
+        } else {
+            assert!(
+                valid > 300,
+                "{valid} valid of 3000, relief {relief}: {failures:?}"
+            );
+        }
+        if every_test_fails {
+            // Each test failed somewhere, so each order was taken.
+            assert!(failures.iter().all(|&n| n > 0), "{failures:?}");
+        }
+    }
+}
