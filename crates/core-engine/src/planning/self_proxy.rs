@@ -775,6 +775,7 @@ pub fn segment_box_distance(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
 mod tests {
     use super::*;
     use crate::math::Pose;
+    use crate::planning::test_support::convex_min_f64;
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
     use proptest::prelude::*;
 
@@ -815,17 +816,7 @@ mod tests {
             };
             (x - (q0 + d * t)).norm()
         };
-        let f = |s: f64| to_q(p0 + (p1 - p0) * s);
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..200 {
-            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-            if f(m1) < f(m2) {
-                hi = m2;
-            } else {
-                lo = m1;
-            }
-        }
-        f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
+        convex_min_f64(|s| to_q(p0 + (p1 - p0) * s))
     }
 
     /// The distance from segment `p0 p1` to a cylinder (axis ends `c0 c1`, radius `r`) in
@@ -851,17 +842,7 @@ mod tests {
             let axial = (y.abs() - half).max(0.0);
             radial.hypot(axial)
         };
-        let f = |s: f64| to_cylinder(p0 + (p1 - p0) * s);
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..200 {
-            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-            if f(m1) < f(m2) {
-                hi = m2;
-            } else {
-                lo = m1;
-            }
-        }
-        f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
+        convex_min_f64(|s| to_cylinder(p0 + (p1 - p0) * s))
     }
 
     proptest! {

@@ -100,16 +100,23 @@ pub(crate) fn round_shape_distance(
         })
     };
     let (p0, p1, r) = seg;
-    let f = |t: f64| to_other(p0 + (p1 - p0) * t);
+    // Every point has a distance once the kind is supported.
+    to_other(p0)?;
+    let d = convex_min_f64(|t| to_other(p0 + (p1 - p0) * t).unwrap_or(f64::NAN));
+    Some(d - r)
+}
+
+/// The minimum over `[0, 1]` of a convex `f`, by 200 ternary steps (to the f64 rounding),
+/// the ends included: the oracles' search along a segment.
+pub(crate) fn convex_min_f64(f: impl Fn(f64) -> f64) -> f64 {
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
     for _ in 0..200 {
         let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
-        if f(m1)? < f(m2)? {
+        if f(m1) < f(m2) {
             hi = m2;
         } else {
             lo = m1;
         }
     }
-    let d = f(0.5 * (lo + hi))?.min(f(0.0)?).min(f(1.0)?);
-    Some(d - r)
+    f(0.5 * (lo + hi)).min(f(0.0)).min(f(1.0))
 }

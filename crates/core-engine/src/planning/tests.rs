@@ -25,6 +25,16 @@ fn planner_for(model: RobotModel, set: &ProblemSet, config: PlannerConfig) -> Pl
     planner
 }
 
+/// A checker for `model` with the default configuration and no disabled pairs.
+fn default_checker(model: &RobotModel) -> Checker {
+    Checker::new(
+        model.clone().into(),
+        &DisabledPairs::none(),
+        CheckerConfig::default(),
+    )
+    .unwrap()
+}
+
 /// Independent check: every 2 mm of link travel (per the Lipschitz bound) along the path, the
 /// exact shapes touch neither the scene, nor themselves, nor come within the inflation of any
 /// point (brute force over all points).
@@ -371,12 +381,7 @@ fn the_sphere_check_is_conservative_against_the_exact_check() {
     // themselves), the sphere check must say invalid too.
     let model = arm();
     let set = reflex_arm6_set(1);
-    let mut checker = Checker::new(
-        model.clone().into(),
-        &DisabledPairs::none(),
-        CheckerConfig::default(),
-    )
-    .unwrap();
+    let mut checker = default_checker(&model);
     checker.set_scene(&set.scene);
     checker
         .set_obstacles(&[ObstacleGroup {
@@ -587,12 +592,7 @@ fn spheres_cover_the_real_meshes_and_panda_plans_with_its_srdf() {
 fn sphere_self_collision_is_conservative_against_exact_parry() {
     let model = arm();
     let collider = RobotCollider::new(&model, &DisabledPairs::none());
-    let mut checker = Checker::new(
-        model.clone().into(),
-        &DisabledPairs::none(),
-        CheckerConfig::default(),
-    )
-    .unwrap();
+    let mut checker = default_checker(&model);
     let mut poses = model.pose_buffer();
     let mut rng = Rng::new(17);
     let mut exact_hits = 0;
@@ -796,12 +796,7 @@ fn pairs_dropped_from_the_planning_self_test_never_come_close() {
     // The base and the upper arm cannot meet within the limits; sampled configurations
     // confirm every dropped pair stays farther than the edge resolution under parry.
     let model = arm();
-    let mut checker = crate::planning::Checker::new(
-        std::sync::Arc::new(model.clone()),
-        &crate::collision::DisabledPairs::none(),
-        crate::planning::CheckerConfig::default(),
-    )
-    .unwrap();
+    let mut checker = default_checker(&model);
     let all = checker.self_pairs().to_vec();
     let kept = checker.planning_self_pairs().to_vec();
     let base = model.link_index("base_link").unwrap();
@@ -832,12 +827,7 @@ fn the_planning_check_answers_as_its_plain_reading_whatever_the_order() {
     // (The scene's lane test is checked against the one-sphere test in `checker`.)
     let model = arm();
     let set = reflex_arm6_set(1);
-    let mut checker = Checker::new(
-        model.clone().into(),
-        &DisabledPairs::none(),
-        CheckerConfig::default(),
-    )
-    .unwrap();
+    let mut checker = default_checker(&model);
     checker.set_scene(&set.scene);
     // A ring 2 cm beyond the base's spheres (padding included), halfway up the base.
     let reach = checker.spheres().links()[0]
