@@ -194,8 +194,9 @@ enum Test {
 
 impl Test {
     /// The order of the tests when `self` leads: self-collision first otherwise, since over
-    /// the joint ranges it is the test that fails most often (38% of the benchmark's random
-    /// configurations, against 8% for the scene and 5% for the points).
+    /// the joint ranges it fails far more often than the scene or the points (random
+    /// configurations fold the elbow and the wrist; a tally over the planning bench's random
+    /// configurations, taken when this order was chosen, gave 38 %, 8 % and 5 %).
     const fn order(self) -> [Test; 3] {
         match self {
             Test::SelfPairs => [Test::SelfPairs, Test::Scene, Test::Points],

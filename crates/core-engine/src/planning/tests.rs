@@ -626,31 +626,42 @@ fn min_point_distance(model: &RobotModel, q: &[f64], cloud: &[[f32; 3]]) -> f64 
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The origin of the wrist link (`link_5`) at `q`.
+fn wrist_position(model: &RobotModel, q: &[f64]) -> Vector3<f64> {
+    let mut poses = model.pose_buffer();
+    model.forward_kinematics(q, &mut poses).unwrap();
+    poses[model.link_index("link_5").unwrap()]
+        .translation
+        .vector
+}
+
+/// Twenty points in a 1 cm ring, 1 cm above the first point straight above the wrist at
+/// `start` that is farther than `gap` from the exact shapes (2 mm steps up to 0.5 m).
+fn cluster_above_wrist(model: &RobotModel, start: &[f64], gap: f64) -> Vec<[f32; 3]> {
+    let wrist = wrist_position(model, start);
+    let mut z = wrist.z;
+    while z < wrist.z + 0.5 {
+        let p = [wrist.x as f32, wrist.y as f32, z as f32];
+        if min_point_distance(model, start, &[p]) > gap {
+            return (0..20)
+                .map(|k| {
+                    let a = k as f32 * 0.3;
+                    [p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin(), p[2] + 0.01]
+                })
+                .collect();
+        }
+        z += 0.002;
+    }
+    Vec::new()
+}
+
 #[test]
 fn a_start_inside_the_clearance_escapes_and_an_exact_contact_is_refused() {
     let model = arm();
     let start = vec![0.0, 0.3, 0.6, 0.0, 0.4, 0.0];
     let goal = vec![1.2, 0.3, 0.6, 0.0, 0.4, 0.0];
     // A small cluster above the wrist, 2 cm from the exact shapes; inflation 5 cm.
-    let mut poses = model.pose_buffer();
-    model.forward_kinematics(&start, &mut poses).unwrap();
-    let wrist = poses[model.link_index("link_5").unwrap()]
-        .translation
-        .vector;
-    let mut z = wrist.z;
-    let mut cluster = Vec::new();
-    while z < wrist.z + 0.5 {
-        let p = [wrist.x as f32, wrist.y as f32, z as f32];
-        let d = min_point_distance(&model, &start, &[p]);
-        if d > 0.02 {
-            for k in 0..20 {
-                let a = k as f32 * 0.3;
-                cluster.push([p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin(), p[2] + 0.01]);
-            }
-            break;
-        }
-        z += 0.002;
-    }
+    let cluster = cluster_above_wrist(&model, &start, 0.02);
     assert!(!cluster.is_empty());
     let d0 = min_point_distance(&model, &start, &cluster);
     assert!(d0 > 0.015 && d0 < 0.04, "{d0}");
@@ -710,6 +721,7 @@ fn a_start_inside_the_clearance_escapes_and_an_exact_contact_is_refused() {
         Err(CoreError::ConfigurationInCollision { which: "start", .. })
     ));
     // A point inside the exact shapes: refused with the tolerance on.
+    let wrist = wrist_position(&model, &start);
     let inside = [[wrist.x as f32, wrist.y as f32, wrist.z as f32]];
     planner.set_obstacle_points(&inside, 0.0).unwrap();
     match planner.plan(&start, &goal, GENEROUS) {
@@ -730,24 +742,7 @@ fn a_start_deep_inside_the_clearance_escapes_by_descent_never_closer() {
     let model = arm();
     let start = vec![0.0, 0.3, 0.6, 0.0, 0.4, 0.0];
     let goal = vec![1.2, 0.3, 0.6, 0.0, 0.4, 0.0];
-    let mut poses = model.pose_buffer();
-    model.forward_kinematics(&start, &mut poses).unwrap();
-    let wrist = poses[model.link_index("link_5").unwrap()]
-        .translation
-        .vector;
-    let mut z = wrist.z;
-    let mut cluster = Vec::new();
-    while z < wrist.z + 0.5 {
-        let p = [wrist.x as f32, wrist.y as f32, z as f32];
-        if min_point_distance(&model, &start, &[p]) > 0.01 {
-            for k in 0..20 {
-                let a = k as f32 * 0.3;
-                cluster.push([p[0] + 0.01 * a.cos(), p[1] + 0.01 * a.sin(), p[2] + 0.01]);
-            }
-            break;
-        }
-        z += 0.002;
-    }
+    let cluster = cluster_above_wrist(&model, &start, 0.01);
     let d0 = min_point_distance(&model, &start, &cluster);
     assert!(d0 > 0.005 && d0 < 0.03, "{d0}");
     let inflation = 0.15;
