@@ -88,25 +88,11 @@ typedef enum reflex_status {
    * Any other failure inside the engine.
    */
   REFLEX_STATUS_INTERNAL = 14,
+  /**
+   * A timestamp runs backwards (joint states, a camera's frames, ticks).
+   */
+  REFLEX_STATUS_OUT_OF_ORDER = 15,
 } reflex_status;
-
-/**
- * Clear, near miss or collision.
- */
-typedef enum reflex_detection {
-  /**
-   * No obstacle point closer than the clearance.
-   */
-  REFLEX_DETECTION_CLEAR = 0,
-  /**
-   * An obstacle point closer than the clearance.
-   */
-  REFLEX_DETECTION_NEAR_MISS = 1,
-  /**
-   * An obstacle point inside a link.
-   */
-  REFLEX_DETECTION_COLLISION = 2,
-} reflex_detection;
 
 /**
  * The controller's state.
@@ -158,6 +144,128 @@ typedef enum reflex_state {
    */
   REFLEX_STATE_UNCONTROLLED = 10,
 } reflex_state;
+
+/**
+ * Why the controller changed state (the event log's `reason`).
+ */
+typedef enum reflex_reason {
+  /**
+   * Inputs ready, task started.
+   */
+  REFLEX_REASON_START = 0,
+  /**
+   * An obstacle is inside the slow-down band above the protective distance.
+   */
+  REFLEX_REASON_SLOW_DOWN = 1,
+  /**
+   * No obstacle inside the slow-down band any more.
+   */
+  REFLEX_REASON_SPEED_RESTORED = 2,
+  /**
+   * An obstacle is inside the protective separation distance `S_p` (plus the clearance).
+   */
+  REFLEX_REASON_PROTECTIVE_DISTANCE = 3,
+  /**
+   * An obstacle is closer than the clearance.
+   */
+  REFLEX_REASON_NEAR_MISS = 4,
+  /**
+   * The robot's motion over the look-ahead horizon meets an inflated obstacle.
+   */
+  REFLEX_REASON_COLLISION_PREDICTED = 5,
+  /**
+   * The robot came to rest.
+   */
+  REFLEX_REASON_HALTED = 6,
+  /**
+   * The path ahead has been clear for the hold time.
+   */
+  REFLEX_REASON_PATH_CLEAR = 7,
+  /**
+   * The planner's answer: resume (the original path, or a new one).
+   */
+  REFLEX_REASON_PLAN_FOUND = 8,
+  /**
+   * The planner found no path.
+   */
+  REFLEX_REASON_NO_PATH = 9,
+  /**
+   * Back at the target speed.
+   */
+  REFLEX_REASON_AT_SPEED = 10,
+  /**
+   * The task ended.
+   */
+  REFLEX_REASON_TASK_COMPLETE = 11,
+  /**
+   * A camera delivered no frame for more than its allowed number of periods.
+   */
+  REFLEX_REASON_CAMERA_STALE = 12,
+  /**
+   * A frame's timestamp is older than the joint state by more than the tolerance.
+   */
+  REFLEX_REASON_STALE_FRAME = 13,
+  /**
+   * A frame's timestamp did not advance (a frozen driver).
+   */
+  REFLEX_REASON_FROZEN_FRAME = 14,
+  /**
+   * A frame of the wrong size.
+   */
+  REFLEX_REASON_FRAME_SIZE = 15,
+  /**
+   * A frame with mostly invalid pixels.
+   */
+  REFLEX_REASON_DEPTH_INVALID = 16,
+  /**
+   * Joint states stopped arriving.
+   */
+  REFLEX_REASON_JOINTS_STALE = 17,
+  /**
+   * Inputs are good again and the path is clear.
+   */
+  REFLEX_REASON_INPUTS_RECOVERED = 18,
+  /**
+   * An obstacle keeps approaching the stopped robot: retreat.
+   */
+  REFLEX_REASON_OBSTACLE_APPROACHING = 19,
+  /**
+   * A retreat ended away from the task's path: stop there and plan the way back.
+   */
+  REFLEX_REASON_RETREAT_ENDED = 20,
+} reflex_reason;
+
+/**
+ * The kind of a controller event.
+ */
+typedef enum reflex_event_kind {
+  /**
+   * The state machine moved (`from`, `to`, `reason`).
+   */
+  REFLEX_EVENT_KIND_STATE_CHANGED = 0,
+  /**
+   * The setpoint reached a task waypoint (`waypoint`, `count`).
+   */
+  REFLEX_EVENT_KIND_WAYPOINT_REACHED = 1,
+} reflex_event_kind;
+
+/**
+ * Clear, near miss or collision.
+ */
+typedef enum reflex_detection {
+  /**
+   * No obstacle point closer than the clearance.
+   */
+  REFLEX_DETECTION_CLEAR = 0,
+  /**
+   * An obstacle point closer than the clearance.
+   */
+  REFLEX_DETECTION_NEAR_MISS = 1,
+  /**
+   * An obstacle point inside a link.
+   */
+  REFLEX_DETECTION_COLLISION = 2,
+} reflex_detection;
 
 /**
  * The static-environment filter method.
@@ -214,6 +322,12 @@ typedef enum reflex_depth_kind {
 } reflex_depth_kind;
 
 /**
+ * A reactive controller. Opaque; create with `reflex_controller_new` or
+ * `reflex_controller_open`, free with `reflex_controller_free`.
+ */
+typedef struct reflex_controller reflex_controller;
+
+/**
  * An engine: one robot model and its cameras. Opaque; create with `reflex_engine_new`.
  */
 typedef struct reflex_engine reflex_engine;
@@ -228,6 +342,149 @@ typedef struct reflex_path reflex_path;
  * A running scenario. Opaque; create with `reflex_session_open`.
  */
 typedef struct reflex_session reflex_session;
+
+/**
+ * A simulated cell. Opaque; create with `reflex_sim_open`, free with `reflex_sim_free`.
+ */
+typedef struct reflex_sim reflex_sim;
+
+/**
+ * The protective separation distance `S_p` after ISO/TS 15066 and its terms, metres.
+ */
+typedef struct reflex_separation {
+  /**
+   * Whether an obstacle is tracked (all fields 0 otherwise).
+   */
+  bool valid;
+  /**
+   * `S_p`, the sum.
+   */
+  double s_p;
+  /**
+   * `S_h`: the obstacle's travel during reaction and stopping.
+   */
+  double s_h;
+  /**
+   * `S_r`: the robot's travel during the reaction time.
+   */
+  double s_r;
+  /**
+   * `S_s`: the robot's stopping distance.
+   */
+  double s_s;
+  /**
+   * `C`: intrusion distance.
+   */
+  double c;
+  /**
+   * `Z_d`: sensing uncertainty.
+   */
+  double z_d;
+  /**
+   * `Z_r`: robot position uncertainty.
+   */
+  double z_r;
+  /**
+   * `v_h` used, m/s.
+   */
+  double obstacle_speed;
+  /**
+   * `v_r` used, m/s.
+   */
+  double robot_speed;
+} reflex_separation;
+
+/**
+ * What the host does for the next control period (see `reflex_controller_tick`).
+ */
+typedef struct reflex_command {
+  /**
+   * Time of the tick, seconds.
+   */
+  double t;
+  /**
+   * State after the tick.
+   */
+  enum reflex_state state;
+  /**
+   * Why the controller is in this state (the reason of its last change).
+   */
+  enum reflex_reason reason;
+  /**
+   * Speed scale along the path at the setpoint, [0, 1].
+   */
+  double speed_scale;
+  /**
+   * The speed scale the controller steers towards.
+   */
+  double target_scale;
+  /**
+   * Whether the robot must stop (a hazard or a fault).
+   */
+  bool stop;
+  /**
+   * Whether a replanned path (detour or retreat) began at this tick.
+   */
+  bool new_path;
+  /**
+   * Whether the setpoint follows a replanned path rather than the task.
+   */
+  bool on_detour;
+  /**
+   * Whether the task has ended.
+   */
+  bool task_done;
+  /**
+   * Measured separation: nearest obstacle point to the robot, metres; INFINITY when none.
+   */
+  double min_distance;
+  /**
+   * `S_p` of the nearest obstacle with its terms.
+   */
+  struct reflex_separation separation;
+} reflex_command;
+
+/**
+ * One controller event; `reflex_controller_event_json` gives it as the event log's JSON line.
+ */
+typedef struct reflex_event {
+  /**
+   * What happened.
+   */
+  enum reflex_event_kind kind;
+  /**
+   * When, seconds.
+   */
+  double t;
+  /**
+   * State changes: the state left.
+   */
+  enum reflex_state from;
+  /**
+   * State changes: the state entered.
+   */
+  enum reflex_state to;
+  /**
+   * State changes: why.
+   */
+  enum reflex_reason reason;
+  /**
+   * State changes: measured separation, metres; INFINITY when none.
+   */
+  double min_distance;
+  /**
+   * State changes: the speed scale at the time.
+   */
+  double speed_scale;
+  /**
+   * Waypoint arrivals: the waypoint's index in the task.
+   */
+  uint32_t waypoint;
+  /**
+   * Waypoint arrivals: arrivals so far, this one included.
+   */
+  uint64_t count;
+} reflex_event;
 
 /**
  * Parameters of a new engine. Fill with `reflex_engine_config_default`, then set `urdf_path`.
@@ -398,6 +655,90 @@ typedef struct reflex_session_status {
   bool done;
 } reflex_session_status;
 
+/**
+ * Overrides of a scenario's settings (zero fields keep the scenario's).
+ */
+typedef struct reflex_sim_options {
+  /**
+   * Use `seed` instead of the scenario's.
+   */
+  bool override_seed;
+  /**
+   * The seed when `override_seed`.
+   */
+  uint64_t seed;
+  /**
+   * Duration instead of the scenario's, seconds (0: the scenario's).
+   */
+  double duration;
+  /**
+   * Image width and height for every camera instead of their own (0: their own);
+   * intrinsics scale with it. Both or neither.
+   */
+  uint32_t camera_width;
+  /**
+   * See `camera_width`.
+   */
+  uint32_t camera_height;
+  /**
+   * Upper bound on every camera's rate, Hz (0: none).
+   */
+  double max_camera_rate_hz;
+} reflex_sim_options;
+
+/**
+ * What a simulation is: sizes and clock.
+ */
+typedef struct reflex_sim_info {
+  /**
+   * The robot's joint count.
+   */
+  size_t dof;
+  /**
+   * Cameras.
+   */
+  size_t camera_count;
+  /**
+   * Seconds per step.
+   */
+  double time_step;
+  /**
+   * Steps of the whole run.
+   */
+  uint64_t total_steps;
+  /**
+   * The seed of every random number.
+   */
+  uint64_t seed;
+} reflex_sim_info;
+
+/**
+ * The ground truth after a step.
+ */
+typedef struct reflex_ground_truth {
+  /**
+   * Simulated time, seconds.
+   */
+  double time;
+  /**
+   * Steps taken.
+   */
+  uint64_t step;
+  /**
+   * Smallest true distance between the robot and an obstacle present, metres; INFINITY
+   * when none is present.
+   */
+  double min_distance;
+  /**
+   * Contacts so far (beginnings of contact).
+   */
+  uint64_t contacts;
+  /**
+   * Whether the run has reached its duration.
+   */
+  bool done;
+} reflex_ground_truth;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -429,6 +770,183 @@ const char *reflex_status_name(uint32_t status);
  * `buf` must be NULL or point to `len` writable bytes.
  */
 size_t reflex_last_error(char *buf, size_t len);
+
+/**
+ * The snake_case name of a reason, as in the event log (static, never freed); "unknown"
+ * for a value that is not a reason.
+ */
+const char *reflex_reason_name(uint32_t reason);
+
+/**
+ * Creates a controller from configuration text (RON, as `ControllerSpec` in the README:
+ * robot, cameras, scene, task, safety, control_period, seed). Paths in it resolve against
+ * `base_dir` (NULL: the current directory). On success `*out` holds a new controller; on
+ * failure `*out` is NULL and the message gives the line, column and field.
+ *
+ * # Safety
+ * `config` must be NULL or a NUL-terminated string, `base_dir` NULL or one; `out` NULL or
+ * writable.
+ */
+enum reflex_status reflex_controller_new(const char *config,
+                                         const char *base_dir,
+                                         struct reflex_controller **out);
+
+/**
+ * Creates a controller from a configuration file; paths in it resolve against its folder.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string; `out` NULL or writable.
+ */
+enum reflex_status reflex_controller_open(const char *path, struct reflex_controller **out);
+
+/**
+ * Frees a controller. NULL is accepted and ignored.
+ *
+ * # Safety
+ * `controller` must be NULL or a controller from this library not freed before.
+ */
+void reflex_controller_free(struct reflex_controller *controller);
+
+/**
+ * The robot's joint count (the length of every joint vector).
+ *
+ * # Safety
+ * `controller` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_controller_dof(struct reflex_controller *controller, size_t *out);
+
+/**
+ * The controller's state now.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_controller_state(struct reflex_controller *controller,
+                                           enum reflex_state *out);
+
+/**
+ * The number of cameras (indices 0 to count - 1, in configuration order).
+ *
+ * # Safety
+ * `controller` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_controller_camera_count(struct reflex_controller *controller,
+                                                  size_t *out);
+
+/**
+ * The index of the camera called `name`; `REFLEX_STATUS_UNKNOWN_CAMERA` lists the names.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `name` NULL or a NUL-terminated string; `out` NULL or
+ * writable.
+ */
+enum reflex_status reflex_controller_camera_index(struct reflex_controller *controller,
+                                                  const char *name,
+                                                  size_t *out);
+
+/**
+ * A camera's image size: each frame has `width * height` depth values.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `width` and `height` NULL or writable.
+ */
+enum reflex_status reflex_controller_camera_size(struct reflex_controller *controller,
+                                                 size_t camera,
+                                                 uint32_t *width,
+                                                 uint32_t *height);
+
+/**
+ * Sets a camera's static baseline from `frame_count` frames of the cell without intruders,
+ * laid one after the other in `frames` (`frame_count * width * height` values), taken with
+ * the robot at `joints` (`joint_count` values).
+ *
+ * # Safety
+ * `controller` must be NULL or live; `frames` NULL or `frame_count * values_per_frame`
+ * readable floats; `joints` NULL or `joint_count` readable doubles.
+ */
+enum reflex_status reflex_controller_set_baseline(struct reflex_controller *controller,
+                                                  size_t camera,
+                                                  const float *frames,
+                                                  size_t frame_count,
+                                                  size_t values_per_frame,
+                                                  const double *joints,
+                                                  size_t joint_count);
+
+/**
+ * The robot's measured joints (`len` values) at host time `t` (seconds, never running
+ * backwards).
+ *
+ * # Safety
+ * `controller` must be NULL or live; `q` NULL or `len` readable doubles.
+ */
+enum reflex_status reflex_controller_push_joints(struct reflex_controller *controller,
+                                                 double t,
+                                                 const double *q,
+                                                 size_t len);
+
+/**
+ * A depth frame of `camera` (metres, row-major, `width * height` values) captured at
+ * `stamp` and arriving at host time `t`. `*accepted` (may be NULL) tells whether the
+ * watchdog took it: a frozen, stale or garbage frame is refused without an error status and
+ * faults the controller at the next tick.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `depth` NULL or `len` readable floats; `accepted` NULL
+ * or writable.
+ */
+enum reflex_status reflex_controller_push_frame(struct reflex_controller *controller,
+                                                size_t camera,
+                                                double t,
+                                                double stamp,
+                                                const float *depth,
+                                                size_t len,
+                                                bool *accepted);
+
+/**
+ * One control step at host time `t` (after the last tick): fills `*out` and writes the joint
+ * setpoint for `t + control_period` into `setpoint` (`setpoint_len` must be the joint
+ * count; NULL with 0 skips it).
+ *
+ * # Safety
+ * `controller` must be NULL or live; `out` NULL or writable; `setpoint` NULL or
+ * `setpoint_len` writable doubles.
+ */
+enum reflex_status reflex_controller_tick(struct reflex_controller *controller,
+                                          double t,
+                                          struct reflex_command *out,
+                                          double *setpoint,
+                                          size_t setpoint_len);
+
+/**
+ * The current joint setpoint (`len` must be the joint count): at creation the task's start.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `q` NULL or `len` writable doubles.
+ */
+enum reflex_status reflex_controller_setpoint(struct reflex_controller *controller,
+                                              double *q,
+                                              size_t len);
+
+/**
+ * Takes the oldest pending event: `*available` is false when there is none (and `*out` is
+ * left alone). After a taken event, `reflex_controller_event_json` gives its JSON line.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `out` and `available` NULL or writable.
+ */
+enum reflex_status reflex_controller_next_event(struct reflex_controller *controller,
+                                                struct reflex_event *out,
+                                                bool *available);
+
+/**
+ * Copies the JSON line of the event last taken by `reflex_controller_next_event` (as in
+ * `events.jsonl`, no newline) into `buf` (NUL-terminated, truncated to `len` bytes) and
+ * returns its full length; 0 when no event was taken. Call with `buf` NULL to learn the size.
+ *
+ * # Safety
+ * `controller` must be NULL or live; `buf` NULL or `len` writable bytes.
+ */
+size_t reflex_controller_event_json(struct reflex_controller *controller, char *buf, size_t len);
 
 /**
  * Fills `out` with the default parameters (NULL paths, padding 0.03 m, clearance 0.10 m,
@@ -639,6 +1157,147 @@ enum reflex_status reflex_session_step(struct reflex_session *session,
  * `session` must be NULL or a session from `reflex_session_open` not freed before.
  */
 void reflex_session_free(struct reflex_session *session);
+
+/**
+ * Opens a scenario file at time 0 with the robot at its start joints; `options` may be NULL
+ * (the scenario's settings). On failure `*out` is NULL and the message gives the file,
+ * line, column and field.
+ *
+ * # Safety
+ * `scenario_path` must be NULL or a NUL-terminated string; `options` NULL or valid; `out`
+ * NULL or writable.
+ */
+enum reflex_status reflex_sim_open(const char *scenario_path,
+                                   const struct reflex_sim_options *options,
+                                   struct reflex_sim **out);
+
+/**
+ * Frees a simulation. NULL is accepted and ignored.
+ *
+ * # Safety
+ * `sim` must be NULL or a simulation from `reflex_sim_open` not freed before.
+ */
+void reflex_sim_free(struct reflex_sim *sim);
+
+/**
+ * Sizes and clock of the simulation.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_sim_get_info(struct reflex_sim *sim, struct reflex_sim_info *out);
+
+/**
+ * The robot's joints at time 0 (`len` must be the joint count).
+ *
+ * # Safety
+ * `sim` must be NULL or live; `q` NULL or `len` writable doubles.
+ */
+enum reflex_status reflex_sim_start_joints(struct reflex_sim *sim, double *q, size_t len);
+
+/**
+ * Copies a camera's name into `buf` (NUL-terminated, truncated to `len` bytes) and stores
+ * its full length in `*name_len`.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `buf` NULL or `len` writable bytes; `name_len` NULL or
+ * writable.
+ */
+enum reflex_status reflex_sim_camera_name(struct reflex_sim *sim,
+                                          size_t camera,
+                                          char *buf,
+                                          size_t len,
+                                          size_t *name_len);
+
+/**
+ * A camera's image size (after the options): each frame has `width * height` values.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `width` and `height` NULL or writable.
+ */
+enum reflex_status reflex_sim_camera_size(struct reflex_sim *sim,
+                                          size_t camera,
+                                          uint32_t *width,
+                                          uint32_t *height);
+
+/**
+ * Creates the controller the scenario describes (its robot, cameras at the options' size,
+ * static scene, task and safety, ticked at the time step, seeded with the run's seed), with
+ * each camera's baseline rendered from the empty cell: the controller `reflex run` uses.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_controller_from_scenario(struct reflex_sim *sim,
+                                                   struct reflex_controller **out);
+
+/**
+ * Starts the next step: time advances by one step (`*t`, seconds) and the obstacles move.
+ * `REFLEX_STATUS_OUT_OF_RANGE` after the last step.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `t` NULL or writable.
+ */
+enum reflex_status reflex_sim_begin_step(struct reflex_sim *sim, double *t);
+
+/**
+ * Places the robot at the host's joints (`len` values, within the limits).
+ *
+ * # Safety
+ * `sim` must be NULL or live; `q` NULL or `len` readable doubles.
+ */
+enum reflex_status reflex_sim_set_joints(struct reflex_sim *sim, const double *q, size_t len);
+
+/**
+ * Captures every camera due now, with the scenario's faults; `*count` frames are delivered,
+ * read each with `reflex_sim_delivered`.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `count` NULL or writable.
+ */
+enum reflex_status reflex_sim_capture(struct reflex_sim *sim, size_t *count);
+
+/**
+ * The `index`-th frame delivered by the last capture: its camera, its stamp (a frozen
+ * camera repeats an old one) and its depth values, copied into `depth` (`len` must be the
+ * camera's `width * height`; NULL with 0 skips the copy).
+ *
+ * # Safety
+ * `sim` must be NULL or live; `camera` and `stamp` NULL or writable; `depth` NULL or `len`
+ * writable floats.
+ */
+enum reflex_status reflex_sim_delivered(struct reflex_sim *sim,
+                                        size_t index,
+                                        size_t *camera,
+                                        double *stamp,
+                                        float *depth,
+                                        size_t len);
+
+/**
+ * Ends the step: measures the ground truth (true distances, contacts) and fills `*out`.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `out` NULL or writable.
+ */
+enum reflex_status reflex_sim_end_step(struct reflex_sim *sim, struct reflex_ground_truth *out);
+
+/**
+ * Takes the oldest pending simulator event: `*available` is false when there is none.
+ * `reflex_sim_event_json` then gives its JSON line (as in `events.jsonl`).
+ *
+ * # Safety
+ * `sim` must be NULL or live; `available` NULL or writable.
+ */
+enum reflex_status reflex_sim_next_event(struct reflex_sim *sim, bool *available);
+
+/**
+ * Copies the JSON line of the event last taken by `reflex_sim_next_event` into `buf`
+ * (NUL-terminated, truncated to `len` bytes) and returns its full length; 0 before any.
+ *
+ * # Safety
+ * `sim` must be NULL or live; `buf` NULL or `len` writable bytes.
+ */
+size_t reflex_sim_event_json(struct reflex_sim *sim, char *buf, size_t len);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -49,13 +49,21 @@ pub enum AppError {
         searched: Vec<PathBuf>,
     },
 
-    /// A request that the simulation cannot answer (unknown camera, time out of range, ...).
+    /// A request the controller cannot answer (NaN, a value out of range, ...).
     #[error("{0}")]
     Request(String),
 
-    /// A geometric query parry cannot answer for a pair of shapes.
-    #[error("ground truth: {0}")]
-    GroundTruth(String),
+    /// No camera has this index or name.
+    #[error("{0}")]
+    UnknownCamera(String),
+
+    /// A buffer or vector has the wrong number of values.
+    #[error("{0}")]
+    WrongLength(String),
+
+    /// A timestamp runs backwards (joint states, a camera's frames, ticks).
+    #[error("{0}")]
+    OutOfOrder(String),
 }
 
 fn field_note(field: &Option<String>) -> String {

@@ -21,9 +21,11 @@ mod guard;
 mod last_error;
 mod status;
 
+pub mod controller;
 pub mod engine;
 pub mod path;
 pub mod session;
+pub mod sim;
 
 pub use status::reflex_status;
 
@@ -63,6 +65,7 @@ pub extern "C" fn reflex_status_name(status: u32) -> *const c_char {
         12 => "REFLEX_STATUS_PANIC\0",
         13 => "REFLEX_STATUS_POISONED\0",
         14 => "REFLEX_STATUS_INTERNAL\0",
+        15 => "REFLEX_STATUS_OUT_OF_ORDER\0",
         _ => "UNKNOWN\0",
     };
     name.as_ptr().cast()

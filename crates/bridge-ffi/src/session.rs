@@ -3,42 +3,12 @@
 
 use std::ffi::c_char;
 
+use ::reflex_sim::{SimError, SimOptions, Simulation};
 use reflex_app::AppError;
-use reflex_app::control::State;
-use reflex_app::simulation::{SimOptions, Simulation};
 
+use crate::controller::reflex_state;
 use crate::guard::{Poisonable, guard, out_arg, str_arg, with_object};
 use crate::status::{FfiError, reflex_status};
-
-/// The controller's state.
-#[allow(non_camel_case_types)]
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum reflex_state {
-    /// Not started: inputs not ready yet.
-    Idle = 0,
-    /// Following the path at full speed.
-    Executing = 1,
-    /// Following the path at a reduced speed.
-    Slowed = 2,
-    /// Decelerating to a stop.
-    Stopping = 3,
-    /// Stopped, waiting for the path ahead to clear.
-    Stopped = 4,
-    /// Asking the planner for a way on.
-    Replanning = 5,
-    /// Blocked: no path yet; retried when clear.
-    Waiting = 6,
-    /// Accelerating back onto the path.
-    Resuming = 7,
-    /// The task is done.
-    Completed = 8,
-    /// An input went bad (camera stale, frames frozen or garbage, joints missing): protective
-    /// stop until the inputs recover.
-    Fault = 9,
-    /// The scenario runs without a controller.
-    Uncontrolled = 10,
-}
 
 /// Where a session stands after a step.
 #[allow(non_camel_case_types)]
@@ -78,11 +48,27 @@ fn session_object(p: *mut reflex_session) -> *mut Poisonable<Simulation> {
     }
 }
 
-fn app_error(e: AppError) -> FfiError {
+/// An application error as a status: engine errors keep theirs, files are IO, requests
+/// invalid arguments, the rest a configuration or scenario error.
+pub(crate) fn app_error(e: AppError) -> FfiError {
     match e {
         AppError::Core(core) => core.into(),
         AppError::Io { .. } => FfiError::new(reflex_status::Io, e.to_string()),
+        AppError::Request(m) => FfiError::new(reflex_status::InvalidArgument, m),
+        AppError::UnknownCamera(m) => FfiError::new(reflex_status::UnknownCamera, m),
+        AppError::WrongLength(m) => FfiError::new(reflex_status::WrongLength, m),
+        AppError::OutOfOrder(m) => FfiError::new(reflex_status::OutOfOrder, m),
         other => FfiError::new(reflex_status::Scenario, other.to_string()),
+    }
+}
+
+/// A simulator error as a status.
+pub(crate) fn sim_error(e: SimError) -> FfiError {
+    match e {
+        SimError::App(app) => app_error(app),
+        SimError::Core(core) => core.into(),
+        SimError::Request(m) => FfiError::new(reflex_status::InvalidArgument, m),
+        SimError::GroundTruth(m) => FfiError::new(reflex_status::Internal, m),
     }
 }
 
@@ -109,7 +95,7 @@ pub unsafe extern "C" fn reflex_session_open(
             ..Default::default()
         };
         let simulation =
-            Simulation::open_with(std::path::Path::new(path), &options).map_err(app_error)?;
+            Simulation::open_with(std::path::Path::new(path), &options).map_err(sim_error)?;
         *out = Box::into_raw(Box::new(reflex_session {
             object: Poisonable {
                 inner: simulation,
@@ -136,7 +122,7 @@ pub unsafe extern "C" fn reflex_session_step(
         with_object(session_object(session), "session", |sim| {
             let out = out_arg(out, "out")?;
             if !sim.is_finished() {
-                sim.step().map_err(app_error)?;
+                sim.step().map_err(sim_error)?;
             }
             // The host reads the state; the event log stays with the simulation.
             let _ = sim.drain_events();
@@ -149,34 +135,24 @@ pub unsafe extern "C" fn reflex_session_step(
 fn status_of(sim: &Simulation) -> reflex_session_status {
     let (state, measured) = match sim.controller() {
         Some(c) => (
-            match c.state() {
-                State::Idle => reflex_state::Idle,
-                State::Executing => reflex_state::Executing,
-                State::Slowed => reflex_state::Slowed,
-                State::Stopping => reflex_state::Stopping,
-                State::Stopped => reflex_state::Stopped,
-                State::Replanning => reflex_state::Replanning,
-                State::Waiting => reflex_state::Waiting,
-                State::Resuming => reflex_state::Resuming,
-                State::Completed => reflex_state::Completed,
-                State::Fault => reflex_state::Fault,
-            },
-            c.report().min_distance.unwrap_or(f64::INFINITY),
+            c.state().into(),
+            c.reactor().report().min_distance.unwrap_or(f64::INFINITY),
         ),
         None => (reflex_state::Uncontrolled, f64::INFINITY),
     };
     let true_min = sim
+        .world()
         .obstacle_distances()
         .iter()
         .filter_map(|(_, d)| *d)
         .fold(f64::INFINITY, f64::min);
     reflex_session_status {
         time: sim.time(),
-        step: sim.steps(),
+        step: sim.world().steps(),
         state,
         min_distance: measured,
         true_min_distance: true_min,
-        contacts: sim.contacts(),
+        contacts: sim.world().contacts(),
         done: sim.is_finished(),
     }
 }

@@ -38,6 +38,8 @@ pub enum reflex_status {
     Poisoned = 13,
     /// Any other failure inside the engine.
     Internal = 14,
+    /// A timestamp runs backwards (joint states, a camera's frames, ticks).
+    OutOfOrder = 15,
 }
 
 impl reflex_status {
@@ -59,6 +61,7 @@ impl reflex_status {
             reflex_status::Panic => "REFLEX_STATUS_PANIC",
             reflex_status::Poisoned => "REFLEX_STATUS_POISONED",
             reflex_status::Internal => "REFLEX_STATUS_INTERNAL",
+            reflex_status::OutOfOrder => "REFLEX_STATUS_OUT_OF_ORDER",
         }
     }
 }

@@ -9,9 +9,12 @@ pub enum CliError {
     /// The engine refused the input (bad model, unknown joint, ...): exit code 2.
     #[error(transparent)]
     Core(#[from] reflex_core::CoreError),
-    /// A scenario or simulation refused the input (file, line, field): exit code 2.
+    /// A configuration or the controller refused the input (file, line, field): exit code 2.
     #[error(transparent)]
     App(#[from] reflex_app::AppError),
+    /// A scenario or the simulation refused the input: exit code 2.
+    #[error(transparent)]
+    Sim(#[from] reflex_sim::SimError),
     /// Writing the output failed: exit code 1.
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
@@ -21,7 +24,7 @@ impl CliError {
     /// The process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            CliError::Input(_) | CliError::Core(_) | CliError::App(_) => 2,
+            CliError::Input(_) | CliError::Core(_) | CliError::App(_) | CliError::Sim(_) => 2,
             CliError::Output(_) => 1,
         }
     }

@@ -1,6 +1,7 @@
-//! The reactive control loop: a host-driven [`Controller`] that turns depth frames and joint
-//! states into speed commands, with one state machine, speed and separation monitoring,
-//! obstacle tracking, a look-ahead, and a watchdog over its own inputs.
+//! The reactive control loop: a [`Reactor`] that turns depth frames and joint states into
+//! speed decisions, with one state machine, speed and separation monitoring, obstacle
+//! tracking, a look-ahead, and a watchdog over its own inputs. [`crate::Controller`] wraps it
+//! with the task's trajectory for hosts.
 //!
 //! | module | owns |
 //! | --- | --- |
@@ -9,20 +10,20 @@
 //! | [`tracking`] | clusters to tracks per camera, velocities, fusion across cameras |
 //! | [`lookahead`] | robot geometry (links and tool), measured separation, the look-ahead |
 //! | [`watchdog`] | stale, frozen, wrong-size and blind frames, missing joint states |
-//! | [`controller`] | the [`Controller`] itself, its [`Command`] and the planner seam |
+//! | [`reactor`] | the [`Reactor`] itself and its [`Decision`] |
+//! | [`replanner`] | the planner seam: [`ReplanRequest`], [`Replan`], the [`Replanner`] trait |
 //! | [`replan`] | [`PlanningReplanner`]: detours and retreats planned around the obstacles |
 
-pub mod controller;
 pub mod lookahead;
+pub mod reactor;
 pub mod replan;
+pub mod replanner;
 pub mod ssm;
 pub mod state;
 pub mod tracking;
 pub mod watchdog;
 
-pub use controller::{
-    Command, ControlReport, Controller, ControllerConfig, Motion, NewPath, Replan, ReplanRequest,
-    Replanner, ResumeOriginalPath, Transition,
-};
-pub use replan::{PlanningReplanner, ReplanConfig, ReplanStats};
+pub use reactor::{ControlReport, Decision, Motion, NewPath, Reactor, ReactorConfig, Transition};
+pub use replan::{PlanningReplanner, ReplanConfig};
+pub use replanner::{Replan, ReplanRequest, ReplanStats, Replanner, ResumeOriginalPath};
 pub use state::{Input, Reason, State};

@@ -29,7 +29,7 @@
 //!   is on it), [`Replan::ResumeOriginal`]: no detour is needed.
 //!
 //! No path: [`Replan::NoPath`] (the controller waits and asks again, backing off from every
-//! frame to every [`crate::control::controller::MAX_RETRY_FRAMES`] frames while no path is found).
+//! frame to every [`crate::control::reactor::MAX_RETRY_FRAMES`] frames while no path is found).
 //!
 //! Determinism: each query is seeded from [`ReplanConfig::seed`] and a call counter, and the
 //! search ends on its iteration cap ([`ReplanConfig::max_iterations`]), never on the clock:
@@ -48,7 +48,7 @@ use reflex_core::planning::{
 };
 use reflex_core::robot::{CollisionShape, RobotModel};
 
-use crate::control::controller::{Replan, ReplanRequest, Replanner};
+use crate::control::replanner::{Replan, ReplanRequest, ReplanStats, Replanner};
 use crate::control::tracking::Obstacle;
 use crate::error::Result;
 
@@ -172,23 +172,6 @@ impl Default for ReplanConfig {
             acceleration: 4.0,
         }
     }
-}
-
-/// Wall-clock statistics of the planner calls (not deterministic; never logged).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ReplanStats {
-    /// Planner calls (queries, a detour may take two).
-    pub queries: u64,
-    /// Successful answers.
-    pub found: u64,
-    /// Queries slower than the nominal budget.
-    pub over_budget: u64,
-    /// Slowest query, seconds.
-    pub worst: f64,
-    /// All queries together, seconds.
-    pub total: f64,
-    /// Detours refused because the start touches the static scene.
-    pub start_blocked: u64,
 }
 
 /// A [`Replanner`] that plans around the obstacles (see the module docs).

@@ -126,7 +126,7 @@ impl Pipeline {
         // Build every stage once to check the parameters before anything else happens.
         StaticFilter::new(config.static_method, config.static_filter)?;
         let mut this = Self {
-            joints: model.zero_positions(),
+            joints: model.home_positions(),
             poses: model.pose_buffer(),
             robot_filter: RobotFilter::new(config.robot_filter)?,
             clusters: ClusterFilter::new(config.clusters)?,

@@ -103,6 +103,17 @@ impl RobotModel {
         vec![0.0; self.dof()]
     }
 
+    /// A valid joint vector to start from when none is given: zero clamped into each joint's
+    /// limits (the Panda's fourth joint, for one, cannot be at zero).
+    pub fn home_positions(&self) -> Vec<f64> {
+        self.independent_joints()
+            .map(|j| {
+                let (lo, hi) = (j.limits.lower, j.limits.upper);
+                if lo <= hi { 0.0f64.clamp(lo, hi) } else { 0.0 }
+            })
+            .collect()
+    }
+
     /// Builds a joint vector from named values; joints not named stay at zero. A named value
     /// must be finite and within its joint's limits; naming a mimic joint is allowed only when
     /// its value agrees with its leader's.

@@ -10,8 +10,8 @@ use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use reflex_app::{SimOptions, Simulation};
 use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
+use reflex_sim::{SimOptions, Simulation};
 use serde_json::json;
 
 use crate::cli::BenchArgs;
@@ -92,15 +92,15 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             .map(|w| w.name.clone())
             .collect();
         let dt = sim.scenario().simulation.time_step;
-        let end = sim.total_steps() as f64 * dt;
+        let end = sim.world().total_steps() as f64 * dt;
         let config = PlannerConfig {
             checker: CheckerConfig {
-                base: *sim.robot_base(),
+                base: *sim.world().robot_base(),
                 ..Default::default()
             },
             ..Default::default()
         };
-        let mut planner = Planner::new(sim.robot().clone(), config)?;
+        let mut planner = Planner::new(sim.world().robot().clone(), config)?;
         let mut next_snapshot = 0.0;
         while !sim.is_finished() && sim.time() < end {
             sim.step()?;
@@ -152,6 +152,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             }
             // Configuration checks per second against this cloud, random configurations.
             let (lower, upper): (Vec<f64>, Vec<f64>) = sim
+                .world()
                 .robot()
                 .independent_joints()
                 .map(|j| (j.limits.lower.max(-3.1), j.limits.upper.min(3.1)))

@@ -6,11 +6,11 @@
 use std::io::Write;
 use std::time::Duration;
 
-use reflex_app::events::LabelKind;
-use reflex_app::{SimOptions, Simulation};
 use reflex_core::collision::SceneShape;
 use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
 use reflex_core::sensing::PointCloud;
+use reflex_sim::events::LabelKind;
+use reflex_sim::{SimOptions, Simulation};
 
 use crate::cli::{PlanArgs, PlanObstacles};
 use crate::error::CliError;
@@ -40,7 +40,7 @@ pub fn scene_at(
         ..Default::default()
     };
     let mut sim = Simulation::open_with(path, &options)?;
-    let end = sim.total_steps() as f64 * sim.scenario().simulation.time_step;
+    let end = sim.world().total_steps() as f64 * sim.scenario().simulation.time_step;
     if time > end + 1e-9 {
         return Err(CliError::Input(format!(
             "--time {time} s is past the scenario's end ({end} s)"
@@ -66,14 +66,14 @@ pub fn scene_at(
 pub fn collect_scene(
     sim: &Simulation,
 ) -> Result<(Vec<SceneShape>, Vec<SceneShape>, Vec<[f32; 3]>), CliError> {
-    let labels = sim.labels().to_vec();
+    let labels = sim.world().labels().to_vec();
     let kind_of = |id: u16| {
         labels
             .iter()
             .find(|l| l.id == id)
             .map(|l| (l.kind, l.name.clone()))
     };
-    let render = sim.render_scene();
+    let render = sim.world().render_scene();
     let scene: Vec<SceneShape> = render
         .statics()
         .iter()
@@ -98,8 +98,9 @@ pub fn collect_scene(
         .collect();
     let mut points = Vec::new();
     let mut cloud = PointCloud::default();
-    for i in 0..sim.camera_names().len() {
-        let (Some((frame, _)), Some(projector)) = (sim.camera_frame(i), sim.camera_projector(i))
+    for i in 0..sim.world().camera_names().len() {
+        let (Some((frame, _)), Some(projector)) =
+            (sim.world().camera_frame(i), sim.world().camera_projector(i))
         else {
             continue;
         };
@@ -117,8 +118,8 @@ pub fn collect_scene(
 /// `q` (comma-separated values), `home`, or a task waypoint's name.
 pub fn resolve_joints(sim: &Simulation, text: &str, flag: &str) -> Result<Vec<f64>, CliError> {
     let scenario = sim.scenario();
-    let dof = sim.robot().dof();
-    let waypoint = |w: &reflex_app::scenario::WaypointSpec| -> Option<Vec<f64>> {
+    let dof = sim.world().robot().dof();
+    let waypoint = |w: &reflex_app::config::WaypointSpec| -> Option<Vec<f64>> {
         w.joints.clone().or_else(|| {
             w.joints_deg
                 .as_ref()
@@ -184,13 +185,13 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
     let to = resolve_joints(&scene.sim, &args.to, "--to")?;
     let config = PlannerConfig {
         checker: CheckerConfig {
-            base: *scene.sim.robot_base(),
+            base: *scene.sim.world().robot_base(),
             ..Default::default()
         },
         seed: args.seed,
         ..Default::default()
     };
-    let mut planner = Planner::new(scene.sim.robot().clone(), config)?;
+    let mut planner = Planner::new(scene.sim.world().robot().clone(), config)?;
     let use_shapes = args.obstacles != PlanObstacles::Points;
     let use_points = args.obstacles != PlanObstacles::Shapes;
     let mut shapes = scene.scene.clone();

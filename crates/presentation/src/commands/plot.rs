@@ -10,7 +10,7 @@
 use std::path::Path;
 
 use reflex_app::control::State;
-use reflex_app::simulation::TimelineRow;
+use reflex_sim::simulation::TimelineRow;
 
 use crate::error::CliError;
 

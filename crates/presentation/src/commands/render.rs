@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use reflex_app::{SimOptions, Simulation};
+use reflex_sim::{SimOptions, Simulation};
 
 use crate::cli::RenderArgs;
 use crate::commands::depth_image;
@@ -29,13 +29,13 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     };
     let mut sim = Simulation::open_with(&args.scenario, &options)?;
     let index = match &args.camera {
-        Some(name) => sim.camera_index(name).ok_or_else(|| {
+        Some(name) => sim.world().camera_index(name).ok_or_else(|| {
             CliError::Input(format!(
                 "--camera {name}: the scenario's cameras are: {}",
-                sim.camera_names().join(", ")
+                sim.world().camera_names().join(", ")
             ))
         })?,
-        None if sim.camera_names().is_empty() => {
+        None if sim.world().camera_names().is_empty() => {
             return Err(CliError::Input(format!(
                 "{} has no camera to render",
                 args.scenario.display()
@@ -46,7 +46,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     while sim.time() + 1e-9 < args.time && !sim.is_finished() {
         sim.step()?;
     }
-    let frame = sim.capture_now(index)?.clone();
+    let frame = sim.world_mut().capture_now(index)?.clone();
     let range = depth_image::write_colour_png(&frame, &args.out)?;
     let mut written = vec![args.out.display().to_string()];
     if args.raw {
@@ -57,7 +57,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         written.push(raw.display().to_string());
         written.push(mm.display().to_string());
     }
-    let name = sim.camera_names()[index].to_string();
+    let name = sim.world().camera_names()[index].to_string();
     let valid = frame.valid_count();
     println!(
         "camera {name} at t = {:.3} s: {} x {}, {valid} valid pixels{}",

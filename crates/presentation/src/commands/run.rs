@@ -5,8 +5,8 @@ use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use reflex_app::events::write_jsonl;
-use reflex_app::{SimOptions, Simulation, Summary};
+use reflex_sim::events::write_jsonl;
+use reflex_sim::{SimOptions, Simulation, Summary};
 
 use crate::cli::RunArgs;
 use crate::commands::depth_image;
@@ -41,19 +41,19 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         ..Default::default()
     };
     let mut sim = Simulation::open_with(&path, &options)?;
-    let total_time = sim.total_steps() as f64 * sim.scenario().simulation.time_step;
+    let total_time = sim.world().total_steps() as f64 * sim.scenario().simulation.time_step;
 
     let mut report = match &args.out {
         Some(dir) => Some(Report::create(
             dir,
             &args.snapshots,
             total_time,
-            sim.camera_names().len(),
+            sim.world().camera_names().len(),
         )?),
         None => None,
     };
     let progress = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(sim.total_steps());
+        let bar = indicatif::ProgressBar::new(sim.world().total_steps());
         bar.set_style(
             indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps")
                 .expect("a valid template")
@@ -69,8 +69,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         if let Some(report) = &mut report {
             let events = sim.drain_events();
             let stopped = events.iter().any(|e| {
-                matches!(e, reflex_app::Event::StateChanged { to, .. }
-                    if matches!(to, reflex_app::control::State::Stopping | reflex_app::control::State::Fault))
+                matches!(e, reflex_sim::Event::StateChanged(s)
+                    if matches!(s.to, reflex_app::control::State::Stopping | reflex_app::control::State::Fault))
             });
             report.events(&events)?;
             for &camera in &step.captured {
@@ -83,9 +83,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             sim.drain_events();
         }
         if let Some(bar) = &progress
-            && sim.steps() % 10 == 0
+            && sim.world().steps() % 10 == 0
         {
-            bar.set_position(sim.steps());
+            bar.set_position(sim.world().steps());
         }
     }
     if let Some(bar) = progress {
@@ -128,8 +128,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
 fn print_control(
     out: &mut impl Write,
     s: &Summary,
-    c: &reflex_app::events::ControlSummary,
-    controller: Option<&reflex_app::control::Controller>,
+    c: &reflex_sim::events::ControlSummary,
+    controller: Option<&reflex_app::Controller>,
 ) -> std::io::Result<()> {
     let min_true = s
         .obstacles
@@ -191,7 +191,7 @@ fn print_control(
         writeln!(out, "  {k:<26} {v}")?;
     }
     if let Some(ctrl) = controller {
-        let t = ctrl.timing();
+        let t = ctrl.reactor().timing();
         if t.frames > 0 {
             let n = t.frames as f64 * 1e-3;
             let total = t.total;
@@ -307,7 +307,7 @@ impl Report {
         })
     }
 
-    fn events(&mut self, events: &[reflex_app::Event]) -> Result<(), CliError> {
+    fn events(&mut self, events: &[reflex_sim::Event]) -> Result<(), CliError> {
         write_jsonl(events, &mut self.events)?;
         Ok(())
     }
@@ -324,16 +324,17 @@ impl Report {
         self.write_frame(
             sim,
             camera,
-            &format!("{}_t{:07.3}", sim.camera_names()[camera], t),
+            &format!("{}_t{:07.3}", sim.world().camera_names()[camera], t),
         )
     }
 
     /// Writes a camera's latest frame as `depth_STEM.png` and `cloud_STEM.ply` (nothing when
     /// the camera has no frame yet).
     fn write_frame(&mut self, sim: &Simulation, camera: usize, stem: &str) -> Result<(), CliError> {
-        let (Some((frame, _)), Some(projector)) =
-            (sim.camera_frame(camera), sim.camera_projector(camera))
-        else {
+        let (Some((frame, _)), Some(projector)) = (
+            sim.world().camera_frame(camera),
+            sim.world().camera_projector(camera),
+        ) else {
             return Ok(());
         };
         depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
@@ -348,8 +349,8 @@ impl Report {
 
     /// Writes every camera's latest frame at a stop decision (depth PNG and PLY).
     fn stop_snapshot(&mut self, sim: &Simulation, t: f64) -> Result<(), CliError> {
-        for camera in 0..sim.camera_names().len() {
-            let stem = format!("stop_{}_t{:07.3}", sim.camera_names()[camera], t);
+        for camera in 0..sim.world().camera_names().len() {
+            let stem = format!("stop_{}_t{:07.3}", sim.world().camera_names()[camera], t);
             self.write_frame(sim, camera, &stem)?;
         }
         Ok(())

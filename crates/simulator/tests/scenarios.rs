@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use reflex_app::events::write_jsonl;
-use reflex_app::{AppError, Event, Scenario, SimOptions, Simulation};
+use reflex_app::AppError;
+use reflex_sim::events::write_jsonl;
+use reflex_sim::{Event, Scenario, SimOptions, Simulation};
 
 fn scenario(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -1,6 +1,7 @@
-//! The host-driven controller: feed it joint states and depth frames (per camera, with
-//! timestamps), tick it, and act on its [`Command`]. No simulator needed; the simulator drives
-//! this same type.
+//! The reactive core: feed it joint states and depth frames (per camera, with timestamps),
+//! tick it with where the robot will be ([`Motion`]), and act on its [`Decision`] (a speed
+//! target and maybe a new path). [`crate::Controller`] wraps it with the task's trajectory
+//! executor for hosts; use this type directly only to drive your own executor.
 //!
 //! Per frame: the watchdog judges the frame; a good one runs through the perception pipeline
 //! (robot filter with the tool attached, static filter against the camera's baseline, noise
@@ -18,7 +19,9 @@ use reflex_core::sensing::CameraModel;
 use serde::Serialize;
 
 use crate::control::lookahead::{self, InflatedBox, LookaheadParams, Prediction, RobotShapes};
-use crate::control::replan::ReplanStats;
+use crate::control::replanner::{
+    Replan, ReplanRequest, ReplanStats, Replanner, ResumeOriginalPath,
+};
 use crate::control::ssm::{self, Separation, SsmInputs, SsmParams, StoppingModel};
 use crate::control::state::{Input, Reason, State, transition};
 use crate::control::tracking::{Obstacle, Tracker, TrackingParams};
@@ -27,7 +30,7 @@ use crate::error::{AppError, Result};
 
 /// Every parameter of the controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerConfig {
+pub struct ReactorConfig {
     /// Distance to keep between robot and obstacle, metres (added to `S_p`).
     pub clearance: f64,
     /// The perception pipeline.
@@ -63,7 +66,7 @@ pub struct ControllerConfig {
     pub evade_clearance: f64,
 }
 
-impl ControllerConfig {
+impl ReactorConfig {
     /// Defaults for a robot whose path's fastest joint moves at `reference_joint_speed` with
     /// the task acceleration `task_acceleration` (deceleration limit twice that).
     pub fn new(reference_joint_speed: f64, task_acceleration: f64, control_period: f64) -> Self {
@@ -155,7 +158,7 @@ impl ControllerConfig {
 
 /// What the host should do now.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Command {
+pub struct Decision {
     /// Target speed scale of the path, [0, 1]; the executor ramps to it within the stopping
     /// model's rate.
     pub speed_scale: f64,
@@ -248,88 +251,6 @@ pub struct Transition {
     pub camera: Option<usize>,
 }
 
-/// What the planner is asked when the path has cleared after a stop.
-#[derive(Debug)]
-pub struct ReplanRequest<'a> {
-    /// Time.
-    pub t: f64,
-    /// The robot's joints now.
-    pub joints: &'a [f64],
-    /// The fused obstacles.
-    pub obstacles: &'a [Obstacle],
-    /// The obstacle points of each camera's last good frame (world frame).
-    pub points: Vec<&'a [[f32; 3]]>,
-    /// Per camera and point: the index of its cluster in that camera's frame (`u32::MAX`:
-    /// none); an obstacle's `members` name these clusters.
-    pub cluster_of: Vec<&'a [u32]>,
-    /// The task waypoint to reach (the goal of a detour).
-    pub goal: Option<&'a [f64]>,
-    /// The task waypoint the robot came from (a retreat candidate).
-    pub previous: Option<&'a [f64]>,
-    /// An evasion: an obstacle keeps approaching the standing robot; plan a retreat.
-    pub evade: bool,
-    /// The controller's clearance, metres.
-    pub clearance: f64,
-    /// Per obstacle (parallel to `obstacles`): its protective separation distance `S_p` with
-    /// the robot at rest, metres. A detour that keeps `clearance + S_p` at rest plus a margin
-    /// from a parked obstacle can be followed without being stopped again.
-    pub protective_at_rest: &'a [f64],
-    /// The evasion horizon, seconds.
-    pub evade_horizon: f64,
-    /// Distance a retreat keeps from an obstacle's swept path, metres.
-    pub evade_clearance: f64,
-    /// Longest time the robot takes to reach full speed from rest, seconds: a path is
-    /// followed up to this much later than its own timing says.
-    pub resume_ramp: f64,
-    /// The robot's shapes (links and tool) at its joints now, for the retreat's checks.
-    pub robot: &'a RobotShapes,
-    /// Whether the original path ahead has been clear for the hold time (and the robot is on
-    /// it): resuming it needs no new path.
-    pub original_clear: bool,
-}
-
-/// The planner's answer.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Replan {
-    /// Resume the original path.
-    ResumeOriginal,
-    /// Follow this path (joint configurations, ending at the goal) instead.
-    NewPath(Vec<Vec<f64>>),
-    /// Move away along this path and hold at its end (an evasion).
-    Retreat(Vec<Vec<f64>>),
-    /// No path now: wait and ask again.
-    NoPath,
-}
-
-/// The seam for the planner (issue 6): the `Replanning` state calls it.
-pub trait Replanner: Send {
-    /// Plans from the request.
-    fn replan(&mut self, request: &ReplanRequest<'_>) -> Replan;
-
-    /// Whether it plans around the obstacles (default false: it only resumes the original
-    /// path). When true, the robot replans once its surroundings are clear, even while the
-    /// original path stays blocked (see [`super::state`]).
-    fn plans_around(&self) -> bool {
-        false
-    }
-
-    /// Wall-clock statistics of its planner calls, if it keeps them (never logged: they are
-    /// not deterministic).
-    fn stats(&self) -> Option<ReplanStats> {
-        None
-    }
-}
-
-/// The planner used until one is set: always resume the original path.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ResumeOriginalPath;
-
-impl Replanner for ResumeOriginalPath {
-    fn replan(&mut self, _: &ReplanRequest<'_>) -> Replan {
-        Replan::ResumeOriginal
-    }
-}
-
 #[derive(Debug, Clone, Default)]
 struct CameraData {
     points: Vec<[f32; 3]>,
@@ -356,8 +277,8 @@ pub struct PipelineTiming {
 pub const MAX_RETRY_FRAMES: u64 = 8;
 
 /// The reactive controller (see the module docs).
-pub struct Controller {
-    config: ControllerConfig,
+pub struct Reactor {
+    config: ReactorConfig,
     pipeline: Pipeline,
     robot: RobotShapes,
     cameras: Vec<CameraData>,
@@ -391,22 +312,22 @@ pub struct Controller {
     evade_request: bool,
 }
 
-impl std::fmt::Debug for Controller {
+impl std::fmt::Debug for Reactor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Controller")
+        f.debug_struct("Reactor")
             .field("state", &self.state)
             .field("cameras", &self.cameras.len())
             .finish_non_exhaustive()
     }
 }
 
-impl Controller {
+impl Reactor {
     /// A controller for `model` at `base`, with an optional tool `(link name, shape, name)`.
     pub fn new(
         model: RobotModel,
         base: Pose,
         tool: Option<(&str, CollisionShape, String)>,
-        config: ControllerConfig,
+        config: ReactorConfig,
     ) -> Result<Self> {
         config.check()?;
         let mut pipeline_config = config.pipeline;
@@ -425,7 +346,7 @@ impl Controller {
             }
             None => None,
         };
-        let joints = model.zero_positions();
+        let joints = model.home_positions();
         pipeline.set_joint_positions(&joints)?;
         let robot = RobotShapes::new(model, base, tool)?;
         Ok(Self {
@@ -510,7 +431,7 @@ impl Controller {
     }
 
     /// The parameters.
-    pub fn config(&self) -> &ControllerConfig {
+    pub fn config(&self) -> &ReactorConfig {
         &self.config
     }
 
@@ -663,7 +584,7 @@ impl Controller {
 
     /// One control step at time `t`: judge inputs and obstacles, step the state machine, and
     /// return the command.
-    pub fn tick(&mut self, t: f64, motion: Motion<'_>) -> Result<Command> {
+    pub fn tick(&mut self, t: f64, motion: Motion<'_>) -> Result<Decision> {
         if !t.is_finite() {
             return Err(AppError::Request(format!("tick time {t} is not finite")));
         }
@@ -973,7 +894,7 @@ impl Controller {
             clear_for: self.clear_for,
             predicted_in: prediction.map(|p| p.time_ahead),
         };
-        Ok(Command {
+        Ok(Decision {
             speed_scale: self.target,
             stop,
             new_path: if self.state == State::Resuming {

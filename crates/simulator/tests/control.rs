@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use reflex_app::control::{Reason, State};
-use reflex_app::events::write_jsonl;
-use reflex_app::scenario::{FaultSpec, Scenario};
-use reflex_app::{Event, SimOptions, Simulation};
+use reflex_sim::events::write_jsonl;
+use reflex_sim::scenario::{FaultSpec, Scenario};
+use reflex_sim::{Event, SimOptions, Simulation};
 
 fn scenario(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -26,13 +26,7 @@ fn transitions(events: &[Event]) -> Vec<(f64, State, State, Reason)> {
     events
         .iter()
         .filter_map(|e| match e {
-            Event::StateChanged {
-                t,
-                from,
-                to,
-                reason,
-                ..
-            } => Some((*t, *from, *to, *reason)),
+            Event::StateChanged(s) => Some((s.t, s.from, s.to, s.reason)),
             _ => None,
         })
         .collect()
@@ -167,7 +161,13 @@ fn the_agv_makes_the_controller_stop_before_contact() {
     let first = &c.stop_records[0];
     assert!(first.true_distance.unwrap() > 0.2, "{first:?}");
     let rows = sim.timeline();
-    let rate = sim.controller().unwrap().config().stopping.scale_rate();
+    let rate = sim
+        .controller()
+        .unwrap()
+        .reactor()
+        .config()
+        .stopping
+        .scale_rate();
     for w in rows.windows(2) {
         let ds = (w[1].speed_scale - w[0].speed_scale).abs();
         assert!(ds <= rate * (w[1].t - w[0].t) + 1e-9, "{w:?}");

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use reflex_app::control::{Reason, State};
-use reflex_app::{Event, SimOptions, Simulation, Summary};
+use reflex_sim::{Event, SimOptions, Simulation, Summary};
 
 fn scenario(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -27,13 +27,7 @@ fn run(name: &str, react: bool) -> (Summary, Vec<(f64, State, State, Reason)>) {
         .drain_events()
         .iter()
         .filter_map(|e| match e {
-            Event::StateChanged {
-                t,
-                from,
-                to,
-                reason,
-                ..
-            } => Some((*t, *from, *to, *reason)),
+            Event::StateChanged(s) => Some((s.t, s.from, s.to, s.reason)),
             _ => None,
         })
         .collect();

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use reflex_app::{SimOptions, Simulation};
+use reflex_sim::{SimOptions, Simulation};
 
 fn bench(c: &mut Criterion) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/bin_picking.ron");
@@ -22,10 +22,10 @@ fn bench(c: &mut Criterion) {
         while sim.time() < 5.2 {
             sim.step().expect("steps");
         }
-        sim.capture_now(0).expect("renders"); // static image, once
+        sim.world_mut().capture_now(0).expect("renders"); // static image, once
         group.bench_function(format!("{w}x{h}"), |b| {
             b.iter(|| {
-                sim.capture_now(0).expect("renders");
+                sim.world_mut().capture_now(0).expect("renders");
                 sim.drain_events();
             })
         });

@@ -1,0 +1,179 @@
+//! Safety parameters of the reactive controller: clearance, filters, the stopping model and
+//! the terms of speed and separation monitoring (ISO/TS 15066).
+
+use serde::{Deserialize, Serialize};
+
+use super::text::Source;
+use crate::control::ReactorConfig;
+use crate::error::Result;
+
+fn default_clearance() -> f64 {
+    0.10
+}
+fn default_padding() -> f64 {
+    0.02
+}
+fn default_filter_radius() -> f64 {
+    0.03
+}
+
+fn default_hold() -> f64 {
+    0.5
+}
+fn default_unknown_speed() -> f64 {
+    1.6
+}
+fn default_slow_band() -> f64 {
+    0.3
+}
+fn default_sensing() -> f64 {
+    0.05
+}
+fn default_robot_uncertainty() -> f64 {
+    0.01
+}
+fn default_latency() -> f64 {
+    0.010
+}
+
+/// How the robot stops (its stopping-time and stopping-distance model).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoppingSpec {
+    /// Joint deceleration the robot can give, rad/s^2 (absent: twice `task.acceleration`).
+    #[serde(default)]
+    pub max_deceleration: Option<f64>,
+    /// Delay before braking begins, seconds.
+    #[serde(default)]
+    pub brake_delay: f64,
+}
+
+/// Safety parameters of the reactive controller (see `reflex_app::control`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetySpec {
+    /// Distance below which an obstacle is a near miss, metres; kept on top of `S_p`.
+    #[serde(default = "default_clearance")]
+    pub clearance: f64,
+    /// Padding of the robot's shapes in the robot filter, metres.
+    #[serde(default = "default_padding")]
+    pub robot_padding: f64,
+    /// Radius of the static-environment filter, metres.
+    #[serde(default = "default_filter_radius")]
+    pub filter_radius: f64,
+    /// The robot's stopping model.
+    #[serde(default)]
+    pub stopping: StoppingSpec,
+    /// The path must be clear this long before the robot resumes, seconds.
+    #[serde(default = "default_hold")]
+    pub resume_hold: f64,
+    /// Look-ahead horizon, seconds.
+    #[serde(default = "default_hold")]
+    pub lookahead: f64,
+    /// Obstacle speed assumed until tracked, m/s (ISO/TS 15066 uses 1.6).
+    #[serde(default = "default_unknown_speed")]
+    pub unknown_speed: f64,
+    /// Slow-down band above the protective distance, metres.
+    #[serde(default = "default_slow_band")]
+    pub slow_band: f64,
+    /// `C`, intrusion distance, metres.
+    #[serde(default)]
+    pub intrusion: f64,
+    /// `Z_d`, sensing uncertainty, metres.
+    #[serde(default = "default_sensing")]
+    pub sensing_uncertainty: f64,
+    /// `Z_r`, robot position uncertainty, metres (the robot padding is added).
+    #[serde(default = "default_robot_uncertainty")]
+    pub robot_uncertainty: f64,
+    /// Modelled processing latency per frame (part of the reaction time), seconds.
+    #[serde(default = "default_latency")]
+    pub processing_latency: f64,
+}
+
+impl Default for SafetySpec {
+    fn default() -> Self {
+        Self {
+            clearance: default_clearance(),
+            robot_padding: default_padding(),
+            filter_radius: default_filter_radius(),
+            stopping: StoppingSpec::default(),
+            resume_hold: default_hold(),
+            lookahead: default_hold(),
+            unknown_speed: default_unknown_speed(),
+            slow_band: default_slow_band(),
+            intrusion: 0.0,
+            sensing_uncertainty: default_sensing(),
+            robot_uncertainty: default_robot_uncertainty(),
+            processing_latency: default_latency(),
+        }
+    }
+}
+
+impl SafetySpec {
+    /// Checks every value (finite, non-negative; positive where it must be).
+    pub fn validate(&self, origin: &str) -> Result<()> {
+        let source = Source::text(origin, None);
+        let s = self;
+        for (name, v) in [
+            ("safety.clearance", s.clearance),
+            ("safety.robot_padding", s.robot_padding),
+            ("safety.filter_radius", s.filter_radius),
+            ("safety.stopping.brake_delay", s.stopping.brake_delay),
+            ("safety.resume_hold", s.resume_hold),
+            ("safety.unknown_speed", s.unknown_speed),
+            ("safety.slow_band", s.slow_band),
+            ("safety.intrusion", s.intrusion),
+            ("safety.sensing_uncertainty", s.sensing_uncertainty),
+            ("safety.robot_uncertainty", s.robot_uncertainty),
+            ("safety.processing_latency", s.processing_latency),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(source.invalid(name, format!("must be a finite number >= 0, got {v}")));
+            }
+        }
+        if !(s.lookahead.is_finite() && s.lookahead > 0.0) {
+            return Err(source.invalid(
+                "safety.lookahead",
+                format!("must be a positive number, got {}", s.lookahead),
+            ));
+        }
+        if let Some(d) = s.stopping.max_deceleration
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(source.invalid(
+                "safety.stopping.max_deceleration",
+                format!("must be a positive number, got {d}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The controller's parameters with these safety settings, for a task whose fastest
+    /// joint moves at `reference_joint_speed` with `task_acceleration`, ticked every
+    /// `control_period` seconds.
+    pub fn reactor_config(
+        &self,
+        reference_joint_speed: f64,
+        task_acceleration: f64,
+        control_period: f64,
+    ) -> ReactorConfig {
+        let mut cfg = ReactorConfig::new(reference_joint_speed, task_acceleration, control_period);
+        cfg.clearance = self.clearance;
+        cfg.pipeline.robot_filter.padding = self.robot_padding;
+        cfg.pipeline.static_filter.radius = self.filter_radius as f32;
+        cfg.stopping.max_deceleration = self
+            .stopping
+            .max_deceleration
+            .unwrap_or(2.0 * task_acceleration);
+        cfg.stopping.brake_delay = self.stopping.brake_delay;
+        cfg.resume_hold = self.resume_hold;
+        cfg.lookahead.horizon = self.lookahead;
+        cfg.ssm.unknown_speed = self.unknown_speed;
+        cfg.ssm.slow_band = self.slow_band;
+        cfg.ssm.intrusion = self.intrusion;
+        cfg.ssm.sensing_uncertainty = self.sensing_uncertainty;
+        cfg.ssm.robot_uncertainty = self.robot_uncertainty;
+        cfg.ssm.processing_latency = self.processing_latency;
+        cfg
+    }
+}

@@ -1,0 +1,587 @@
+//! [`Controller`]: the reactive loop a host drives, with time only from the host.
+//!
+//! A host (a simulator like Process Simulate, a robot controller, Reflex's own simulator)
+//! builds it from a [`ControllerSpec`], gives each camera a static baseline, and then, every
+//! control period:
+//!
+//! 1. [`Controller::push_joints`]: the robot's measured joints with their timestamp;
+//! 2. [`Controller::push_frame`]: each depth frame that arrived, with its capture stamp;
+//! 3. [`Controller::tick`]: the [`Command`]: state, speed scale, reason, measured separation
+//!    and `S_p`, and the joint setpoint for one period later (along the task, or along a
+//!    replanned detour or retreat);
+//! 4. [`Controller::drain_events`]: state changes and waypoint arrivals.
+//!
+//! Nothing reads a clock: the same inputs give the same commands and events, bit for bit.
+//! Timestamps must not run backwards (joint states, each camera's stamps, ticks); a frame's
+//! stamp must not lie after its arrival. Such inputs, NaN, wrong lengths and unknown cameras
+//! are errors that change nothing.
+
+use reflex_core::Pose;
+use reflex_core::collision::SceneShape;
+use reflex_core::pipeline::FrameReport;
+use reflex_core::sensing::CameraModel;
+
+use crate::config::{ControllerSpec, Robot, Source, build_shape, pose_from_spec};
+use crate::control::ssm::Separation;
+use crate::control::{
+    Motion, PlanningReplanner, Reactor, ReactorConfig, Reason, ReplanConfig, ReplanStats, State,
+};
+use crate::error::{AppError, Result};
+use crate::host::events::{ControlEvent, ControlStats, StateChange, WaypointArrival};
+use crate::trajectory::{Executor, Trajectory};
+
+/// Overrides for quick runs (tests, previews): smaller images, slower cameras.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControllerOptions {
+    /// Image size instead of each camera's (intrinsics scale with it).
+    pub camera_size: Option<(u32, u32)>,
+    /// Upper bound on every camera's rate, Hz.
+    pub max_camera_rate_hz: Option<f64>,
+}
+
+/// A camera of the controller.
+#[derive(Debug, Clone)]
+pub struct ControllerCamera {
+    /// Its name in the configuration.
+    pub name: String,
+    /// Its model (after [`ControllerOptions::camera_size`]).
+    pub model: CameraModel,
+    /// Camera to world.
+    pub pose: Pose,
+    /// Frames per second it delivers (after [`ControllerOptions::max_camera_rate_hz`]).
+    pub rate_hz: f64,
+}
+
+/// What the host should do for the next control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command<'a> {
+    /// Time of the tick.
+    pub t: f64,
+    /// State after the tick.
+    pub state: State,
+    /// Why the controller is in this state (the reason of its last change).
+    pub reason: Reason,
+    /// Speed scale along the path at the setpoint, [0, 1].
+    pub speed_scale: f64,
+    /// The speed scale the controller steers towards.
+    pub target_scale: f64,
+    /// Whether the robot must stop (a hazard or a fault).
+    pub stop: bool,
+    /// Whether a replanned path (detour or retreat) began at this tick.
+    pub new_path: bool,
+    /// Whether the setpoint follows a replanned path rather than the task.
+    pub on_detour: bool,
+    /// Measured separation: nearest obstacle point to the robot, metres.
+    pub min_distance: Option<f64>,
+    /// `S_p` of the nearest obstacle, with every term.
+    pub separation: Option<Separation>,
+    /// Joint setpoint for `t + control_period`.
+    pub setpoint: &'a [f64],
+    /// Whether the task has ended.
+    pub task_done: bool,
+}
+
+/// How a pushed frame was taken.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameVerdict {
+    /// It went through the pipeline.
+    Processed(FrameReport),
+    /// The watchdog refused it (the camera is in fault until a good frame comes).
+    Rejected(Reason),
+}
+
+/// The reactive loop for a host (see the module docs).
+pub struct Controller {
+    reactor: Reactor,
+    executor: Executor,
+    cameras: Vec<ControllerCamera>,
+    dof: usize,
+    period: f64,
+    setpoint: Vec<f64>,
+    preview: Vec<(f64, Vec<f64>)>,
+    preview_step: f64,
+    horizon: f64,
+    target: f64,
+    last_reason: Reason,
+    new_path: bool,
+    arrivals: u64,
+    /// The start is a waypoint: its arrival is reported at the first tick.
+    start_arrival: Option<usize>,
+    first_waypoint_arrivals: Vec<f64>,
+    transitions: u64,
+    replans: u64,
+    min_measured: Option<f64>,
+    events: Vec<ControlEvent>,
+    joint_time: Option<f64>,
+    last_tick: Option<f64>,
+    stamps: Vec<Option<f64>>,
+}
+
+impl std::fmt::Debug for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("state", &self.reactor.state())
+            .field("cameras", &self.cameras.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn request(message: String) -> AppError {
+    AppError::Request(message)
+}
+
+impl Controller {
+    /// Loads the robot of `spec` and builds the controller; paths resolve against `source`.
+    pub fn new(spec: &ControllerSpec, source: &Source, options: ControllerOptions) -> Result<Self> {
+        let robot = spec.robot.load(source)?;
+        Self::with_robot(spec, source, robot, options)
+    }
+
+    /// Builds the controller around a robot already loaded from `spec.robot`.
+    pub fn with_robot(
+        spec: &ControllerSpec,
+        source: &Source,
+        robot: Robot,
+        options: ControllerOptions,
+    ) -> Result<Self> {
+        spec.validate(&source.origin)?;
+        if let Some((w, h)) = options.camera_size
+            && (w == 0 || h == 0)
+        {
+            return Err(request(format!(
+                "camera size must be at least 1 x 1, got {w} x {h}"
+            )));
+        }
+        let Robot {
+            model,
+            base,
+            tool,
+            start,
+        } = robot;
+        let task = &spec.task;
+        let trajectory = spec.task.trajectory(&model, &start, source)?;
+        let cfg = spec.safety.reactor_config(
+            trajectory.peak_joint_speed(),
+            task.acceleration,
+            spec.control_period,
+        );
+        let tool_ref = tool
+            .as_ref()
+            .map(|t| (t.link.as_str(), t.shape.clone(), format!("tool/{}", t.name)));
+        let mut reactor = Reactor::new(model.clone(), base, tool_ref, cfg)?;
+
+        // The planner behind Replanning: the static scene, the tool, the task's limits.
+        let mut statics = Vec::new();
+        for (i, s) in spec.scene.iter().enumerate() {
+            let at = format!("scene[{i}] '{}'", s.name);
+            let pose =
+                pose_from_spec(&s.pose).map_err(|m| source.invalid(format!("{at}.pose"), m))?;
+            let shape = build_shape(&s.shape, pose, false, source, &at)?;
+            statics.push(SceneShape {
+                name: "static".into(),
+                pose: shape.pose,
+                shape: shape.shape,
+            });
+        }
+        let replan_config = ReplanConfig {
+            seed: spec.seed,
+            velocity_scale: task.velocity_scale.clamp(1e-3, 1.0),
+            acceleration: task.acceleration,
+            ..Default::default()
+        };
+        let planner_tool = tool.as_ref().map(|t| (t.link_index, t.shape.clone()));
+        reactor.set_replanner(Box::new(PlanningReplanner::new(
+            &model,
+            base,
+            planner_tool,
+            &statics,
+            replan_config,
+        )?));
+
+        let mut cameras = Vec::new();
+        for (i, c) in spec.cameras.iter().enumerate() {
+            let at = format!("cameras[{i}] '{}'", c.name);
+            let model = c
+                .model(options.camera_size)
+                .map_err(|e| source.invalid(format!("{at}.model"), e.to_string()))?;
+            let pose = c
+                .camera_to_world()
+                .map_err(|m| source.invalid(format!("{at}.pose"), m))?;
+            let rate_hz = match options.max_camera_rate_hz {
+                Some(max) if max > 0.0 => c.rate_hz.min(max),
+                _ => c.rate_hz,
+            };
+            reactor.add_camera(model, pose, rate_hz)?;
+            cameras.push(ControllerCamera {
+                name: c.name.clone(),
+                model,
+                pose,
+                rate_hz,
+            });
+        }
+        Ok(Self::assemble(reactor, trajectory, cameras, cfg, &start))
+    }
+
+    fn assemble(
+        reactor: Reactor,
+        trajectory: Trajectory,
+        cameras: Vec<ControllerCamera>,
+        cfg: ReactorConfig,
+        start: &[f64],
+    ) -> Self {
+        let horizon = cfg.lookahead.horizon;
+        let preview_step = cfg.lookahead.step;
+        let steps = (horizon / preview_step).ceil() as usize;
+        let preview = (0..=steps)
+            .map(|k| ((k as f64 * preview_step).min(horizon), start.to_vec()))
+            .collect();
+        let mut executor = Executor::new(trajectory, cfg.stopping.scale_rate());
+        let mut setpoint = start.to_vec();
+        // The setpoint at rest: path time 0, exactly the start.
+        let (arrivals, start_arrival) = executor.advance(0.0, 0.0, &mut setpoint);
+        let stamps = vec![None; cameras.len()];
+        Self {
+            reactor,
+            executor,
+            cameras,
+            dof: start.len(),
+            period: cfg.control_period,
+            setpoint,
+            preview,
+            preview_step,
+            horizon,
+            target: 0.0,
+            last_reason: Reason::Start,
+            new_path: false,
+            arrivals,
+            start_arrival: if arrivals > 0 { start_arrival } else { None },
+            first_waypoint_arrivals: Vec::new(),
+            transitions: 0,
+            replans: 0,
+            min_measured: None,
+            events: Vec::new(),
+            joint_time: None,
+            last_tick: None,
+            stamps,
+        }
+    }
+
+    /// The joints of the robot (independent joints, URDF order).
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    /// The cameras, in configuration order (their indices).
+    pub fn cameras(&self) -> &[ControllerCamera] {
+        &self.cameras
+    }
+
+    /// Index of the camera called `name`.
+    pub fn camera_index(&self, name: &str) -> Result<usize> {
+        self.cameras
+            .iter()
+            .position(|c| c.name == name)
+            .ok_or_else(|| {
+                AppError::UnknownCamera(format!(
+                    "no camera '{name}'; the cameras are: {}",
+                    self.camera_list()
+                ))
+            })
+    }
+
+    fn camera_list(&self) -> String {
+        self.cameras
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    fn check_camera(&self, camera: usize) -> Result<&ControllerCamera> {
+        self.cameras.get(camera).ok_or_else(|| {
+            AppError::UnknownCamera(format!(
+                "camera {camera}: the controller has {} camera(s) ({})",
+                self.cameras.len(),
+                self.camera_list()
+            ))
+        })
+    }
+
+    /// The control period, seconds.
+    pub fn control_period(&self) -> f64 {
+        self.period
+    }
+
+    /// The state now.
+    pub fn state(&self) -> State {
+        self.reactor.state()
+    }
+
+    /// The joint setpoint for the next period (at construction: the task's start).
+    pub fn setpoint(&self) -> &[f64] {
+        &self.setpoint
+    }
+
+    /// The task's trajectory executor (path time, speed scale, detours).
+    pub fn executor(&self) -> &Executor {
+        &self.executor
+    }
+
+    /// The reactive core (its report, obstacles, parameters).
+    pub fn reactor(&self) -> &Reactor {
+        &self.reactor
+    }
+
+    /// The preview of the last tick: `(seconds ahead, joints)` at full speed.
+    pub fn preview(&self) -> &[(f64, Vec<f64>)] {
+        &self.preview
+    }
+
+    /// Wall-clock statistics of the planner's calls (never in the event log).
+    pub fn replan_stats(&self) -> Option<ReplanStats> {
+        self.reactor.replan_stats()
+    }
+
+    /// Sets a camera's static baseline: frames of the cell without intruders (robot hidden or
+    /// at `joints`, which the robot filter removes), each `width x height` values.
+    pub fn set_baseline(&mut self, camera: usize, frames: &[&[f32]], joints: &[f64]) -> Result<()> {
+        self.check_camera(camera)?;
+        if frames.is_empty() {
+            return Err(request(format!(
+                "baseline of camera {camera}: give at least one frame"
+            )));
+        }
+        self.check_joints(joints, "baseline joints")?;
+        self.reactor.set_baseline(camera, frames, joints)
+    }
+
+    fn check_joints(&self, q: &[f64], what: &str) -> Result<()> {
+        if q.len() != self.dof {
+            return Err(AppError::WrongLength(format!(
+                "{what}: {} values given, the robot has {} joints",
+                q.len(),
+                self.dof
+            )));
+        }
+        if let Some((i, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(request(format!(
+                "{what}: joint {i} is {v}, not a finite number"
+            )));
+        }
+        Ok(())
+    }
+
+    /// The robot's measured joints at host time `t`.
+    pub fn push_joints(&mut self, t: f64, q: &[f64]) -> Result<()> {
+        if !t.is_finite() {
+            return Err(request(format!("joint state time {t} is not finite")));
+        }
+        if let Some(last) = self.joint_time
+            && t < last
+        {
+            return Err(AppError::OutOfOrder(format!(
+                "joint state time {t} is before the last one ({last}): timestamps must not run backwards"
+            )));
+        }
+        self.check_joints(q, "joint state")?;
+        self.reactor.joint_state(t, q)?;
+        self.joint_time = Some(t);
+        Ok(())
+    }
+
+    /// A depth frame of `camera` (metres, row-major, `width x height` values) captured at
+    /// `stamp` and arriving at host time `t`. A frame the watchdog refuses (frozen, stale,
+    /// garbage) is [`FrameVerdict::Rejected`]: not an error, a fault the next tick acts on.
+    pub fn push_frame(
+        &mut self,
+        camera: usize,
+        t: f64,
+        stamp: f64,
+        depth: &[f32],
+    ) -> Result<FrameVerdict> {
+        let c = self.check_camera(camera)?;
+        let (width, height) = (c.model.width(), c.model.height());
+        let pixels = width as usize * height as usize;
+        if !(t.is_finite() && stamp.is_finite()) {
+            return Err(request(format!(
+                "frame of camera {camera}: arrival {t} and stamp {stamp} must be finite"
+            )));
+        }
+        if stamp > t + 1e-9 {
+            return Err(AppError::OutOfOrder(format!(
+                "frame of camera {camera}: stamp {stamp} lies after its arrival {t}"
+            )));
+        }
+        if let Some(last) = self.last_tick
+            && t < last
+        {
+            return Err(AppError::OutOfOrder(format!(
+                "frame of camera {camera}: arrival {t} is before the last tick ({last})"
+            )));
+        }
+        if let Some(last) = self.stamps[camera]
+            && stamp < last
+        {
+            return Err(AppError::OutOfOrder(format!(
+                "frame of camera {camera}: stamp {stamp} is before the camera's last one ({last}): frames must come in order"
+            )));
+        }
+        if depth.len() != pixels {
+            // Wrong sizes are a watchdog fault for the camera, and also the host's error.
+            let _ = self.reactor.frame(camera, t, stamp, depth)?;
+            return Err(AppError::WrongLength(format!(
+                "frame of camera {camera} has {} values, the camera has {pixels} ({width} x {height})",
+                depth.len(),
+            )));
+        }
+        self.stamps[camera] = Some(stamp);
+        Ok(match self.reactor.frame(camera, t, stamp, depth)? {
+            Ok(report) => FrameVerdict::Processed(report),
+            Err(reason) => FrameVerdict::Rejected(reason),
+        })
+    }
+
+    /// One control step at host time `t` (later than the last tick): judge inputs and
+    /// obstacles, step the state machine, follow a new path if one was planned, and advance
+    /// the setpoint by one control period.
+    pub fn tick(&mut self, t: f64) -> Result<Command<'_>> {
+        if !t.is_finite() {
+            return Err(request(format!("tick time {t} is not finite")));
+        }
+        if let Some(last) = self.last_tick
+            && t <= last
+        {
+            return Err(AppError::OutOfOrder(format!(
+                "tick time {t} is not after the last tick ({last}): ticks must move forward"
+            )));
+        }
+        if let Some(k) = self.start_arrival.take() {
+            self.arrival(t, k, self.arrivals);
+        }
+        for k in 0..self.preview.len() {
+            let ahead = (k as f64 * self.preview_step).min(self.horizon);
+            let (slot_t, q) = &mut self.preview[k];
+            *slot_t = ahead;
+            self.executor.preview(ahead, q);
+        }
+        let ex = &self.executor;
+        let task_done = !ex.on_detour() && ex.trajectory().is_done(ex.path_time());
+        let goal = ex.goal();
+        let decision = self.reactor.tick(
+            t,
+            Motion {
+                speed_scale: ex.speed_scale(),
+                preview: &self.preview,
+                task_done,
+                goal: goal.map(|g| g.0),
+                previous: goal.map(|g| g.1),
+                parked: ex.is_parked(),
+            },
+        )?;
+        self.last_tick = Some(t);
+        self.target = decision.speed_scale;
+        self.new_path = false;
+        if let Some(path) = &decision.new_path {
+            self.new_path = self.executor.follow(&path.waypoints, path.rejoin);
+        }
+        for tr in self.reactor.drain_transitions() {
+            self.transitions += 1;
+            if tr.to == State::Replanning {
+                self.replans += 1;
+            }
+            self.last_reason = tr.reason;
+            self.events.push(ControlEvent::StateChanged(StateChange {
+                t,
+                from: tr.from,
+                to: tr.to,
+                reason: tr.reason,
+                min_distance: tr.min_distance,
+                link: tr.link,
+                obstacle_point: tr.point,
+                speed_scale: tr.speed_scale,
+                separation: tr.separation,
+                camera: tr.camera.map(|k| self.cameras[k].name.clone()),
+            }));
+        }
+        let report = self.reactor.report();
+        if let Some(d) = report.min_distance {
+            self.min_measured = Some(self.min_measured.map_or(d, |m: f64| m.min(d)));
+        }
+
+        // The setpoint one period on, at the commanded speed.
+        let (arrivals, at) = self
+            .executor
+            .advance(self.period, self.target, &mut self.setpoint);
+        if arrivals > self.arrivals {
+            self.arrivals = arrivals;
+            if let Some(k) = at {
+                self.arrival(t + self.period, k, arrivals);
+            }
+        }
+        let ex = &self.executor;
+        let report = self.reactor.report();
+        Ok(Command {
+            t,
+            state: self.reactor.state(),
+            reason: self.last_reason,
+            speed_scale: ex.speed_scale(),
+            target_scale: self.target,
+            stop: decision.stop,
+            new_path: self.new_path,
+            on_detour: ex.on_detour(),
+            min_distance: report.min_distance,
+            separation: report.separation,
+            setpoint: &self.setpoint,
+            task_done: !ex.on_detour() && ex.trajectory().is_done(ex.path_time()),
+        })
+    }
+
+    fn arrival(&mut self, t: f64, waypoint: usize, count: u64) {
+        if waypoint == 0 {
+            self.first_waypoint_arrivals.push(t);
+        }
+        self.events
+            .push(ControlEvent::WaypointReached(WaypointArrival {
+                t,
+                waypoint: self.executor.trajectory().waypoint_names()[waypoint].clone(),
+                index: waypoint,
+                count,
+            }));
+    }
+
+    /// Takes the events since the last call, oldest first.
+    pub fn drain_events(&mut self) -> Vec<ControlEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Takes the oldest pending event, if any.
+    pub fn pop_event(&mut self) -> Option<ControlEvent> {
+        if self.events.is_empty() {
+            None
+        } else {
+            Some(self.events.remove(0))
+        }
+    }
+
+    /// Counts so far.
+    pub fn stats(&self) -> ControlStats {
+        let traj = self.executor.trajectory();
+        let a = &self.first_waypoint_arrivals;
+        let cycle_time = (a.len() >= 2).then(|| a[1] - a[0]);
+        let task_completed = if traj.is_repeating() {
+            cycle_time.is_some()
+        } else {
+            traj.is_done(self.executor.path_time())
+        };
+        ControlStats {
+            task_completed,
+            cycle_time,
+            unobstructed_cycle_time: traj.cycle_time(),
+            transitions: self.transitions,
+            replans: self.replans,
+            min_measured_distance: self.min_measured,
+            waypoints_reached: self.arrivals,
+            final_state: self.reactor.state(),
+        }
+    }
+}

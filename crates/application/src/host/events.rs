@@ -1,0 +1,93 @@
+//! What the controller tells a host besides its commands: state changes with their reasons
+//! and the task's waypoint arrivals, as plain serde data (the same JSON lines as the
+//! simulator's `events.jsonl`), and counts for a run's summary.
+
+use serde::Serialize;
+
+use crate::control::ssm::Separation;
+use crate::control::{Reason, State};
+
+/// The controller changed state.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StateChange {
+    /// Time of the tick.
+    pub t: f64,
+    /// From.
+    pub from: State,
+    /// To.
+    pub to: State,
+    /// Why.
+    pub reason: Reason,
+    /// Measured separation (nearest obstacle point), metres.
+    pub min_distance: Option<f64>,
+    /// Robot body nearest to it.
+    pub link: Option<String>,
+    /// The obstacle point (world frame).
+    pub obstacle_point: Option<[f64; 3]>,
+    /// The robot's speed scale at the time.
+    pub speed_scale: f64,
+    /// `S_p` and its terms for the nearest obstacle.
+    pub separation: Option<Separation>,
+    /// The camera of an input fault.
+    pub camera: Option<String>,
+}
+
+/// The robot's setpoint arrived at a waypoint of its task.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WaypointArrival {
+    /// Time the setpoint is for (the tick's time plus one control period).
+    pub t: f64,
+    /// The waypoint's name.
+    pub waypoint: String,
+    /// Its index in the task (not in the log: the name is).
+    #[serde(skip)]
+    pub index: usize,
+    /// Arrivals so far, this one included.
+    pub count: u64,
+}
+
+/// One event of the controller (one JSON object per line, tagged by `event`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum ControlEvent {
+    /// The state machine moved.
+    StateChanged(StateChange),
+    /// The task reached a waypoint.
+    WaypointReached(WaypointArrival),
+}
+
+impl ControlEvent {
+    /// The event as one line of JSON (no newline).
+    pub fn to_json_line(&self) -> String {
+        serde_json::to_string(self).expect("events serialize to JSON")
+    }
+
+    /// Its time, seconds.
+    pub fn t(&self) -> f64 {
+        match self {
+            ControlEvent::StateChanged(e) => e.t,
+            ControlEvent::WaypointReached(e) => e.t,
+        }
+    }
+}
+
+/// Counts over a controller's life (deterministic: no wall-clock values).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControlStats {
+    /// Whether the task ran through (one full cycle for a repeating task, the end otherwise).
+    pub task_completed: bool,
+    /// Time between the first two arrivals at the first waypoint, seconds.
+    pub cycle_time: Option<f64>,
+    /// The task's cycle time without obstruction, seconds.
+    pub unobstructed_cycle_time: f64,
+    /// State changes.
+    pub transitions: u64,
+    /// Entries into `Replanning`.
+    pub replans: u64,
+    /// Smallest measured separation, metres.
+    pub min_measured_distance: Option<f64>,
+    /// Waypoint arrivals.
+    pub waypoints_reached: u64,
+    /// The state now.
+    pub final_state: State,
+}

@@ -1,0 +1,8 @@
+//! The controller a host drives: [`Controller`] (built from a
+//! [`crate::config::ControllerSpec`]), its [`Command`] per tick and its events.
+
+pub mod controller;
+pub mod events;
+
+pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
+pub use events::{ControlEvent, ControlStats, StateChange, WaypointArrival};

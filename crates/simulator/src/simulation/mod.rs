@@ -1,0 +1,321 @@
+//! The cell simulator: a fixed-step clock over a [`World`], moving the robot either blindly
+//! along its task or as the reactive [`Controller`] commands.
+//!
+//! Each [`Simulation::step`] does, in this order: advance time by one step (`t = k * dt`,
+//! never accumulated) and move every obstacle along its flow; place the robot (the
+//! controller's setpoint from the last tick, or the task's trajectory at `t`); capture every
+//! camera whose next frame is due; with the controller, push the joints and the delivered
+//! frames and tick it; then measure the ground truth and score the controller's step. The
+//! simulator drives the controller exactly as a host does through the C ABI, so a host that
+//! takes the same frames from `reflex_sim_*` gets the same commands and events. The order
+//! and every random number are fixed, so a scenario and seed always give the same event log
+//! and summary, bit for bit.
+
+mod scoring;
+
+use std::path::Path;
+
+use reflex_app::config::Robot;
+use reflex_app::trajectory::Trajectory;
+use reflex_app::{Controller, ControllerOptions};
+
+use crate::error::Result;
+use crate::events::{Event, Summary};
+use crate::scenario::{LoadedScenario, Scenario};
+use crate::world::{World, WorldOptions};
+use reflex_app::host::WaypointArrival;
+
+use scoring::Scoring;
+pub use scoring::TimelineRow;
+
+/// Overrides of a scenario's settings for one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Seed instead of the scenario's.
+    pub seed: Option<u64>,
+    /// Duration instead of the scenario's, seconds.
+    pub duration: Option<f64>,
+    /// Whether cameras capture at their rates (off: only [`World::capture_now`]).
+    pub capture: bool,
+    /// Image size instead of each camera's (intrinsics scale with it), for quick runs.
+    pub camera_size: Option<(u32, u32)>,
+    /// Upper bound on every camera's rate, Hz, for quick runs.
+    pub max_camera_rate_hz: Option<f64>,
+    /// Run the reactive controller: each captured frame goes into a [`Controller`], and the
+    /// robot follows its setpoints (off: the robot runs its task blindly). Needs `capture`.
+    pub react: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            seed: None,
+            duration: None,
+            capture: true,
+            camera_size: None,
+            max_camera_rate_hz: None,
+            react: false,
+        }
+    }
+}
+
+impl SimOptions {
+    /// The world's part of these options.
+    pub fn world(&self) -> WorldOptions {
+        WorldOptions {
+            seed: self.seed,
+            duration: self.duration,
+            capture: self.capture,
+            camera_size: self.camera_size,
+            max_camera_rate_hz: self.max_camera_rate_hz,
+        }
+    }
+
+    /// The controller's part of these options.
+    pub fn controller(&self) -> ControllerOptions {
+        ControllerOptions {
+            camera_size: self.camera_size,
+            max_camera_rate_hz: self.max_camera_rate_hz,
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// Time after the step, seconds.
+    pub t: f64,
+    /// Indices of the cameras that delivered a frame in this step.
+    pub captured: Vec<usize>,
+}
+
+/// The controller inside a simulation, with its scoring against the ground truth.
+struct ControlRun {
+    controller: Controller,
+    scoring: Scoring,
+}
+
+/// A running scenario: step it, read its frames and ground truth, drain its events.
+pub struct Simulation {
+    world: World,
+    /// The task's trajectory, followed blindly without a controller.
+    trajectory: Trajectory,
+    arrivals: u64,
+    control: Option<Box<ControlRun>>,
+}
+
+impl std::fmt::Debug for Simulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation")
+            .field("world", &self.world)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Builds the controller a scenario describes, with its baselines from `world` (three noisy
+/// frames per camera of the empty cell, the robot at its start joints): what `reflex run`
+/// and the C ABI's `reflex_controller_from_scenario` both do.
+pub fn scenario_controller(
+    loaded: &LoadedScenario,
+    robot: Robot,
+    world: &mut World,
+    options: ControllerOptions,
+) -> Result<Controller> {
+    let spec = loaded.scenario.controller_spec(world.seed());
+    let start = robot.start.clone();
+    let mut controller = Controller::with_robot(&spec, &loaded.source, robot, options)?;
+    for i in 0..world.camera_count() {
+        let frames = world.baseline_frames(i, BASELINE_FRAMES)?;
+        let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+        controller.set_baseline(i, &refs, &start)?;
+    }
+    Ok(controller)
+}
+
+/// Frames of the empty cell per camera that make its static baseline.
+pub const BASELINE_FRAMES: usize = 3;
+
+impl Simulation {
+    /// Loads a scenario file and sets the simulation up at time 0 with the file's settings.
+    pub fn open(path: &Path) -> Result<Self> {
+        Self::open_with(path, &SimOptions::default())
+    }
+
+    /// Loads a scenario file with overrides.
+    pub fn open_with(path: &Path, options: &SimOptions) -> Result<Self> {
+        Self::from_scenario(Scenario::load(path)?, options)
+    }
+
+    /// Sets a loaded scenario up at time 0.
+    pub fn from_scenario(loaded: LoadedScenario, options: &SimOptions) -> Result<Self> {
+        if options.react && !options.capture {
+            return Err(crate::SimError::Request(
+                "the reactive controller needs the cameras: do not turn capture off with react"
+                    .into(),
+            ));
+        }
+        let robot = loaded.scenario.robot.load(&loaded.source)?;
+        let mut world = World::new(&loaded, &robot, &options.world())?;
+        let trajectory =
+            loaded
+                .scenario
+                .task
+                .trajectory(&robot.model, &robot.start, &loaded.source)?;
+        let control = if options.react {
+            let controller = scenario_controller(&loaded, robot, &mut world, options.controller())?;
+            Some(Box::new(ControlRun {
+                scoring: Scoring::new(loaded.scenario.safety.clearance),
+                controller,
+            }))
+        } else {
+            None
+        };
+        Ok(Self {
+            world,
+            trajectory,
+            arrivals: 0,
+            control,
+        })
+    }
+
+    /// The simulated cell.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The simulated cell, to render or query.
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        self.world.scenario()
+    }
+
+    /// Simulated time, seconds.
+    pub fn time(&self) -> f64 {
+        self.world.time()
+    }
+
+    /// Whether the duration is reached.
+    pub fn is_finished(&self) -> bool {
+        self.world.is_finished()
+    }
+
+    /// The robot's joints now.
+    pub fn joint_positions(&self) -> &[f64] {
+        self.world.joint_positions()
+    }
+
+    /// Takes the events since the last call.
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        self.world.drain_events()
+    }
+
+    /// The reactive controller, when the run has one.
+    pub fn controller(&self) -> Option<&Controller> {
+        self.control.as_ref().map(|c| &c.controller)
+    }
+
+    /// The controller's timeline so far (empty without a controller).
+    pub fn timeline(&self) -> &[TimelineRow] {
+        self.control
+            .as_ref()
+            .map_or(&[], |c| c.scoring.timeline.as_slice())
+    }
+
+    /// The robot's speed scale (1 without a controller).
+    pub fn speed_scale(&self) -> f64 {
+        self.control
+            .as_ref()
+            .map_or(1.0, |c| c.controller.executor().speed_scale())
+    }
+
+    /// Advances one step (no-op once finished).
+    pub fn step(&mut self) -> Result<StepReport> {
+        if self.is_finished() {
+            return Ok(StepReport {
+                t: self.time(),
+                captured: Vec::new(),
+            });
+        }
+        let t = self.world.begin_step()?;
+        match &self.control {
+            Some(c) => {
+                let q = c.controller.setpoint().to_vec();
+                self.world.set_joints(&q)?;
+            }
+            None => {
+                let mut q = self.world.joint_positions().to_vec();
+                let (arrivals, at) = self.trajectory.sample(t, &mut q);
+                if arrivals > self.arrivals {
+                    self.arrivals = arrivals;
+                    if let Some(k) = at {
+                        let waypoint = self.trajectory.waypoint_names()[k].clone();
+                        self.world
+                            .push_event(Event::WaypointReached(WaypointArrival {
+                                t,
+                                waypoint,
+                                index: k,
+                                count: arrivals,
+                            }));
+                    }
+                }
+                self.world.set_joints(&q)?;
+            }
+        }
+        let captured: Vec<usize> = self.world.capture()?.iter().map(|d| d.camera).collect();
+        if let Some(c) = &mut self.control {
+            let q = self.world.joint_positions().to_vec();
+            c.controller.push_joints(t, &q)?;
+            for &i in &captured {
+                let (stamp, depth) = self.world.delivered_frame(i).expect("delivered");
+                c.controller.push_frame(i, t, stamp, depth)?;
+            }
+            c.controller.tick(t)?;
+            for e in c.controller.drain_events() {
+                c.scoring.on_event(&e, &c.controller, &self.world)?;
+                self.world.push_event(e.into());
+            }
+        }
+        self.world.end_step()?;
+        if let Some(c) = &mut self.control {
+            c.scoring.score(&c.controller, &self.world);
+        }
+        Ok(StepReport { t, captured })
+    }
+
+    /// Steps until the duration is reached and returns the summary.
+    pub fn run_to_end(&mut self) -> Result<Summary> {
+        while !self.is_finished() {
+            self.step()?;
+        }
+        Ok(self.summary())
+    }
+
+    /// The summary so far.
+    pub fn summary(&self) -> Summary {
+        let w = &self.world;
+        let waypoints_reached = match &self.control {
+            Some(c) => c.controller.stats().waypoints_reached,
+            None => self.arrivals,
+        };
+        Summary {
+            scenario: w.scenario.name.clone(),
+            seed: w.seed,
+            time_step: w.dt,
+            steps: w.step,
+            simulated_time: w.time(),
+            waypoints_reached,
+            cameras: w.cameras.iter().map(|c| c.summary.clone()).collect(),
+            obstacles: w.obstacles.iter().map(|o| o.summary.clone()).collect(),
+            contacts: w.contacts,
+            labels: w.labels.clone(),
+            control: self
+                .control
+                .as_ref()
+                .map(|c| c.scoring.summary(&c.controller)),
+        }
+    }
+}

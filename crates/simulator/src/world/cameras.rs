@@ -1,0 +1,196 @@
+//! Capturing: each camera at its own rate, with the scenario's injected faults applied to what
+//! it delivers; static baselines of the empty cell.
+
+use reflex_core::sensing::DepthFrame;
+use reflex_core::sensing::virtual_camera::noise::derive_seed;
+
+use super::World;
+use crate::error::{Result, SimError};
+use crate::events::Event;
+use crate::scenario::FaultKind;
+use crate::scenario::fault::garbage;
+
+/// How a camera's frame reaches the controller this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeliveryKind {
+    /// The frame just rendered (garbage while a garbage fault is active).
+    Fresh,
+    /// The last delivered frame again, with its old timestamp (a frozen camera).
+    Frozen,
+}
+
+/// A frame a camera delivers in this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Delivery {
+    /// The camera's index.
+    pub camera: usize,
+    /// Fresh or frozen.
+    pub kind: DeliveryKind,
+}
+
+impl World {
+    /// Captures every camera whose next frame is due at the current time (each at its own
+    /// rate), with the injected faults: a dropped-out camera delivers nothing, a frozen one
+    /// its last frame again, a garbage one a seeded garbage image. Returns what is delivered;
+    /// [`World::delivered_frame`] gives each frame and its stamp.
+    pub fn capture(&mut self) -> Result<&[Delivery]> {
+        let t = self.time();
+        for f in &mut self.faults {
+            let active = t + 1e-9 >= f.from && t + 1e-9 < f.to;
+            if active != f.active {
+                f.active = active;
+                self.pending.push(Event::FaultInjected {
+                    t,
+                    camera: self.cameras[f.camera].summary.name.clone(),
+                    fault: f.kind.to_string(),
+                    active,
+                });
+            }
+        }
+        self.deliveries.clear();
+        if !self.capture {
+            return Ok(&self.deliveries);
+        }
+        for i in 0..self.cameras.len() {
+            let c = &self.cameras[i];
+            if t + 1e-9 < c.next_index as f64 / c.rate {
+                continue;
+            }
+            self.cameras[i].next_index = ((t + 1e-9) * c.rate).floor() as u64 + 1;
+            let fault = self
+                .faults
+                .iter()
+                .find(|f| f.active && f.camera == i)
+                .map(|f| f.kind);
+            let kind = match fault {
+                Some(FaultKind::CameraDropout) => continue,
+                Some(FaultKind::FrozenFrames) => {
+                    if self.cameras[i].last_delivered.is_none() {
+                        continue; // nothing to repeat yet
+                    }
+                    DeliveryKind::Frozen
+                }
+                Some(FaultKind::DepthGarbage) => {
+                    self.capture_camera(i, t)?;
+                    let seed = derive_seed(self.seed ^ 0x6a09_e667, i as u64, self.step);
+                    garbage(&mut self.cameras[i].frame.depth, seed);
+                    DeliveryKind::Fresh
+                }
+                None => {
+                    self.capture_camera(i, t)?;
+                    DeliveryKind::Fresh
+                }
+            };
+            if kind == DeliveryKind::Fresh {
+                let c = &mut self.cameras[i];
+                match &mut c.last_delivered {
+                    Some((stamp, buf)) => {
+                        *stamp = t;
+                        buf.clear();
+                        buf.extend_from_slice(&c.frame.depth);
+                    }
+                    slot => *slot = Some((t, c.frame.depth.clone())),
+                }
+            }
+            self.deliveries.push(Delivery { camera: i, kind });
+        }
+        Ok(&self.deliveries)
+    }
+
+    /// What [`World::capture`] delivered in this step.
+    pub fn deliveries(&self) -> &[Delivery] {
+        &self.deliveries
+    }
+
+    /// The frame a camera delivered in this step, with its stamp: `None` when it delivered
+    /// nothing.
+    pub fn delivered_frame(&self, camera: usize) -> Option<(f64, &[f32])> {
+        if !self.deliveries.iter().any(|d| d.camera == camera) {
+            return None;
+        }
+        let (stamp, depth) = self.cameras.get(camera)?.last_delivered.as_ref()?;
+        Some((*stamp, depth.as_slice()))
+    }
+
+    /// Renders camera `index` now, whatever its rate and faults (no delivery is recorded).
+    pub fn capture_now(&mut self, index: usize) -> Result<&DepthFrame> {
+        if index >= self.cameras.len() {
+            return Err(SimError::Request(format!(
+                "camera index {index}: the scenario has {} cameras",
+                self.cameras.len()
+            )));
+        }
+        self.capture_camera(index, self.time())?;
+        Ok(&self.cameras[index].frame)
+    }
+
+    /// Static baseline frames of camera `index`: the cell rendered with the robot and every
+    /// obstacle hidden, `count` noisy frames (seeds apart from every frame's). Visibility is
+    /// restored afterwards.
+    pub fn baseline_frames(&mut self, index: usize, count: usize) -> Result<Vec<Vec<f32>>> {
+        if index >= self.cameras.len() {
+            return Err(SimError::Request(format!(
+                "camera index {index}: the scenario has {} cameras",
+                self.cameras.len()
+            )));
+        }
+        let hidden: Vec<_> = self
+            .robot_bodies
+            .iter()
+            .map(|b| b.scene_id)
+            .chain(self.obstacles.iter().map(|o| o.scene_id))
+            .collect();
+        let was: Vec<bool> = hidden
+            .iter()
+            .map(|id| self.scene.dynamics()[id.0].visible)
+            .collect();
+        for id in &hidden {
+            self.scene.set_visible(*id, false);
+        }
+        let c = &mut self.cameras[index];
+        let mut frames = Vec::with_capacity(count);
+        let mut result = Ok(());
+        for k in 0..count as u64 {
+            let mut frame = DepthFrame::new(&c.model);
+            let seed = derive_seed(self.seed ^ 0xba5e_11e5, index as u64, k);
+            if let Err(e) = c.renderer.render(&self.scene, seed, &mut frame) {
+                result = Err(e);
+                break;
+            }
+            frames.push(frame.depth);
+        }
+        for (id, v) in hidden.iter().zip(was) {
+            self.scene.set_visible(*id, v);
+        }
+        result?;
+        Ok(frames)
+    }
+
+    pub(crate) fn capture_camera(&mut self, i: usize, t: f64) -> Result<()> {
+        let first_obstacle = self.first_obstacle_label;
+        let c = &mut self.cameras[i];
+        let index = c.summary.frames;
+        let frame_seed = derive_seed(self.seed, i as u64, self.step);
+        c.renderer.render(&self.scene, frame_seed, &mut c.frame)?;
+        c.frame_time = Some(t);
+        c.summary.frames += 1;
+        let obstacle_pixels = c
+            .frame
+            .labels
+            .iter()
+            .filter(|&&l| l >= first_obstacle)
+            .count();
+        if obstacle_pixels > 0 {
+            c.summary.frames_with_obstacle += 1;
+        }
+        self.pending.push(Event::Frame {
+            t,
+            camera: c.summary.name.clone(),
+            index,
+            valid_pixels: c.frame.valid_count(),
+            obstacle_pixels,
+            digest: format!("{:016x}", c.frame.digest()),
+        });
+        Ok(())
+    }
+}

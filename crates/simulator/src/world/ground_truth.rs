@@ -1,0 +1,136 @@
+//! Ground truth: parry3d distance queries between every robot shape (links and tool, at the
+//! joints last set) and each obstacle present; the true minimum distance per obstacle and
+//! contacts (distance 0: touching or penetrating). Recorded for scoring, never fed to a
+//! controller.
+
+use nalgebra::Translation3;
+use reflex_core::Pose;
+use reflex_core::math::parry_seam::to_parry_pose;
+
+use super::World;
+use crate::error::{Result, SimError};
+use crate::events::Event;
+
+impl World {
+    /// Ends the step: measures the ground truth (contact events) and, at the last step,
+    /// records the end of the run.
+    pub fn end_step(&mut self) -> Result<()> {
+        let t = self.time();
+        self.ground_truth(t)?;
+        if self.is_finished() {
+            self.pending.push(Event::Finished {
+                t,
+                steps: self.step,
+                contacts: self.contacts,
+            });
+        }
+        Ok(())
+    }
+
+    fn ground_truth(&mut self, t: f64) -> Result<()> {
+        for o in &mut self.obstacles {
+            if !o.present {
+                continue;
+            }
+            let obstacle_pose = to_parry_pose(&o.pose);
+            let mut best = (f64::INFINITY, 0usize);
+            for (k, (b, pose)) in self.robot_bodies.iter().zip(&self.robot_parry).enumerate() {
+                let d = parry3d::query::distance(pose, &*b.shape, &obstacle_pose, &*o.shape)
+                    .map_err(|_| {
+                        SimError::GroundTruth(format!(
+                            "parry cannot measure the distance between '{}' and obstacle '{}' \
+                             (two triangle meshes?); give the obstacle a primitive or convex shape",
+                            b.label_name, o.name
+                        ))
+                    })?
+                    .distance as f64;
+                if d < best.0 {
+                    best = (d, k);
+                }
+            }
+            if !best.0.is_finite() {
+                continue; // a robot without shapes
+            }
+            let (d, k) = best;
+            let link = &self.robot_bodies[k].label_name;
+            o.distance = Some(d);
+            if o.summary.min_distance.is_none_or(|m| d < m) {
+                o.summary.min_distance = Some(d);
+                o.summary.min_distance_time = Some(t);
+                o.summary.min_distance_link = Some(link.clone());
+            }
+            let contact = d <= 0.0;
+            if contact {
+                o.summary.contact_steps += 1;
+            }
+            if contact && !o.in_contact {
+                o.summary.contacts += 1;
+                self.contacts += 1;
+                if o.summary.first_contact.is_none() {
+                    o.summary.first_contact = Some(t);
+                    o.summary.first_contact_link = Some(link.clone());
+                }
+                self.pending.push(Event::ContactBegan {
+                    t,
+                    obstacle: o.name.clone(),
+                    link: link.clone(),
+                });
+            } else if !contact && o.in_contact {
+                self.pending.push(Event::ContactEnded {
+                    t,
+                    obstacle: o.name.clone(),
+                    distance: d,
+                });
+            }
+            o.in_contact = contact;
+        }
+        Ok(())
+    }
+
+    /// The smallest true distance between the robot along `preview` (seconds ahead of now,
+    /// joints) and every obstacle where its flow puts it at that time, metres; `None` without
+    /// obstacles in the cell.
+    pub fn preview_true_distance(&self, preview: &[(f64, Vec<f64>)]) -> Result<Option<f64>> {
+        let t = self.time();
+        let mut poses = vec![Pose::identity(); self.model.links().len()];
+        let mut best: Option<f64> = None;
+        for (ahead, q) in preview {
+            self.model
+                .forward_kinematics_from(&self.base, q, &mut poses)?;
+            for o in self.obstacles.iter().filter(|o| o.present) {
+                let at = t + ahead;
+                let pose =
+                    to_parry_pose(&(Translation3::from(o.flow.position(at - o.start)) * o.local));
+                for b in &self.robot_bodies {
+                    let body = to_parry_pose(&(poses[b.link] * b.local));
+                    // A pair parry cannot measure was refused by the ground truth already.
+                    if let Ok(d) = parry3d::query::distance(&body, &*b.shape, &pose, &*o.shape) {
+                        let d = d.distance as f64;
+                        best = Some(best.map_or(d, |m| m.min(d)));
+                    }
+                }
+            }
+        }
+        Ok(best)
+    }
+
+    /// An obstacle's true speed over the last step, m/s (from its flow).
+    pub(crate) fn obstacle_speeds(&self) -> impl Iterator<Item = (Option<f64>, f64)> + '_ {
+        let (t, dt) = (self.time(), self.dt);
+        self.obstacles.iter().map(move |o| {
+            let d = if o.present { o.distance } else { None };
+            let speed =
+                (o.flow.position(t - o.start) - o.flow.position(t - dt - o.start)).norm() / dt;
+            (d, speed)
+        })
+    }
+
+    /// The slowest camera's frame period, seconds.
+    pub(crate) fn slowest_frame_period(&self) -> f64 {
+        1.0 / self
+            .cameras
+            .iter()
+            .map(|k| k.rate)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
