@@ -89,7 +89,9 @@ typedef enum reflex_status {
    */
   REFLEX_STATUS_INTERNAL = 14,
   /**
-   * A timestamp runs backwards (joint states, a camera's frames, ticks).
+   * A timestamp out of order: a joint state or a camera's frame older than the last one, a
+   * frame stamped after its arrival or arriving before the last tick, a tick not after the
+   * last.
    */
   REFLEX_STATUS_OUT_OF_ORDER = 15,
 } reflex_status;
@@ -858,7 +860,9 @@ enum reflex_status reflex_controller_camera_size(struct reflex_controller *contr
 /**
  * Sets a camera's static baseline from `frame_count` frames of the cell without intruders,
  * laid one after the other in `frames` (`frame_count * width * height` values), taken with
- * the robot at `joints` (`joint_count` values).
+ * the robot at `joints` (`joint_count` values). `REFLEX_STATUS_WRONG_LENGTH` for frames of
+ * another size than the camera's or joints of another count, `REFLEX_STATUS_INVALID_ARGUMENT`
+ * for no frame, `values_per_frame` 0, or a `frame_count * values_per_frame` that overflows.
  *
  * # Safety
  * `controller` must be NULL or live; `frames` NULL or `frame_count * values_per_frame`
@@ -874,7 +878,9 @@ enum reflex_status reflex_controller_set_baseline(struct reflex_controller *cont
 
 /**
  * The robot's measured joints (`len` values) at host time `t` (seconds, never running
- * backwards).
+ * backwards). `REFLEX_STATUS_WRONG_LENGTH` for a length other than the joint count,
+ * `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN or infinite time or value,
+ * `REFLEX_STATUS_OUT_OF_ORDER` for a time before the last joint state's.
  *
  * # Safety
  * `controller` must be NULL or live; `q` NULL or `len` readable doubles.
@@ -888,7 +894,11 @@ enum reflex_status reflex_controller_push_joints(struct reflex_controller *contr
  * A depth frame of `camera` (metres, row-major, `width * height` values) captured at
  * `stamp` and arriving at host time `t`. `*accepted` (may be NULL) tells whether the
  * watchdog took it: a frozen, stale or garbage frame is refused without an error status and
- * faults the controller at the next tick.
+ * faults the controller at the next tick. `REFLEX_STATUS_UNKNOWN_CAMERA` for a camera index
+ * past the last, `REFLEX_STATUS_WRONG_LENGTH` for a frame of another size (refused before the
+ * watchdog sees it), `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN time or stamp,
+ * `REFLEX_STATUS_OUT_OF_ORDER` for a stamp after the arrival, a stamp before the camera's last
+ * one, or an arrival before the last tick. A refused frame changes nothing.
  *
  * # Safety
  * `controller` must be NULL or live; `depth` NULL or `len` readable floats; `accepted` NULL
@@ -905,7 +915,8 @@ enum reflex_status reflex_controller_push_frame(struct reflex_controller *contro
 /**
  * One control step at host time `t` (after the last tick): fills `*out` and writes the joint
  * setpoint for `t + control_period` into `setpoint` (`setpoint_len` must be the joint
- * count; NULL with 0 skips it).
+ * count; NULL with 0 skips it). `REFLEX_STATUS_OUT_OF_ORDER` for a `t` not after the last
+ * tick, `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN one.
  *
  * # Safety
  * `controller` must be NULL or live; `out` NULL or writable; `setpoint` NULL or
@@ -941,7 +952,8 @@ enum reflex_status reflex_controller_next_event(struct reflex_controller *contro
 /**
  * Copies the JSON line of the event last taken by `reflex_controller_next_event` (as in
  * `events.jsonl`, no newline) into `buf` (NUL-terminated, truncated to `len` bytes) and
- * returns its full length; 0 when no event was taken. Call with `buf` NULL to learn the size.
+ * returns its full length; 0 when no event was taken (or `controller` is NULL: no status
+ * and no message then). Call with `buf` NULL to learn the size.
  *
  * # Safety
  * `controller` must be NULL or live; `buf` NULL or `len` writable bytes.
@@ -1088,6 +1100,14 @@ enum reflex_status reflex_engine_plan(struct reflex_engine *engine,
  * `path` must be NULL or a live path.
  */
 size_t reflex_path_len(const struct reflex_path *path);
+
+/**
+ * The joint count of every waypoint of a path (0 for NULL).
+ *
+ * # Safety
+ * `path` must be NULL or a live path.
+ */
+size_t reflex_path_dof(const struct reflex_path *path);
 
 /**
  * Copies waypoint `index` (a joint vector of `n` = dof values) into `out`.
@@ -1260,7 +1280,8 @@ enum reflex_status reflex_sim_capture(struct reflex_sim *sim, size_t *count);
 /**
  * The `index`-th frame delivered by the last capture: its camera, its stamp (a frozen
  * camera repeats an old one) and its depth values, copied into `depth` (`len` must be the
- * camera's `width * height`; NULL with 0 skips the copy).
+ * camera's `width * height`; NULL with 0 skips the copy, to learn the camera first).
+ * `REFLEX_STATUS_OUT_OF_RANGE` for an index past the last capture's deliveries.
  *
  * # Safety
  * `sim` must be NULL or live; `camera` and `stamp` NULL or writable; `depth` NULL or `len`
@@ -1292,7 +1313,8 @@ enum reflex_status reflex_sim_next_event(struct reflex_sim *sim, bool *available
 
 /**
  * Copies the JSON line of the event last taken by `reflex_sim_next_event` into `buf`
- * (NUL-terminated, truncated to `len` bytes) and returns its full length; 0 before any.
+ * (NUL-terminated, truncated to `len` bytes) and returns its full length; 0 before any (or
+ * for a NULL `sim`: no status and no message then).
  *
  * # Safety
  * `sim` must be NULL or live; `buf` NULL or `len` writable bytes.

@@ -499,7 +499,9 @@ pub unsafe extern "C" fn reflex_controller_camera_size(
 
 /// Sets a camera's static baseline from `frame_count` frames of the cell without intruders,
 /// laid one after the other in `frames` (`frame_count * width * height` values), taken with
-/// the robot at `joints` (`joint_count` values).
+/// the robot at `joints` (`joint_count` values). `REFLEX_STATUS_WRONG_LENGTH` for frames of
+/// another size than the camera's or joints of another count, `REFLEX_STATUS_INVALID_ARGUMENT`
+/// for no frame, `values_per_frame` 0, or a `frame_count * values_per_frame` that overflows.
 ///
 /// # Safety
 /// `controller` must be NULL or live; `frames` NULL or `frame_count * values_per_frame`
@@ -536,7 +538,9 @@ pub unsafe extern "C" fn reflex_controller_set_baseline(
 }
 
 /// The robot's measured joints (`len` values) at host time `t` (seconds, never running
-/// backwards).
+/// backwards). `REFLEX_STATUS_WRONG_LENGTH` for a length other than the joint count,
+/// `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN or infinite time or value,
+/// `REFLEX_STATUS_OUT_OF_ORDER` for a time before the last joint state's.
 ///
 /// # Safety
 /// `controller` must be NULL or live; `q` NULL or `len` readable doubles.
@@ -559,7 +563,11 @@ pub unsafe extern "C" fn reflex_controller_push_joints(
 /// A depth frame of `camera` (metres, row-major, `width * height` values) captured at
 /// `stamp` and arriving at host time `t`. `*accepted` (may be NULL) tells whether the
 /// watchdog took it: a frozen, stale or garbage frame is refused without an error status and
-/// faults the controller at the next tick.
+/// faults the controller at the next tick. `REFLEX_STATUS_UNKNOWN_CAMERA` for a camera index
+/// past the last, `REFLEX_STATUS_WRONG_LENGTH` for a frame of another size (refused before the
+/// watchdog sees it), `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN time or stamp,
+/// `REFLEX_STATUS_OUT_OF_ORDER` for a stamp after the arrival, a stamp before the camera's last
+/// one, or an arrival before the last tick. A refused frame changes nothing.
 ///
 /// # Safety
 /// `controller` must be NULL or live; `depth` NULL or `len` readable floats; `accepted` NULL
@@ -592,7 +600,8 @@ pub unsafe extern "C" fn reflex_controller_push_frame(
 
 /// One control step at host time `t` (after the last tick): fills `*out` and writes the joint
 /// setpoint for `t + control_period` into `setpoint` (`setpoint_len` must be the joint
-/// count; NULL with 0 skips it).
+/// count; NULL with 0 skips it). `REFLEX_STATUS_OUT_OF_ORDER` for a `t` not after the last
+/// tick, `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN one.
 ///
 /// # Safety
 /// `controller` must be NULL or live; `out` NULL or writable; `setpoint` NULL or
@@ -728,7 +737,8 @@ pub unsafe extern "C" fn reflex_controller_next_event(
 
 /// Copies the JSON line of the event last taken by `reflex_controller_next_event` (as in
 /// `events.jsonl`, no newline) into `buf` (NUL-terminated, truncated to `len` bytes) and
-/// returns its full length; 0 when no event was taken. Call with `buf` NULL to learn the size.
+/// returns its full length; 0 when no event was taken (or `controller` is NULL: no status
+/// and no message then). Call with `buf` NULL to learn the size.
 ///
 /// # Safety
 /// `controller` must be NULL or live; `buf` NULL or `len` writable bytes.

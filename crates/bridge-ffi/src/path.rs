@@ -106,6 +106,15 @@ pub unsafe extern "C" fn reflex_path_len(path: *const reflex_path) -> usize {
         .unwrap_or(0)
 }
 
+/// The joint count of every waypoint of a path (0 for NULL).
+///
+/// # Safety
+/// `path` must be NULL or a live path.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_path_dof(path: *const reflex_path) -> usize {
+    std::panic::catch_unwind(|| path_ref(path).map(|p| p.dof).unwrap_or(0)).unwrap_or(0)
+}
+
 /// Copies waypoint `index` (a joint vector of `n` = dof values) into `out`.
 ///
 /// # Safety

@@ -53,7 +53,9 @@ fn session_object(p: *mut reflex_session) -> *mut Poisonable<Simulation> {
 pub(crate) fn app_error(e: AppError) -> FfiError {
     match e {
         AppError::Core(core) => core.into(),
-        AppError::Io { .. } => FfiError::new(reflex_status::Io, e.to_string()),
+        AppError::Io { .. } | AppError::NotFound { .. } => {
+            FfiError::new(reflex_status::Io, e.to_string())
+        }
         AppError::Request(m) => FfiError::new(reflex_status::InvalidArgument, m),
         AppError::UnknownCamera(m) => FfiError::new(reflex_status::UnknownCamera, m),
         AppError::WrongLength(m) => FfiError::new(reflex_status::WrongLength, m),

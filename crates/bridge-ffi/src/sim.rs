@@ -329,11 +329,14 @@ pub unsafe extern "C" fn reflex_controller_from_scenario(
     sim: *mut reflex_sim,
     out: *mut *mut reflex_controller,
 ) -> reflex_status {
+    if !out.is_null() {
+        // SAFETY: non-NULL and writable per the contract; cleared even when `sim` is refused.
+        unsafe { *out = std::ptr::null_mut() };
+    }
     // SAFETY: forwarded contract.
     unsafe {
         with_object(sim_object(sim), "sim", |s| {
             let out = out_arg(out, "out")?;
-            *out = std::ptr::null_mut();
             let controller = scenario_controller(
                 &s.loaded,
                 s.robot.clone(),
@@ -421,7 +424,8 @@ pub unsafe extern "C" fn reflex_sim_capture(
 
 /// The `index`-th frame delivered by the last capture: its camera, its stamp (a frozen
 /// camera repeats an old one) and its depth values, copied into `depth` (`len` must be the
-/// camera's `width * height`; NULL with 0 skips the copy).
+/// camera's `width * height`; NULL with 0 skips the copy, to learn the camera first).
+/// `REFLEX_STATUS_OUT_OF_RANGE` for an index past the last capture's deliveries.
 ///
 /// # Safety
 /// `sim` must be NULL or live; `camera` and `stamp` NULL or writable; `depth` NULL or `len`
@@ -525,7 +529,8 @@ pub unsafe extern "C" fn reflex_sim_next_event(
 }
 
 /// Copies the JSON line of the event last taken by `reflex_sim_next_event` into `buf`
-/// (NUL-terminated, truncated to `len` bytes) and returns its full length; 0 before any.
+/// (NUL-terminated, truncated to `len` bytes) and returns its full length; 0 before any (or
+/// for a NULL `sim`: no status and no message then).
 ///
 /// # Safety
 /// `sim` must be NULL or live; `buf` NULL or `len` writable bytes.

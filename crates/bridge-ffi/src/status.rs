@@ -38,7 +38,9 @@ pub enum reflex_status {
     Poisoned = 13,
     /// Any other failure inside the engine.
     Internal = 14,
-    /// A timestamp runs backwards (joint states, a camera's frames, ticks).
+    /// A timestamp out of order: a joint state or a camera's frame older than the last one, a
+    /// frame stamped after its arrival or arriving before the last tick, a tick not after the
+    /// last.
     OutOfOrder = 15,
 }
 

@@ -107,6 +107,82 @@ fn committed_header_declares_every_exported_function() {
     assert!(exported >= 15, "found only {exported} exported functions");
 }
 
+/// The simulator's own log of a scenario run with the controller (what `reflex run` writes).
+fn simulator_log(scenario: &Path, size: (u32, u32)) -> (Vec<u8>, u64) {
+    let options = reflex_sim::SimOptions {
+        camera_size: Some(size),
+        react: true,
+        ..Default::default()
+    };
+    let mut sim = reflex_sim::Simulation::open_with(scenario, &options).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let mut log = Vec::new();
+    reflex_sim::events::write_jsonl(&sim.drain_events(), &mut log).unwrap();
+    (log, summary.contacts)
+}
+
+#[test]
+fn the_c_host_loop_logs_what_the_simulator_logs_with_no_contact() {
+    let lib = lib_dir();
+    let build = std::env::temp_dir().join(format!("reflex-c-host-{}", std::process::id()));
+    std::fs::create_dir_all(&build).unwrap();
+    let exe = build.join("host_loop");
+    let cc = Command::new("cc")
+        .args([
+            "-std=c11",
+            "-Wall",
+            "-Wextra",
+            "-Wpedantic",
+            "-Werror",
+            "-O1",
+        ])
+        .arg(format!("-I{}", root().join("bindings/c/include").display()))
+        .arg("-o")
+        .arg(&exe)
+        .arg(root().join("bindings/c/examples/host_loop.c"))
+        .arg(format!("-L{}", lib.display()))
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .args(["-lreflex", "-lm"])
+        .output()
+        .expect("cc runs (install gcc)");
+    assert!(
+        cc.status.success(),
+        "host_loop.c does not compile:\n{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
+    for name in ["bin_picking.ron", "two_cameras.ron"] {
+        let scenario = root().join("scenarios").join(name);
+        let events = build.join(format!("{name}.jsonl"));
+        let run = Command::new(&exe)
+            .arg(&scenario)
+            .arg(&events)
+            .args(["--size", "128x106"])
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{name}: host_loop failed ({:?}): {}\n{}",
+            run.status.code(),
+            String::from_utf8_lossy(&run.stdout),
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let host = std::fs::read(&events).unwrap();
+        let (sim, contacts) = simulator_log(&scenario, (128, 106));
+        assert_eq!(contacts, 0, "{name}: the simulator's run had a contact");
+        assert!(
+            String::from_utf8_lossy(&host).contains("\"event\":\"state_changed\""),
+            "{name}: no state change in the host's log"
+        );
+        assert!(
+            host == sim,
+            "{name}: the C host's log differs from the simulator's ({} vs {} bytes)",
+            host.len(),
+            sim.len()
+        );
+    }
+    std::fs::remove_dir_all(build).ok();
+}
+
 #[test]
 #[ignore = "needs Debian's mono-mcs and mono-runtime; .ci/run installs them and runs it with --ignored"]
 fn csharp_host_runs_a_frame_through_p_invoke() {

@@ -27,11 +27,12 @@ const CAM_X: f64 = 0.3;
 
 /// A camera 2.5 m above the floor looking straight down (planar depth, 60 degrees across).
 const CAMERA_RON: &str = "(
-    width: 160, height: 120,
-    fov_deg: 60.0, fov_axis: horizontal,
-    depth: planar,
-    camera_to_world: [1, 0, 0, 0.3,  0, -1, 0, 0,  0, 0, -1, 2.5,  0, 0, 0, 1],
-    min_range: 0.3, max_range: 5.0,
+    name: \"top\",
+    rate_hz: 30.0,
+    model: Fov(width: 160, height: 120, fov_deg: 60.0, fov_axis: Horizontal),
+    depth: Planar,
+    pose: Matrix([1, 0, 0, 0.3,  0, -1, 0, 0,  0, 0, -1, 2.5,  0, 0, 0, 1]),
+    range: (0.3, 5.0),
 )";
 
 fn floor() -> Vec<f32> {
@@ -146,16 +147,13 @@ fn bad_files_are_one_line_errors_with_exit_code_2() {
     std::fs::write(dir.join("camera.ron"), CAMERA_RON).unwrap();
     std::fs::write(
         dir.join("both.ron"),
-        CAMERA_RON.replace(
-            "fov_deg: 60.0,",
-            "fov_deg: 60.0, fx: 100.0, fy: 100.0, cx: 80.0, cy: 60.0,",
-        ),
+        CAMERA_RON.replace("fov_axis: Horizontal", "fov_axis: Horizontal, fx: 100.0"),
     )
     .unwrap();
     std::fs::write(dir.join("typo.ron"), CAMERA_RON.replace("depth:", "dept:")).unwrap();
     std::fs::write(
         dir.join("skewed.json"),
-        r#"{"width": 160, "height": 120, "fov_deg": 60, "camera_to_world": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}"#,
+        r#"{"name": "top", "rate_hz": 30, "model": {"Fov": {"width": 160, "height": 120, "fov_deg": 60}}, "pose": {"Matrix": [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}}"#,
     )
     .unwrap();
     write_f32(&dir.join("empty.f32"), &floor());
@@ -168,11 +166,11 @@ fn bad_files_are_one_line_errors_with_exit_code_2() {
         ),
         (
             vec![p("both.ron"), p("empty.f32"), p("empty.f32")],
-            "either fov_deg or fx",
+            "unknown field `fx`",
         ),
         (
             vec![p("typo.ron"), p("empty.f32"), p("empty.f32")],
-            "camera file",
+            "unknown field `dept`",
         ),
         (
             vec![p("skewed.json"), p("empty.f32"), p("empty.f32")],

@@ -24,13 +24,6 @@ use super::pose::{PoseSpec, check_pose, pose_from_spec};
 use super::text::{Source, parse_ron, read_text};
 use crate::error::Result;
 
-fn default_name() -> String {
-    "camera".to_string()
-}
-fn default_rate() -> f64 {
-    30.0
-}
-
 /// Which image extent a field of view spans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum FovAxisSpec {
@@ -134,8 +127,7 @@ pub enum NoiseSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
-    /// Unique name (default `camera`).
-    #[serde(default = "default_name")]
+    /// Unique name.
     pub name: String,
     /// Intrinsics.
     pub model: CameraModelSpec,
@@ -151,8 +143,7 @@ pub struct CameraSpec {
     pub frame: FrameSpec,
     /// Camera pose in the world.
     pub pose: PoseSpec,
-    /// Frames per second (default 30).
-    #[serde(default = "default_rate")]
+    /// Frames per second (the watchdog's expectation).
     pub rate_hz: f64,
     /// Noise the virtual camera adds (a host's real camera has its own and ignores this).
     #[serde(default)]

@@ -504,7 +504,7 @@ impl Reactor {
     pub fn set_baseline(&mut self, camera: usize, frames: &[&[f32]], joints: &[f64]) -> Result<()> {
         let pixels = self.camera(camera)?.pixels;
         if let Some(f) = frames.iter().find(|f| f.len() != pixels) {
-            return Err(AppError::Request(format!(
+            return Err(AppError::WrongLength(format!(
                 "baseline frame of camera {camera} has {} values, the camera has {pixels} pixels",
                 f.len()
             )));

@@ -427,8 +427,8 @@ impl Controller {
             )));
         }
         if depth.len() != pixels {
-            // Wrong sizes are a watchdog fault for the camera, and also the host's error.
-            let _ = self.reactor.frame(camera, t, stamp, depth)?;
+            // The host's error, refused before the watchdog sees it: a host that keeps sending
+            // such frames leaves the camera without frames, which the watchdog stops for.
             return Err(AppError::WrongLength(format!(
                 "frame of camera {camera} has {} values, the camera has {pixels} ({width} x {height})",
                 depth.len(),

@@ -1,0 +1,278 @@
+//! The host-driven controller on its own (no simulator): a synthetic camera looking down at a
+//! floor, the project's arm, a two-waypoint task. Bad inputs are errors that change nothing;
+//! an obstacle in view stops the robot; the same inputs give the same commands.
+
+use std::path::{Path, PathBuf};
+
+use reflex_app::config::Source;
+use reflex_app::control::{Reason, State};
+use reflex_app::{AppError, ControlEvent, Controller, ControllerOptions, ControllerSpec};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+const CONFIG: &str = r#"(
+    robot: (urdf: "assets/robots/reflex_arm6.urdf", base: XyzRpy(xyz: (0, 0, 0))),
+    cameras: [(
+        name: "top",
+        model: Intrinsics(width: 40, height: 30, fx: 30.0, fy: 30.0, cx: 19.5, cy: 14.5),
+        depth: Planar,
+        frame: Optical,
+        // Three metres above the robot, looking straight down (optical Z down).
+        pose: XyzRpy(xyz: (0.3, 0.0, 3.0), rpy_deg: (180.0, 0.0, 0.0)),
+        rate_hz: 50.0,
+    )],
+    task: (
+        waypoints: [
+            (name: "a", joints_deg: [30, 20, 10, 0, 30, 0]),
+            (name: "b", joints_deg: [-30, 20, 10, 0, 30, 0]),
+        ],
+        velocity_scale: 0.5,
+        acceleration: 3.0,
+    ),
+    control_period: 0.02,
+)"#;
+
+fn controller() -> Controller {
+    let source = Source::text("<test>", Some(&root()));
+    let spec = ControllerSpec::parse(CONFIG, "<test>").unwrap();
+    let mut c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    let floor = vec![3.0f32; 40 * 30];
+    let start = c.setpoint().to_vec();
+    c.set_baseline(0, &[&floor, &floor], &start).unwrap();
+    c
+}
+
+/// A depth frame of the floor with a block `height` metres tall under pixels `u0..u1, v0..v1`.
+fn frame_with_block(height: f32, (u0, u1): (usize, usize), (v0, v1): (usize, usize)) -> Vec<f32> {
+    let mut d = vec![3.0f32; 40 * 30];
+    for v in v0..v1 {
+        for u in u0..u1 {
+            d[v * 40 + u] = 3.0 - height;
+        }
+    }
+    d
+}
+
+/// Runs `steps` periods with the robot at its setpoints; `frame(k)` is pushed at every
+/// second step. Returns the states and the setpoints.
+fn run(
+    c: &mut Controller,
+    steps: usize,
+    frame: impl Fn(usize) -> Vec<f32>,
+) -> Vec<(State, Vec<f64>)> {
+    let period = c.control_period();
+    let mut out = Vec::new();
+    let mut q = c.setpoint().to_vec();
+    for k in 1..=steps {
+        let t = k as f64 * period;
+        c.push_joints(t, &q).unwrap();
+        if k % 2 == 1 {
+            c.push_frame(0, t, t, &frame(k)).unwrap();
+        }
+        let cmd = c.tick(t).unwrap();
+        q.copy_from_slice(cmd.setpoint);
+        out.push((cmd.state, q.clone()));
+    }
+    out
+}
+
+#[test]
+fn an_empty_cell_runs_the_task_and_the_same_inputs_give_the_same_setpoints() {
+    let mut a = controller();
+    let first = run(&mut a, 150, |_| vec![3.0; 1200]);
+    assert!(
+        first.iter().any(|(s, _)| *s == State::Executing),
+        "{:?}",
+        first.last()
+    );
+    let moved = first
+        .last()
+        .unwrap()
+        .1
+        .iter()
+        .zip(&first[0].1)
+        .any(|(x, y)| (x - y).abs() > 0.05);
+    assert!(moved, "the setpoint moved along the task");
+    let stats = a.stats();
+    assert!(stats.waypoints_reached >= 1, "{stats:?}");
+    let mut b = controller();
+    let second = run(&mut b, 150, |_| vec![3.0; 1200]);
+    assert_eq!(first, second, "same inputs, same setpoints, bit for bit");
+    assert_eq!(a.drain_events(), b.drain_events());
+}
+
+#[test]
+fn a_block_next_to_the_robot_stops_it() {
+    let mut c = controller();
+    // Empty for 0.6 s, then a 1.2 m tall block appears right beside the base.
+    let states = run(&mut c, 100, |k| {
+        if k < 30 {
+            vec![3.0; 1200]
+        } else {
+            frame_with_block(1.2, (16, 24), (11, 19))
+        }
+    });
+    let events = c.drain_events();
+    let stop = events.iter().find_map(|e| match e {
+        ControlEvent::StateChanged(s) if s.to == State::Stopping => Some(s.clone()),
+        _ => None,
+    });
+    let stop = stop.unwrap_or_else(|| panic!("no stop: {events:?}"));
+    assert!(
+        stop.t >= 0.6 - 1e-9,
+        "stopped before the block came: {stop:?}"
+    );
+    assert!(
+        matches!(
+            stop.reason,
+            Reason::NearMiss | Reason::ProtectiveDistance | Reason::CollisionPredicted
+        ),
+        "{stop:?}"
+    );
+    // At rest at the end, setpoints no longer changing.
+    let last = &states[states.len() - 1].1;
+    let before = &states[states.len() - 2].1;
+    assert_eq!(last, before, "the robot stands");
+}
+
+fn assert_refused_and_unchanged(
+    c: &mut Controller,
+    err: AppError,
+    what: &str,
+    variant: fn(&AppError) -> bool,
+) {
+    assert!(variant(&err), "{what}: {err:?}");
+    assert!(!err.to_string().is_empty(), "{what}: no message");
+    let _ = c;
+}
+
+#[test]
+fn bad_inputs_are_errors_that_change_nothing() {
+    let mut c = controller();
+    let mut clean = controller();
+    let q = c.setpoint().to_vec();
+    let floor = vec![3.0f32; 1200];
+    for ctl in [&mut c, &mut clean] {
+        ctl.push_joints(0.02, &q).unwrap();
+        ctl.push_frame(0, 0.02, 0.02, &floor).unwrap();
+        ctl.tick(0.02).unwrap();
+    }
+    let wl = |e: &AppError| matches!(e, AppError::WrongLength(_));
+    let ooo = |e: &AppError| matches!(e, AppError::OutOfOrder(_));
+    let req = |e: &AppError| matches!(e, AppError::Request(_));
+    let cam = |e: &AppError| matches!(e, AppError::UnknownCamera(_));
+    let e = c.push_joints(0.04, &q[..3]).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "short joints", wl);
+    let mut nan = q.clone();
+    nan[2] = f64::NAN;
+    let e = c.push_joints(0.04, &nan).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "NaN joint", req);
+    let e = c.push_joints(f64::INFINITY, &q).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "infinite time", req);
+    let e = c.push_joints(0.01, &q).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "joint time backwards", ooo);
+    let e = c.push_frame(1, 0.04, 0.04, &floor).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "camera 1", cam);
+    assert!(matches!(c.camera_index("side"), Err(AppError::UnknownCamera(m)) if m.contains("top")));
+    let e = c.push_frame(0, 0.04, 0.05, &floor).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "stamp after arrival", ooo);
+    let e = c.push_frame(0, 0.04, 0.01, &floor).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "stamp before the last", ooo);
+    let e = c.push_frame(0, 0.01, 0.01, &floor).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "arrival before the last tick", ooo);
+    let e = c.tick(0.02).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "tick not after the last", ooo);
+    let e = c.tick(f64::NAN).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "NaN tick", req);
+    let e = c.set_baseline(0, &[], &q).unwrap_err();
+    assert_refused_and_unchanged(&mut c, e, "no baseline frame", req);
+    // After every refusal the controller goes on exactly as one that saw none of them.
+    let a = run_from(&mut c, 0.02);
+    let b = run_from(&mut clean, 0.02);
+    assert_eq!(a, b);
+    assert_eq!(c.drain_events(), clean.drain_events());
+}
+
+fn run_from(c: &mut Controller, t0: f64) -> Vec<Vec<f64>> {
+    let mut q = c.setpoint().to_vec();
+    let mut out = Vec::new();
+    for k in 1..=40 {
+        let t = t0 + k as f64 * 0.02;
+        c.push_joints(t, &q).unwrap();
+        c.push_frame(0, t, t, &vec![3.0f32; 1200]).unwrap();
+        q.copy_from_slice(c.tick(t).unwrap().setpoint);
+        out.push(q.clone());
+    }
+    out
+}
+
+#[test]
+fn configuration_errors_name_the_line_and_the_field() {
+    let bad = CONFIG.replace("control_period: 0.02", "control_period: 0.02, speed: 3");
+    let e = ControllerSpec::parse(&bad, "cell.ron")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("cell.ron:") && e.contains("speed"), "{e}");
+    let bad = CONFIG.replace("control_period: 0.02", "control_period: -1.0");
+    let e = ControllerSpec::parse(&bad, "cell.ron")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("control_period") && e.contains("-1"), "{e}");
+    let bad = CONFIG.replace("rate_hz: 50.0", "rate_hz: 0.0");
+    let e = ControllerSpec::parse(&bad, "cell.ron")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cameras[0] 'top'.rate_hz"), "{e}");
+    let bad = CONFIG.replace("[30, 20, 10, 0, 30, 0]", "[30, 20, 10]");
+    let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
+    let source = Source::text("cell.ron", Some(&root()));
+    let e = Controller::new(&spec, &source, ControllerOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("task.waypoints[0] 'a'") && e.contains("6 joints"),
+        "{e}"
+    );
+    let bad = CONFIG.replace("reflex_arm6.urdf", "no_such_robot.urdf");
+    let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
+    let e = Controller::new(&spec, &source, ControllerOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("no_such_robot.urdf") && e.contains("searched"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_robot_whose_zero_pose_is_outside_its_limits_starts_inside_them() {
+    // The Panda's fourth joint cannot be at zero; a URDF written here has the same property.
+    let dir = std::env::temp_dir().join(format!("reflex-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let urdf = dir.join("bent.urdf");
+    std::fs::write(
+        &urdf,
+        r#"<robot name="bent">
+  <link name="base"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <link name="arm"><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.03" length="0.4"/></geometry></collision></link>
+  <joint name="elbow" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3.0" upper="-0.1" velocity="2.0" effort="10"/></joint>
+</robot>"#,
+    )
+    .unwrap();
+    let text = format!(
+        r#"(robot: (urdf: "{}"), task: (waypoints: [(name: "w", joints: [-1.0])], acceleration: 2.0), control_period: 0.01)"#,
+        urdf.display()
+    );
+    let spec = ControllerSpec::parse(&text, "bent.ron").unwrap();
+    let c = Controller::new(
+        &spec,
+        &Source::text("bent.ron", None),
+        ControllerOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(c.setpoint(), &[-0.1], "zero clamped into [-3.0, -0.1]");
+    std::fs::remove_dir_all(dir).ok();
+}
