@@ -10,11 +10,8 @@
 // Threading is the C contract's: an object is used by one thread at a time; distinct objects
 // may be used from different threads in parallel.
 using System;
-using System.Runtime.CompilerServices;
 using System.Runtime.InteropServices;
 using System.Text;
-
-[assembly: InternalsVisibleTo("Tests")]
 
 namespace Reflex
 {
