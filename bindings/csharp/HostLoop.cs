@@ -222,6 +222,11 @@ namespace Reflex
                 Console.Error.WriteLine("HostLoop: " + args[1] + ": " + e.Message);
                 return 1;
             }
+            catch (DllNotFoundException)
+            {
+                Console.Error.WriteLine("HostLoop: libreflex.so not found: put its folder in LD_LIBRARY_PATH (or map it in Reflex.dll.config)");
+                return 1;
+            }
         }
     }
 }
