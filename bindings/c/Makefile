@@ -21,7 +21,7 @@ CXXFLAGS  := -std=c++17 -Wall -Wextra -Wpedantic -Werror -g -I$(ROOT)/bindings/c
 NATIVE    := -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
 CARGOFLAGS := $(if $(filter release,$(PROFILE)),--release,)
 
-TESTS := test_engine test_threads
+TESTS := test_engine test_threads test_controller
 
 .PHONY: all lib test valgrind csharp install clean
 
