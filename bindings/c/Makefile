@@ -2,7 +2,6 @@
 #
 #   make -C bindings/c test                 # C and C++ tests, static and shared library
 #   make -C bindings/c valgrind             # the C tests under valgrind (no errors, no leaks)
-#   make -C bindings/c csharp               # the C# host under mono
 #   make -C bindings/c install PREFIX=DIR   # DIR/lib/libreflex.{so,a}, DIR/include/reflex.h,
 #                                           # DIR/lib/pkgconfig/reflex.pc
 #
@@ -23,7 +22,7 @@ CARGOFLAGS := $(if $(filter release,$(PROFILE)),--release,)
 
 TESTS := test_engine test_threads test_controller
 
-.PHONY: all lib test valgrind csharp install clean
+.PHONY: all lib test valgrind install clean
 
 all: test
 
@@ -58,11 +57,6 @@ valgrind: lib $(BINARIES)
 	  echo "== valgrind $$t"; \
 	  REFLEX_ROOT=$(ROOT) valgrind --quiet --error-exitcode=1 --leak-check=full --suppressions=$(ROOT)/bindings/c/valgrind.supp \
 	    --errors-for-leak-kinds=definite,indirect,possible $$t || exit 1; done
-
-# The C# host (Debian's mono-mcs and mono-runtime), P/Invoke against the shared library.
-csharp: lib | $(BUILD)
-	mcs -out:$(BUILD)/ReflexHost.exe csharp/ReflexHost.cs
-	LD_LIBRARY_PATH=$(LIBDIR) mono $(BUILD)/ReflexHost.exe $(ROOT)
 
 install: lib
 	install -d $(PREFIX)/lib $(PREFIX)/include $(PREFIX)/lib/pkgconfig

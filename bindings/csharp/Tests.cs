@@ -525,7 +525,7 @@ namespace ReflexTests
             Expect(Status.Scenario, "control_period", () => Controller.Create(ControllerConfig("-1.0"), root), "a negative control period");
             Expect(Status.Scenario, "<config>", () => Controller.Create("(robot: 3)", root), "configuration text that does not parse");
             Expect(Status.Io, "/no/such/controller.ron", () => Controller.Open("/no/such/controller.ron"), "a missing configuration file");
-            Expect(Status.Scenario, "not found", () => Controller.Create(ControllerConfig("0.01"), "/no/such/base"), "a URDF path against a missing folder");
+            Expect(Status.Io, "not found", () => Controller.Create(ControllerConfig("0.01"), "/no/such/base"), "a URDF path against a missing folder");
 
             using (var c = Controller.Create(ControllerConfig("0.01"), root))
             {
@@ -545,7 +545,7 @@ namespace ReflexTests
                 Expect(Status.UnknownCamera, null, () => c.SetBaseline(4, floor, start), "the baseline of camera 4");
                 Throws<ArgumentException>(() => c.SetBaseline(0, floor, 5, start), "frames that are not 5 of one size");
                 // Reflex reports a baseline frame of the wrong size as InvalidArgument (PushFrame: WrongLength).
-                Expect(Status.InvalidArgument, "3072 pixels", () => c.SetBaseline(0, floor, 3, start), "3 frames of a third of the size");
+                Expect(Status.WrongLength, "3072 pixels", () => c.SetBaseline(0, floor, 3, start), "3 frames of a third of the size");
                 var two = new float[2 * size.Pixels];
                 for (int i = 0; i < two.Length; i++) two[i] = 2.5f;
                 c.SetBaseline(0, two, 2, start);

@@ -69,6 +69,7 @@ fn c_and_cpp_tests_pass_against_static_and_shared_libraries() {
     for program in [
         "test_engine: all checks passed",
         "test_threads: 4 engines in parallel agree",
+        "test_controller: all checks passed",
         "test_cpp: all checks passed",
     ] {
         assert_eq!(
@@ -185,13 +186,13 @@ fn the_c_host_loop_logs_what_the_simulator_logs_with_no_contact() {
 
 #[test]
 #[ignore = "needs Debian's mono-mcs and mono-runtime; .ci/run installs them and runs it with --ignored"]
-fn csharp_host_runs_a_frame_through_p_invoke() {
+fn csharp_binding_tests_and_host_loop_pass_under_mono() {
     let build = std::env::temp_dir().join(format!("reflex-csharp-{}", std::process::id()));
     let out = Command::new("make")
         .arg("-C")
-        .arg(root().join("bindings/c"))
-        .arg("csharp")
-        .arg("SKIP_CARGO=1")
+        .arg(root().join("bindings/csharp"))
+        .arg("test")
+        .arg("compare")
         .arg(format!("LIBDIR={}", lib_dir().display()))
         .arg(format!("BUILD={}", build.display()))
         .output()
@@ -203,7 +204,7 @@ fn csharp_host_runs_a_frame_through_p_invoke() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        stdout.contains("csharp host: all checks passed"),
+        stdout.contains("csharp tests: all checks passed"),
         "{stdout}"
     );
     std::fs::remove_dir_all(build).ok();

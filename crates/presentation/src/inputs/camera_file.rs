@@ -36,9 +36,8 @@ pub fn read_camera_file(path: &Path) -> Result<CameraSetup, CliError> {
     let spec = match path.extension().and_then(|e| e.to_str()) {
         Some("ron") => CameraSpec::load(path)?.0,
         Some("json") => {
-            let text = std::fs::read_to_string(path).map_err(|e| {
-                CliError::Input(format!("cannot read camera file {where_}: {e}"))
-            })?;
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::Input(format!("cannot read camera file {where_}: {e}")))?;
             let spec: CameraSpec = serde_json::from_str(&text).map_err(|e| {
                 CliError::Input(format!(
                     "camera file {where_}:{}:{}: {e}",
