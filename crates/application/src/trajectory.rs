@@ -4,7 +4,9 @@
 //! trapezoidal profile `s` from 0 to 1, so joints start and stop together. Its peak rate `V` and
 //! acceleration `A` are the largest that keep every joint within its limits:
 //! `A = min_j acc / |d_j|`, `V = min(min_j vel_j / |d_j|, sqrt(A))` (a triangle when
-//! `V = sqrt(A)`), giving the segment time `T = 1 / V + V / A`.
+//! `V = sqrt(A)`), giving the segment time `T = 1 / V + V / A`. A segment given a duration `T`
+//! (a timed task) keeps `A` and takes the slower peak rate that makes it last exactly `T`:
+//! `V = (A T - sqrt(A^2 T^2 - 4 A)) / 2`, which exists when `T` is at least the fastest time.
 
 /// One motion from a waypoint to the next, then a pause.
 #[derive(Debug, Clone)]
@@ -20,6 +22,34 @@ struct Segment {
 }
 
 impl Segment {
+    /// The fastest segment within the limits, or with `duration` the one lasting that long
+    /// (`Err` with the fastest time when `duration` is shorter).
+    fn timed(
+        from: &[f64],
+        to: &[f64],
+        vel: &[f64],
+        acc: f64,
+        dwell: f64,
+        target: usize,
+        duration: Option<f64>,
+    ) -> Result<Self, f64> {
+        let mut seg = Self::new(from, to, vel, acc, dwell, target);
+        let Some(t) = duration else { return Ok(seg) };
+        if seg.motion <= 0.0 {
+            // No motion: the duration is a pause.
+            seg.dwell += t;
+            return Ok(seg);
+        }
+        if t < seg.motion * (1.0 - 1e-12) {
+            return Err(seg.motion);
+        }
+        let a = seg.accel;
+        let disc = (a * a * t * t - 4.0 * a).max(0.0);
+        seg.rate = (0.5 * (a * t - disc.sqrt())).min(seg.rate);
+        seg.motion = 1.0 / seg.rate + seg.rate / a;
+        Ok(seg)
+    }
+
     fn new(from: &[f64], to: &[f64], vel: &[f64], acc: f64, dwell: f64, target: usize) -> Self {
         let (mut v, mut a) = (f64::INFINITY, f64::INFINITY);
         for ((x, y), vmax) in from.iter().zip(to).zip(vel) {
@@ -102,6 +132,31 @@ impl Trajectory {
         dwell: f64,
         repeat: bool,
     ) -> Self {
+        let untimed = vec![None; waypoints.len()];
+        Self::timed(
+            start,
+            waypoints,
+            &untimed,
+            velocity,
+            acceleration,
+            dwell,
+            repeat,
+        )
+        .expect("untimed segments always exist")
+    }
+
+    /// Like [`Trajectory::new`], with the motion to waypoint `k` lasting `durations[k]`
+    /// seconds where given (a timed task; the lead-in from the start is always the fastest).
+    /// `Err((k, fastest))` when a duration is shorter than the limits allow.
+    pub fn timed(
+        start: &[f64],
+        waypoints: &[(String, Vec<f64>)],
+        durations: &[Option<f64>],
+        velocity: &[f64],
+        acceleration: f64,
+        dwell: f64,
+        repeat: bool,
+    ) -> Result<Self, (usize, f64)> {
         let names: Vec<String> = waypoints.iter().map(|(n, _)| n.clone()).collect();
         let lead_in = Segment::new(start, &waypoints[0].1, velocity, acceleration, dwell, 0);
         let n = waypoints.len();
@@ -109,17 +164,21 @@ impl Trajectory {
         let legs = if repeat && n > 1 { n } else { n - 1 };
         for k in 0..legs {
             let next = (k + 1) % n;
-            cycle.push(Segment::new(
-                &waypoints[k].1,
-                &waypoints[next].1,
-                velocity,
-                acceleration,
-                dwell,
-                next,
-            ));
+            cycle.push(
+                Segment::timed(
+                    &waypoints[k].1,
+                    &waypoints[next].1,
+                    velocity,
+                    acceleration,
+                    dwell,
+                    next,
+                    durations.get(next).copied().flatten(),
+                )
+                .map_err(|fastest| (next, fastest))?,
+            );
         }
         let cycle_time = cycle.iter().map(Segment::duration).sum();
-        Self {
+        Ok(Self {
             names,
             joints: waypoints.iter().map(|(_, q)| q.clone()).collect(),
             start: start.to_vec(),
@@ -129,7 +188,7 @@ impl Trajectory {
             cycle,
             cycle_time,
             repeat: repeat && cycle_time > 0.0,
-        }
+        })
     }
 
     /// Duration of one cycle (0 for a single waypoint), seconds.
@@ -520,6 +579,29 @@ mod tests {
         assert!((q[0] - 1.0).abs() < 1e-12 && (q[1] + 0.5).abs() < 1e-12);
         let (n, _) = traj.sample(traj.lead_in_time() + 2.5 * traj.cycle_time(), &mut q);
         assert_eq!(n, 1 + 4 + 1);
+    }
+
+    #[test]
+    fn a_timed_segment_lasts_its_duration_within_the_limits() {
+        let wps = vec![("a".to_string(), vec![0.0]), ("b".to_string(), vec![1.0])];
+        let fastest = Trajectory::new(&[0.0], &wps, &[1.0], 4.0, 0.0, true);
+        // a -> b and back at 1 rad/s, 4 rad/s^2: 1.25 s each way.
+        assert!((fastest.cycle_time() - 2.5).abs() < 1e-12);
+        let traj =
+            Trajectory::timed(&[0.0], &wps, &[None, Some(3.0)], &[1.0], 4.0, 0.0, true).unwrap();
+        assert!(
+            (traj.cycle_time() - (1.25 + 3.0)).abs() < 1e-9,
+            "{}",
+            traj.cycle_time()
+        );
+        // Within the limits all along, and at b exactly when it says.
+        let (v, a) = finite_difference_max(&traj, 1, traj.duration().min(10.0));
+        assert!(v[0] <= 1.0 + 1e-6 && a[0] <= 4.0 + 1e-3, "{v:?} {a:?}");
+        let mut q = [0.0];
+        traj.sample(0.0 + 3.0, &mut q);
+        assert!((q[0] - 1.0).abs() < 1e-9, "{q:?}");
+        let err = Trajectory::timed(&[0.0], &wps, &[None, Some(1.0)], &[1.0], 4.0, 0.0, true);
+        assert_eq!(err.unwrap_err().0, 1);
     }
 
     #[test]

@@ -131,10 +131,14 @@ fn a_block_next_to_the_robot_stops_it() {
         ),
         "{stop:?}"
     );
-    // At rest at the end, setpoints no longer changing.
-    let last = &states[states.len() - 1].1;
-    let before = &states[states.len() - 2].1;
-    assert_eq!(last, before, "the robot stands");
+    // The robot comes to rest: while it is stopped its setpoint does not change.
+    let stopped: Vec<usize> = (1..states.len())
+        .filter(|&k| states[k].0 == State::Stopped)
+        .collect();
+    assert!(!stopped.is_empty(), "never stopped: {events:?}");
+    for k in stopped {
+        assert_eq!(states[k].1, states[k - 1].1, "moving while stopped at step {k}");
+    }
 }
 
 fn assert_refused_and_unchanged(
@@ -275,4 +279,59 @@ fn a_robot_whose_zero_pose_is_outside_its_limits_starts_inside_them() {
     .unwrap();
     assert_eq!(c.setpoint(), &[-0.1], "zero clamped into [-3.0, -0.1]");
     std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_timed_task_takes_the_durations_it_is_given_and_refuses_impossible_ones() {
+    let fastest = {
+        let spec = ControllerSpec::parse(CONFIG, "<test>").unwrap();
+        let c = Controller::new(
+            &spec,
+            &Source::text("<test>", Some(&root())),
+            ControllerOptions::default(),
+        )
+        .unwrap();
+        c.stats().unobstructed_cycle_time
+    };
+    let timed = CONFIG
+        .replace(
+            "(name: \"a\", joints_deg",
+            "(name: \"a\", duration: 4.0, joints_deg",
+        )
+        .replace(
+            "(name: \"b\", joints_deg",
+            "(name: \"b\", duration: 5.0, joints_deg",
+        );
+    let spec = ControllerSpec::parse(&timed, "<test>").unwrap();
+    let source = Source::text("<test>", Some(&root()));
+    let c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    assert!(
+        fastest < 9.0,
+        "the fastest cycle ({fastest} s) is shorter than the timed one"
+    );
+    assert!(
+        (c.stats().unobstructed_cycle_time - 9.0).abs() < 1e-9,
+        "{:?}",
+        c.stats()
+    );
+    let too_fast = CONFIG.replace(
+        "(name: \"b\", joints_deg",
+        "(name: \"b\", duration: 0.01, joints_deg",
+    );
+    let spec = ControllerSpec::parse(&too_fast, "<test>").unwrap();
+    let e = Controller::new(&spec, &source, ControllerOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("task.waypoints[1] 'b'.duration") && e.contains("at least"),
+        "{e}"
+    );
+    let negative = CONFIG.replace(
+        "(name: \"b\", joints_deg",
+        "(name: \"b\", duration: -1.0, joints_deg",
+    );
+    let e = ControllerSpec::parse(&negative, "<test>")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("'b'.duration"), "{e}");
 }

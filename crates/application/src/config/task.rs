@@ -1,5 +1,6 @@
 //! The robot's task: named joint-space waypoints, executed with synchronized trapezoidal
-//! profiles within the URDF velocity limits.
+//! profiles within the URDF velocity limits, each as fast as the limits allow or in the time
+//! the waypoint's `duration` gives (a timed joint trajectory).
 
 use reflex_core::robot::RobotModel;
 use serde::{Deserialize, Serialize};
@@ -28,6 +29,11 @@ pub struct WaypointSpec {
     /// Joint vector in radians or metres (instead of `joints_deg`).
     #[serde(default)]
     pub joints: Option<Vec<f64>>,
+    /// Seconds the motion to this waypoint takes (a timed task), at least what the velocity
+    /// and acceleration limits allow; absent: as fast as they allow. For the first waypoint
+    /// it times the motion from the last one (the cycle's closing leg).
+    #[serde(default)]
+    pub duration: Option<f64>,
 }
 
 /// The robot's task: a cycle of joint-space waypoints, executed with synchronized trapezoidal
@@ -95,6 +101,16 @@ impl TaskSpec {
                 }
             }
         }
+        for (i, w) in task.waypoints.iter().enumerate() {
+            if let Some(d) = w.duration
+                && !(d.is_finite() && d > 0.0)
+            {
+                return Err(source.invalid(
+                    format!("task.waypoints[{i}] '{}'.duration", w.name),
+                    format!("must be a positive number of seconds, got {d}"),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -138,13 +154,24 @@ impl TaskSpec {
             }
             velocity.push(v * self.velocity_scale);
         }
-        Ok(Trajectory::new(
+        let durations: Vec<Option<f64>> = self.waypoints.iter().map(|w| w.duration).collect();
+        Trajectory::timed(
             start,
             &waypoints,
+            &durations,
             &velocity,
             self.acceleration,
             self.dwell,
             self.repeat,
-        ))
+        )
+        .map_err(|(k, fastest)| {
+            source.invalid(
+                format!("task.waypoints[{k}] '{}'.duration", self.waypoints[k].name),
+                format!(
+                    "{} s is shorter than the {fastest:.3} s the velocity and acceleration limits allow: give at least that",
+                    durations[k].unwrap_or_default()
+                ),
+            )
+        })
     }
 }

@@ -102,6 +102,8 @@ pub struct Simulation {
     trajectory: Trajectory,
     arrivals: u64,
     control: Option<Box<ControlRun>>,
+    /// The robot's joints this step (reused: a step allocates no joint vector).
+    q: Vec<f64>,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -170,11 +172,13 @@ impl Simulation {
         } else {
             None
         };
+        let q = world.joint_positions().to_vec();
         Ok(Self {
             world,
             trajectory,
             arrivals: 0,
             control,
+            q,
         })
     }
 
@@ -242,13 +246,9 @@ impl Simulation {
         }
         let t = self.world.begin_step()?;
         match &self.control {
-            Some(c) => {
-                let q = c.controller.setpoint().to_vec();
-                self.world.set_joints(&q)?;
-            }
+            Some(c) => self.q.copy_from_slice(c.controller.setpoint()),
             None => {
-                let mut q = self.world.joint_positions().to_vec();
-                let (arrivals, at) = self.trajectory.sample(t, &mut q);
+                let (arrivals, at) = self.trajectory.sample(t, &mut self.q);
                 if arrivals > self.arrivals {
                     self.arrivals = arrivals;
                     if let Some(k) = at {
@@ -262,13 +262,12 @@ impl Simulation {
                             }));
                     }
                 }
-                self.world.set_joints(&q)?;
             }
         }
+        self.world.set_joints(&self.q)?;
         let captured: Vec<usize> = self.world.capture()?.iter().map(|d| d.camera).collect();
         if let Some(c) = &mut self.control {
-            let q = self.world.joint_positions().to_vec();
-            c.controller.push_joints(t, &q)?;
+            c.controller.push_joints(t, &self.q)?;
             for &i in &captured {
                 let (stamp, depth) = self.world.delivered_frame(i).expect("delivered");
                 c.controller.push_frame(i, t, stamp, depth)?;
