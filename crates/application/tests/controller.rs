@@ -137,7 +137,11 @@ fn a_block_next_to_the_robot_stops_it() {
         .collect();
     assert!(!stopped.is_empty(), "never stopped: {events:?}");
     for k in stopped {
-        assert_eq!(states[k].1, states[k - 1].1, "moving while stopped at step {k}");
+        assert_eq!(
+            states[k].1,
+            states[k - 1].1,
+            "moving while stopped at step {k}"
+        );
     }
 }
 
@@ -334,4 +338,56 @@ fn a_timed_task_takes_the_durations_it_is_given_and_refuses_impossible_ones() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("'b'.duration"), "{e}");
+}
+
+#[test]
+#[ignore = "needs the Panda in ../shared/robots; .ci/run runs it with --ignored"]
+fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
+    let shared = root().join("../shared/robots");
+    let config = format!(
+        r#"(
+        robot: (
+            urdf: "{0}/example-robot-data/robots/panda_description/urdf/panda.urdf",
+            package_roots: ["{0}"],
+            srdf: "{0}/example-robot-data/robots/panda_description/srdf/panda.srdf",
+        ),
+        cameras: [(name: "top", model: Intrinsics(width: 40, height: 30, fx: 30.0, fy: 30.0, cx: 19.5, cy: 14.5),
+                   depth: Planar, frame: Optical, pose: XyzRpy(xyz: (0.3, 0.0, 3.0), rpy_deg: (180.0, 0.0, 0.0)), rate_hz: 50.0)],
+        task: (waypoints: [(name: "a", joints: [0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.8, 0.0]),
+                           (name: "b", joints: [0.8, 0.2, 0.0, -1.8, 0.0, 1.9, 0.8, 0.0])],
+               acceleration: 2.0),
+        control_period: 0.02,
+    )"#,
+        shared.display()
+    );
+    let spec = ControllerSpec::parse(&config, "panda.ron").unwrap();
+    let source = Source::text("panda.ron", None);
+    let mut c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    // No start given: zero clamped into the limits (the fourth joint's upper limit is -0.0698).
+    assert_eq!(c.dof(), 8, "seven arm joints and the independent finger");
+    assert!(
+        (c.setpoint()[3] + 0.0698).abs() < 1e-12,
+        "{:?}",
+        c.setpoint()
+    );
+    let floor = vec![3.0f32; 1200];
+    let start = c.setpoint().to_vec();
+    c.set_baseline(0, &[&floor], &start).unwrap();
+    let states = run(&mut c, 120, |_| vec![3.0; 1200]);
+    assert!(
+        states.iter().any(|(s, _)| *s == State::Executing),
+        "{:?}",
+        c.drain_events()
+    );
+    assert!(c.stats().waypoints_reached >= 1, "{:?}", c.stats());
+    // A missing SRDF names the field and the places searched.
+    let bad = config.replace("panda.srdf", "no_such.srdf");
+    let spec = ControllerSpec::parse(&bad, "panda.ron").unwrap();
+    let e = Controller::new(&spec, &source, ControllerOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("robot.srdf") && e.contains("no_such.srdf"),
+        "{e}"
+    );
 }

@@ -3,6 +3,7 @@
 //! controller's configuration.
 
 use reflex_core::Pose;
+use reflex_core::collision::DisabledPairs;
 use reflex_core::robot::{CollisionShape, LoadOptions, MeshMode, PackageRoots, RobotModel};
 use serde::{Deserialize, Serialize};
 
@@ -45,6 +46,10 @@ pub struct RobotSpec {
     /// Joint vector at time 0 in radians or metres (instead of `start_joints_deg`).
     #[serde(default)]
     pub start_joints: Option<Vec<f64>>,
+    /// The robot's SRDF: its `disable_collisions` pairs are never checked for
+    /// self-collision (absent: every pair is).
+    #[serde(default)]
+    pub srdf: Option<String>,
     /// Use triangle meshes instead of convex hulls for mesh links.
     #[serde(default)]
     pub trimesh: bool,
@@ -77,6 +82,8 @@ pub struct Robot {
     pub tool: Option<Tool>,
     /// The joint vector at time 0 (checked against the limits).
     pub start: Vec<f64>,
+    /// Link pairs never checked for self-collision (from the SRDF).
+    pub disabled_pairs: DisabledPairs,
 }
 
 impl RobotSpec {
@@ -129,6 +136,12 @@ impl RobotSpec {
             "robot.start_joints",
             source,
         )?;
+        let disabled_pairs = match &self.srdf {
+            Some(srdf) => {
+                DisabledPairs::from_srdf_file(&source.resolve(srdf, "robot.srdf")?, &model)?
+            }
+            None => DisabledPairs::none(),
+        };
         let tool = match &self.tool {
             Some(tool) => {
                 let at = format!("robot.tool '{}'", tool.name);
@@ -163,6 +176,7 @@ impl RobotSpec {
             base,
             tool,
             start,
+            disabled_pairs,
         })
     }
 }

@@ -42,7 +42,7 @@
 use std::time::{Duration, Instant};
 
 use reflex_core::Pose;
-use reflex_core::collision::SceneShape;
+use reflex_core::collision::{DisabledPairs, SceneShape};
 use reflex_core::planning::{
     CheckerConfig, ObstacleGroup, PlannedPath, Planner, PlannerConfig, Rng,
 };
@@ -153,6 +153,8 @@ pub struct ReplanConfig {
     pub velocity_scale: f64,
     /// Acceleration limit of every joint (the task's), rad/s^2.
     pub acceleration: f64,
+    /// Link pairs never checked against each other (the robot's SRDF).
+    pub disabled_pairs: DisabledPairs,
 }
 
 impl Default for ReplanConfig {
@@ -170,6 +172,7 @@ impl Default for ReplanConfig {
             seed: 1,
             velocity_scale: 1.0,
             acceleration: 4.0,
+            disabled_pairs: DisabledPairs::none(),
         }
     }
 }
@@ -215,6 +218,7 @@ impl PlanningReplanner {
                 ..Default::default()
             },
             seed: config.seed,
+            disabled_pairs: config.disabled_pairs.clone(),
             ..Default::default()
         };
         pc.rrt.max_iterations = config.max_iterations.max(1);

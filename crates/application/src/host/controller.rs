@@ -157,6 +157,7 @@ impl Controller {
             base,
             tool,
             start,
+            disabled_pairs,
         } = robot;
         let task = &spec.task;
         let trajectory = spec.task.trajectory(&model, &start, source)?;
@@ -187,6 +188,7 @@ impl Controller {
             seed: spec.seed,
             velocity_scale: task.velocity_scale.clamp(1e-3, 1.0),
             acceleration: task.acceleration,
+            disabled_pairs,
             ..Default::default()
         };
         let planner_tool = tool.as_ref().map(|t| (t.link_index, t.shape.clone()));
