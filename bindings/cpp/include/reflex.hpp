@@ -21,7 +21,6 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
-#include <filesystem>
 #include <memory>
 #include <optional>
 #include <span>
@@ -231,6 +230,38 @@ struct Size {
   friend bool operator==(const Size&, const Size&) = default;
 };
 
+/// A file path as the UTF-8 text the C ABI takes: from a string (UTF-8) or from a
+/// std::filesystem::path, through its u8string() (right on Windows too). This header does not
+/// include <filesystem>: a host that uses it passes its paths as they are.
+class FilePath {
+ public:
+  /// The empty path.
+  FilePath() = default;
+  /// A UTF-8 path (NULL is the empty path).
+  FilePath(const char* path) : text_(path != nullptr ? path : "") {}
+  /// A UTF-8 path.
+  FilePath(std::string_view path) : text_(path) {}
+  /// A UTF-8 path.
+  FilePath(std::string path) : text_(std::move(path)) {}
+  /// A std::filesystem::path (or any type with u8string()).
+  template <class P>
+    requires requires(const P& p) { p.u8string(); }
+  FilePath(const P& path) {
+    const auto u8 = path.u8string();
+    text_.assign(u8.begin(), u8.end());
+  }
+
+  /// The UTF-8 text.
+  [[nodiscard]] const std::string& str() const noexcept { return text_; }
+  /// The UTF-8 text, NUL-terminated.
+  [[nodiscard]] const char* c_str() const noexcept { return text_.c_str(); }
+  /// Whether the path is empty.
+  [[nodiscard]] bool empty() const noexcept { return text_.empty(); }
+
+ private:
+  std::string text_;
+};
+
 namespace detail {
 
 template <class T, void (*Free)(T*)>
@@ -241,12 +272,6 @@ struct Deleter {
 /// An owned C handle: freed by `Free` (which accepts NULL), move-only, NULL after a move.
 template <class T, void (*Free)(T*)>
 using Handle = std::unique_ptr<T, Deleter<T, Free>>;
-
-/// A path as the UTF-8 bytes the C ABI takes.
-inline std::string utf8(const std::filesystem::path& p) {
-  const auto s = p.u8string();
-  return std::string(s.begin(), s.end());
-}
 
 /// Reads a string through a C "copy into buf, return the full length" function.
 template <class F>
@@ -270,9 +295,9 @@ class Controller;
 /// Parameters of a new Engine. The defaults are the library's (reflex_engine_config_default).
 struct EngineConfig {
   /// The robot's URDF file. Required.
-  std::filesystem::path urdf_path;
+  FilePath urdf_path;
   /// Folders searched for `package://NAME/...` mesh URIs, in order.
-  std::vector<std::filesystem::path> package_roots;
+  std::vector<FilePath> package_roots;
   /// The robot's base in the world; empty for the identity.
   std::optional<Pose> base_to_world;
   /// Padding around the robot for the robot filter, metres.
@@ -294,7 +319,7 @@ struct EngineConfig {
     static_method = static_cast<StaticMethod>(c.static_method);
   }
   /// The library's defaults for the robot in `urdf`.
-  explicit EngineConfig(std::filesystem::path urdf) : EngineConfig() { urdf_path = std::move(urdf); }
+  explicit EngineConfig(FilePath urdf) : EngineConfig() { urdf_path = std::move(urdf); }
 };
 
 /// A depth camera. Camera frame: X down the image rows, Y to the image's left, Z forward.
@@ -390,17 +415,13 @@ class Engine {
   Engine() = default;
   /// Loads the URDF (and its meshes) and checks every parameter.
   explicit Engine(const EngineConfig& config) {
-    const std::string urdf = detail::utf8(config.urdf_path);
-    std::vector<std::string> roots;
-    roots.reserve(config.package_roots.size());
-    for (const auto& r : config.package_roots) roots.push_back(detail::utf8(r));
     std::vector<const char*> root_ptrs;
-    root_ptrs.reserve(roots.size());
-    for (const auto& r : roots) root_ptrs.push_back(r.c_str());
+    root_ptrs.reserve(config.package_roots.size());
+    for (const auto& r : config.package_roots) root_ptrs.push_back(r.c_str());
 
     reflex_engine_config c;
     check(reflex_engine_config_default(&c));
-    c.urdf_path = urdf.c_str();
+    c.urdf_path = config.urdf_path.c_str();
     c.package_roots = root_ptrs.empty() ? nullptr : root_ptrs.data();
     c.package_root_count = root_ptrs.size();
     c.base_to_world = config.base_to_world ? config.base_to_world->data() : nullptr;
@@ -589,7 +610,7 @@ class Simulator {
 
   /// Opens a scenario file at time 0; REFLEX_STATUS_SCENARIO (file, line, column, field)
   /// or REFLEX_STATUS_IO on failure.
-  [[nodiscard]] static Simulator open(const std::filesystem::path& scenario,
+  [[nodiscard]] static Simulator open(const FilePath& scenario,
                                       const SimOptions& options = {}) {
     reflex_sim_options o{};
     o.override_seed = options.seed.has_value();
@@ -598,9 +619,8 @@ class Simulator {
     o.camera_width = options.camera_size.width;
     o.camera_height = options.camera_size.height;
     o.max_camera_rate_hz = options.max_camera_rate_hz;
-    const std::string path = detail::utf8(scenario);
     reflex_sim* raw = nullptr;
-    check(reflex_sim_open(path.c_str(), &o, &raw));
+    check(reflex_sim_open(scenario.c_str(), &o, &raw));
     Simulator s;
     s.handle_.reset(raw);
     return s;
@@ -769,18 +789,16 @@ class Controller {
   /// against `base_dir` (empty: the current directory). REFLEX_STATUS_SCENARIO with line,
   /// column and field when the text is invalid.
   [[nodiscard]] static Controller from_text(std::string_view config,
-                                            const std::filesystem::path& base_dir = {}) {
+                                            const FilePath& base_dir = {}) {
     const std::string text(config);
-    const std::string base = detail::utf8(base_dir);
     reflex_controller* raw = nullptr;
-    check(reflex_controller_new(text.c_str(), base.empty() ? nullptr : base.c_str(), &raw));
+    check(reflex_controller_new(text.c_str(), base_dir.empty() ? nullptr : base_dir.c_str(), &raw));
     return Controller(raw);
   }
   /// From a configuration file; paths in it resolve against its folder.
-  [[nodiscard]] static Controller open(const std::filesystem::path& config) {
-    const std::string path = detail::utf8(config);
+  [[nodiscard]] static Controller open(const FilePath& config) {
     reflex_controller* raw = nullptr;
-    check(reflex_controller_open(path.c_str(), &raw));
+    check(reflex_controller_open(config.c_str(), &raw));
     return Controller(raw);
   }
   /// The controller a scenario describes, with each camera's baseline rendered from the
@@ -974,10 +992,9 @@ class Session {
   ~Session() = default;
 
   /// Opens a scenario file at time 0.
-  [[nodiscard]] static Session open(const std::filesystem::path& scenario) {
-    const std::string path = detail::utf8(scenario);
+  [[nodiscard]] static Session open(const FilePath& scenario) {
     reflex_session* raw = nullptr;
-    check(reflex_session_open(path.c_str(), &raw));
+    check(reflex_session_open(scenario.c_str(), &raw));
     Session s;
     s.handle_.reset(raw);
     return s;
