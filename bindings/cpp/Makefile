@@ -1,0 +1,88 @@
+# Reflex C++ API (include/reflex.hpp, header-only over bindings/c/include/reflex.h):
+# build and run its tests and the C++ host loop against a built libreflex.
+#
+#   make -C bindings/cpp test       # test_api, host_loop on bin_picking, and the events of
+#                                   # host_loop.cpp compared byte for byte with host_loop.c's
+#   make -C bindings/cpp asan       # the same programs with -fsanitize=address,undefined
+#                                   # (LeakSanitizer on)
+#   make -C bindings/cpp valgrind   # test_api and a short host_loop under valgrind
+#
+# LIBDIR is the folder holding libreflex.so (default: the workspace's release build, made by
+# `cargo build --release -p reflex-ffi`); BUILD is where binaries and event logs go.
+
+ROOT      := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
+LIBDIR    ?= $(ROOT)/target/release
+BUILD     ?= $(ROOT)/target/cpp
+CC        ?= gcc
+CXX       ?= g++
+VALGRIND  ?= valgrind
+
+CPP       := $(ROOT)/bindings/cpp
+INCLUDES  := -I$(ROOT)/bindings/c/include -I$(CPP)/include
+OPT       ?= -O2 -g
+CXXFLAGS  := -std=c++20 -Wall -Wextra -Wpedantic -Werror $(OPT) $(INCLUDES)
+CFLAGS    := -std=c11 -Wall -Wextra -Wpedantic -Werror $(OPT) $(INCLUDES)
+LDLIBS    := -L$(LIBDIR) -Wl,-rpath,$(LIBDIR) -lreflex
+SANITIZE  := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+HEADERS   := $(CPP)/include/reflex.hpp $(ROOT)/bindings/c/include/reflex.h
+LIB       := $(LIBDIR)/libreflex.so
+
+# The host loop's run in `test` and `asan`, and the shorter one under valgrind (~30x slower).
+SCENARIO      ?= $(ROOT)/scenarios/bin_picking.ron
+HOST_ARGS     ?= --size 128x106 --duration 4
+VG_HOST_ARGS  ?= --size 64x53 --duration 1.5
+
+export REFLEX_ROOT := $(ROOT)
+# LeakSanitizer on, no suppressions: a forgotten handle (Rust allocations included) fails.
+ASAN_ENV := ASAN_OPTIONS=detect_leaks=1:halt_on_error=1 \
+            UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+VG := $(VALGRIND) --quiet --error-exitcode=1 --leak-check=full \
+      --errors-for-leak-kinds=definite,indirect,possible \
+      --suppressions=$(ROOT)/bindings/c/valgrind.supp
+
+.PHONY: all lib test compare asan valgrind clean
+
+all: test
+
+lib:
+	@test -f $(LIB) || { echo "no $(LIB): build it with 'cargo build --release -p reflex-ffi' or set LIBDIR" >&2; exit 1; }
+
+$(BUILD) $(BUILD)/asan:
+	mkdir -p $@
+
+$(BUILD)/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(LIB) | $(BUILD)
+	$(CXX) $(CXXFLAGS) -o $@ $< $(LDLIBS)
+
+$(BUILD)/host_loop: $(CPP)/examples/host_loop.cpp $(HEADERS) $(LIB) | $(BUILD)
+	$(CXX) $(CXXFLAGS) -o $@ $< $(LDLIBS)
+
+$(BUILD)/asan/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(LIB) | $(BUILD)/asan
+	$(CXX) $(CXXFLAGS) $(SANITIZE) -o $@ $< $(LDLIBS)
+
+$(BUILD)/asan/host_loop: $(CPP)/examples/host_loop.cpp $(HEADERS) $(LIB) | $(BUILD)/asan
+	$(CXX) $(CXXFLAGS) $(SANITIZE) -o $@ $< $(LDLIBS)
+
+# The C host the C++ one must agree with, byte for byte.
+$(BUILD)/host_loop_c: $(ROOT)/bindings/c/examples/host_loop.c $(ROOT)/bindings/c/include/reflex.h $(LIB) | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ $< $(LDLIBS) -lm
+
+test: lib $(BUILD)/test_api compare
+	$(BUILD)/test_api
+
+# host_loop.cpp and host_loop.c with the same arguments; the event logs must be byte-identical.
+compare: lib $(BUILD)/host_loop $(BUILD)/host_loop_c
+	$(BUILD)/host_loop $(SCENARIO) $(BUILD)/events_cpp.jsonl $(HOST_ARGS)
+	$(BUILD)/host_loop_c $(SCENARIO) $(BUILD)/events_c.jsonl $(HOST_ARGS)
+	cmp $(BUILD)/events_c.jsonl $(BUILD)/events_cpp.jsonl
+	@echo "compare: host_loop.cpp and host_loop.c wrote byte-identical events ($$(wc -l < $(BUILD)/events_c.jsonl) lines)"
+
+asan: lib $(BUILD)/asan/test_api $(BUILD)/asan/host_loop
+	$(ASAN_ENV) $(BUILD)/asan/test_api
+	$(ASAN_ENV) $(BUILD)/asan/host_loop $(SCENARIO) $(BUILD)/asan/events.jsonl $(HOST_ARGS)
+
+valgrind: lib $(BUILD)/test_api $(BUILD)/host_loop
+	$(VG) $(BUILD)/test_api
+	$(VG) $(BUILD)/host_loop $(SCENARIO) $(BUILD)/events_valgrind.jsonl $(VG_HOST_ARGS)
+
+clean:
+	rm -rf $(BUILD)
