@@ -16,11 +16,13 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <limits>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "reflex.hpp"
@@ -40,12 +42,22 @@ struct Args {
 
 template <class T>
 T parse_number(std::string_view text, std::string_view option) {
-  T value{};
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (ec != std::errc{} || end != text.data() + text.size()) {
-    throw UsageError{std::string(option) + " takes a number, got '" + std::string(text) + "'"};
+  const auto bad = [&] {
+    return UsageError{std::string(option) + " takes a number, got '" + std::string(text) + "'"};
+  };
+  if constexpr (std::is_floating_point_v<T>) {
+    // strtod, not std::from_chars: libc++ before 17 has no floating-point from_chars.
+    const std::string s(text);
+    char* end = nullptr;
+    const double value = std::strtod(s.c_str(), &end);
+    if (s.empty() || end != s.c_str() + s.size()) throw bad();
+    return value;
+  } else {
+    T value{};
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+    if (ec != std::errc{} || end != text.data() + text.size()) throw bad();
+    return value;
   }
-  return value;
 }
 
 Args parse_args(int argc, char** argv) {
