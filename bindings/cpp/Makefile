@@ -6,6 +6,8 @@
 #   make -C bindings/cpp asan       # the same programs with -fsanitize=address,undefined
 #                                   # (LeakSanitizer on)
 #   make -C bindings/cpp valgrind   # test_api and a short host_loop under valgrind
+#   make -C bindings/cpp libcxx     # host_loop.cpp with clang++ and libc++, same library, same events
+#   make -C bindings/cpp install PREFIX=DIR   # DIR/include/reflex.hpp (beside bindings/c's install)
 #
 # LIBDIR is the folder holding libreflex.so (default: the workspace's release build, made by
 # `cargo build --release -p reflex-ffi`); BUILD is where binaries and event logs go.
@@ -13,8 +15,10 @@
 ROOT      := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
 LIBDIR    ?= $(ROOT)/target/release
 BUILD     ?= $(ROOT)/target/cpp
+PREFIX    ?= /usr/local
 CC        ?= gcc
 CXX       ?= g++
+CLANGXX   ?= clang++
 VALGRIND  ?= valgrind
 
 CPP       := $(ROOT)/bindings/cpp
@@ -40,7 +44,7 @@ VG := $(VALGRIND) --quiet --error-exitcode=1 --leak-check=full \
       --errors-for-leak-kinds=definite,indirect,possible \
       --suppressions=$(ROOT)/bindings/c/valgrind.supp
 
-.PHONY: all lib test compare asan valgrind clean
+.PHONY: all lib test compare asan valgrind libcxx install clean
 
 all: test
 
@@ -83,6 +87,21 @@ asan: lib $(BUILD)/asan/test_api $(BUILD)/asan/host_loop
 valgrind: lib $(BUILD)/test_api $(BUILD)/host_loop
 	$(VG) $(BUILD)/test_api
 	$(VG) $(BUILD)/host_loop $(SCENARIO) $(BUILD)/events_valgrind.jsonl $(VG_HOST_ARGS)
+
+# The same host built with clang++ and libc++ (Debian: clang libc++-dev libc++abi-dev) against
+# the same libreflex.so: only C types cross the boundary, so any C++ compiler and standard
+# library will do, and the events are those of host_loop.c.
+libcxx: lib $(BUILD)/host_loop_c | $(BUILD)
+	$(CLANGXX) -std=c++20 -stdlib=libc++ -Wall -Wextra -Wpedantic -Werror $(OPT) $(INCLUDES) \
+	  -o $(BUILD)/host_loop_libcxx $(CPP)/examples/host_loop.cpp $(LDLIBS)
+	$(BUILD)/host_loop_libcxx $(SCENARIO) $(BUILD)/events_libcxx.jsonl $(HOST_ARGS)
+	$(BUILD)/host_loop_c $(SCENARIO) $(BUILD)/events_c.jsonl $(HOST_ARGS)
+	cmp $(BUILD)/events_c.jsonl $(BUILD)/events_libcxx.jsonl
+	@echo "libcxx: host_loop.cpp (clang++, libc++) and host_loop.c wrote byte-identical events"
+
+install:
+	install -d $(PREFIX)/include
+	install -m 644 $(CPP)/include/reflex.hpp $(PREFIX)/include/
 
 clean:
 	rm -rf $(BUILD)
