@@ -296,6 +296,7 @@ void test_engine() {
 /// A short host loop (simulator + controller, as examples/host_loop.cpp): its event lines.
 struct LoopResult {
   std::vector<std::string> events;
+  std::vector<reflex::State> states;
   reflex::GroundTruth truth;
   size_t frames = 0;
 };
@@ -333,7 +334,17 @@ LoopResult run_loop(const std::string& scenario, reflex::SimOptions options) {
       r.frames++;
     }
     controller.tick(t, command);
-    for (auto& e : controller.drain_events()) r.events.push_back(std::move(e.json));
+    for (auto& e : controller.drain_events()) {
+      // The struct and the JSON line agree: the mirrored enums and to_string() are right.
+      if (e.kind == reflex::EventKind::StateChanged) {
+        CHECK(e.json.find("\"from\":\"" + std::string(reflex::to_string(e.from)) + "\"") != std::string::npos);
+        CHECK(e.json.find("\"to\":\"" + std::string(reflex::to_string(e.to)) + "\"") != std::string::npos);
+        CHECK(e.json.find("\"reason\":\"" + std::string(reflex::reason_name(e.reason)) + "\"") !=
+              std::string::npos);
+        r.states.push_back(e.to);
+      }
+      r.events.push_back(std::move(e.json));
+    }
     r.truth = sim.end_step();
     drain_sim();
     q = command.setpoint;
