@@ -172,9 +172,9 @@ int main(int argc, char **argv) {
     }
     reflex_state state = REFLEX_STATE_IDLE;
     CHECK(reflex_controller_state(controller, &state), "reading the state");
-    printf("host_loop: %llu steps, %.2f s, contacts %llu, closest true distance %.3f m, %llu stops, final state %d\n",
+    printf("host_loop: %llu steps, %.2f s, contacts %llu, closest true distance %.3f m, %llu stops, final state %s\n",
            (unsigned long long)truth.step, truth.time, (unsigned long long)truth.contacts, worst_true,
-           (unsigned long long)stops, (int)state);
+           (unsigned long long)stops, reflex_state_name((uint32_t)state));
     code = truth.contacts == 0 ? 0 : 3;
 
 done:

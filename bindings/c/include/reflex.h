@@ -479,7 +479,8 @@ typedef struct reflex_event {
    */
   double speed_scale;
   /**
-   * Waypoint arrivals: the waypoint's index in the task.
+   * Waypoint arrivals: the waypoint's index in the task (the state-change fields then hold
+   * the state at the arrival in `from` and `to` and no meaningful `reason`).
    */
   uint32_t waypoint;
   /**
@@ -772,6 +773,12 @@ const char *reflex_status_name(uint32_t status);
  * `buf` must be NULL or point to `len` writable bytes.
  */
 size_t reflex_last_error(char *buf, size_t len);
+
+/**
+ * The snake_case name of a state, as in the event log (static, never freed); "unknown" for
+ * a value that is not a state.
+ */
+const char *reflex_state_name(uint32_t state);
 
 /**
  * The snake_case name of a reason, as in the event log (static, never freed); "unknown"

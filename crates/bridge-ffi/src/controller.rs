@@ -62,6 +62,27 @@ impl From<State> for reflex_state {
     }
 }
 
+/// The snake_case name of a state, as in the event log (static, never freed); "unknown" for
+/// a value that is not a state.
+#[unsafe(no_mangle)]
+pub extern "C" fn reflex_state_name(state: u32) -> *const c_char {
+    let name: &'static str = match state {
+        0 => "idle\0",
+        1 => "executing\0",
+        2 => "slowed\0",
+        3 => "stopping\0",
+        4 => "stopped\0",
+        5 => "replanning\0",
+        6 => "waiting\0",
+        7 => "resuming\0",
+        8 => "completed\0",
+        9 => "fault\0",
+        10 => "uncontrolled\0",
+        _ => "unknown\0",
+    };
+    name.as_ptr().cast()
+}
+
 /// Why the controller changed state (the event log's `reason`).
 #[allow(non_camel_case_types)]
 #[repr(C)]
@@ -275,7 +296,8 @@ pub struct reflex_event {
     pub min_distance: f64,
     /// State changes: the speed scale at the time.
     pub speed_scale: f64,
-    /// Waypoint arrivals: the waypoint's index in the task.
+    /// Waypoint arrivals: the waypoint's index in the task (the state-change fields then hold
+    /// the state at the arrival in `from` and `to` and no meaningful `reason`).
     pub waypoint: u32,
     /// Waypoint arrivals: arrivals so far, this one included.
     pub count: u64,
