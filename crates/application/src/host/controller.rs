@@ -82,6 +82,8 @@ pub struct Command<'a> {
 }
 
 /// How a pushed frame was taken.
+// Returned by value once per frame and never stored: boxing the report would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum FrameVerdict {
     /// It went through the pipeline.
