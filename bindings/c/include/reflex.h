@@ -1073,16 +1073,6 @@ enum reflex_status reflex_engine_process_frame(struct reflex_engine *engine,
                                                struct reflex_report *out);
 
 /**
- * Deliberately panics inside the engine, so that hosts can test their handling of
- * REFLEX_STATUS_PANIC and REFLEX_STATUS_POISONED. Never call it in production: the engine
- * refuses every later call.
- *
- * # Safety
- * `engine` must be NULL or live.
- */
-enum reflex_status reflex_engine_debug_panic(struct reflex_engine *engine);
-
-/**
  * Plans a collision-free path from joint vector `from` to `to` (`n` values each, equal to
  * `reflex_engine_dof`) around the obstacle points of the last processed frame, inflated by
  * the clearance, within `budget_s` seconds. On success `*out` holds a new path (free it with

@@ -1,5 +1,6 @@
 /* The engine through the C ABI: a frame end to end, and every bad input a host can give. */
 #include "common.h"
+#include "test_hooks.h"
 
 static void test_version_and_status(void) {
   CHECK(strlen(reflex_version()) > 0);

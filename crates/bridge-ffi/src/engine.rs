@@ -593,12 +593,16 @@ pub unsafe extern "C" fn reflex_engine_process_frame(
     }
 }
 
-/// Deliberately panics inside the engine, so that hosts can test their handling of
-/// REFLEX_STATUS_PANIC and REFLEX_STATUS_POISONED. Never call it in production: the engine
-/// refuses every later call.
+/// Deliberately panics inside the engine, so that the tests can check the handling of
+/// REFLEX_STATUS_PANIC and REFLEX_STATUS_POISONED: the engine refuses every later call.
+///
+/// Test-only: compiled with the `testing` feature alone (`make -C bindings/c test` builds such a
+/// library apart from the production one), left out of reflex.h by cbindgen.toml and declared in
+/// `bindings/c/tests/test_hooks.h`.
 ///
 /// # Safety
 /// `engine` must be NULL or live.
+#[cfg(feature = "testing")]
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn reflex_engine_debug_panic(engine: *mut reflex_engine) -> reflex_status {
     // SAFETY: forwarded contract.

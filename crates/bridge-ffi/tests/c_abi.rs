@@ -1,9 +1,22 @@
-//! Builds the C and C++ tests of `bindings/c` against the libraries cargo just built (static
-//! and shared) with the Debian toolchain, and runs them. `make -C bindings/c valgrind` (in
+//! Builds the C and C++ tests of `bindings/c` with the Debian toolchain against the static and
+//! shared libraries of this crate and runs them. They link a library built with the `testing`
+//! feature (test-only symbols such as `reflex_engine_debug_panic`, declared in
+//! `bindings/c/tests/test_hooks.h`), which the Makefile keeps in its own folder; the production
+//! library in the profile folder stays without them. `make -C bindings/c valgrind` (in
 //! `.ci/run`) runs the same programs under valgrind.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::Mutex;
+
+/// The tests that build or load libreflex take turns: the C tests' make rebuilds the library
+/// in the profile folder (testing variant, then production again) while another test would
+/// link or load it.
+static MAKE: Mutex<()> = Mutex::new(());
+
+/// The test-only functions: compiled with the `testing` feature alone, declared in
+/// `bindings/c/tests/test_hooks.h`, never in `reflex.h` or the production library.
+const TEST_ONLY: &[&str] = &["reflex_engine_debug_panic"];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -46,6 +59,7 @@ fn lib_dir() -> PathBuf {
 
 #[test]
 fn c_and_cpp_tests_pass_against_static_and_shared_libraries() {
+    let _turn = MAKE.lock().unwrap_or_else(|e| e.into_inner());
     let lib = lib_dir();
     assert!(
         lib.join("libreflex.a").is_file() && lib.join("libreflex.so").is_file(),
@@ -53,16 +67,7 @@ fn c_and_cpp_tests_pass_against_static_and_shared_libraries() {
         lib.display()
     );
     let build = std::env::temp_dir().join(format!("reflex-c-tests-{}", std::process::id()));
-    let out = Command::new("make")
-        .arg("-C")
-        .arg(root().join("bindings/c"))
-        .arg("test")
-        .arg("SKIP_CARGO=1")
-        .arg(format!("LIBDIR={}", lib.display()))
-        .arg(format!("BUILD={}", build.display()))
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("make runs (install gcc, g++ and make)");
+    let out = bindings_c_make("test", &build);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "C tests failed:\n{stdout}\n{stderr}");
@@ -82,30 +87,89 @@ fn c_and_cpp_tests_pass_against_static_and_shared_libraries() {
             "{program}:\n{stdout}"
         );
     }
+    for name in TEST_ONLY {
+        for (file, present) in [
+            (build.join("lib/libreflex.so"), true),
+            (build.join("lib/libreflex.a"), true),
+            (lib.join("libreflex.so"), false),
+            (lib.join("libreflex.a"), false),
+        ] {
+            assert_eq!(
+                contains(&std::fs::read(&file).unwrap(), name.as_bytes()),
+                present,
+                "{name} in {}",
+                file.display()
+            );
+        }
+    }
     std::fs::remove_dir_all(build).ok();
+}
+
+/// `make -C bindings/c TARGET` with BUILD as its output folder: the Makefile builds the
+/// testing library itself (same cargo, target folder and profile as this test), copies it to
+/// BUILD/lib and rebuilds the production one in the profile folder.
+fn bindings_c_make(target: &str, build: &Path) -> std::process::Output {
+    let lib = lib_dir();
+    let profile = lib.file_name().unwrap().to_str().unwrap();
+    Command::new("make")
+        .arg("-C")
+        .arg(root().join("bindings/c"))
+        .arg(target)
+        .arg(format!("PROFILE={profile}"))
+        .arg(format!("LIBDIR={}", lib.display()))
+        .arg(format!("BUILD={}", build.display()))
+        .arg(format!("CARGO={}", env!("CARGO")))
+        .env("CARGO_TARGET_DIR", lib.parent().unwrap())
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("make runs (install gcc, g++ and make)")
+}
+
+fn contains(haystack: &[u8], needle: &[u8]) -> bool {
+    haystack.windows(needle.len()).any(|w| w == needle)
 }
 
 #[test]
 fn committed_header_declares_every_exported_function() {
     // The byte-for-byte check against a fresh cbindgen run is in .ci/run (it needs the
     // cbindgen binary); here: every `extern "C"` function of the crate is in the header.
+    // Functions behind `#[cfg(feature = "testing")]` belong in the test-only header instead.
     let header = std::fs::read_to_string(root().join("bindings/c/include/reflex.h")).unwrap();
+    let hooks = std::fs::read_to_string(root().join("bindings/c/tests/test_hooks.h")).unwrap();
     let src_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut exported = 0;
+    let (mut exported, mut test_only) = (0, Vec::new());
     for entry in std::fs::read_dir(&src_dir).unwrap() {
         let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
-        for line in text.lines() {
-            if let Some(rest) = line.trim().split("extern \"C\" fn ").nth(1) {
+        let mut testing = false;
+        for line in text.lines().map(str::trim) {
+            if let Some(rest) = line.split("extern \"C\" fn ").nth(1) {
                 let name = rest.split('(').next().unwrap();
-                assert!(
-                    header.contains(&format!("{name}(")),
-                    "{name} is missing from reflex.h: regenerate it"
-                );
-                exported += 1;
+                let call = format!("{name}(");
+                if testing {
+                    assert!(
+                        !header.contains(&call),
+                        "{name} is test-only, yet in reflex.h"
+                    );
+                    assert!(hooks.contains(&call), "{name} is missing from test_hooks.h");
+                    test_only.push(name.to_string());
+                } else {
+                    assert!(
+                        header.contains(&call),
+                        "{name} is missing from reflex.h: regenerate it"
+                    );
+                    exported += 1;
+                }
+            }
+            if line == "#[cfg(feature = \"testing\")]" {
+                testing = true;
+            } else if !(line.starts_with("#[") || line.starts_with("///")) {
+                testing = false;
             }
         }
     }
     assert!(exported >= 15, "found only {exported} exported functions");
+    test_only.sort();
+    assert_eq!(test_only, TEST_ONLY, "test-only functions");
 }
 
 /// The simulator's own log of a scenario run with the controller (what `reflex run` writes).
@@ -124,6 +188,7 @@ fn simulator_log(scenario: &Path, size: (u32, u32)) -> (Vec<u8>, u64) {
 
 #[test]
 fn the_c_host_loop_logs_what_the_simulator_logs_with_no_contact() {
+    let _turn = MAKE.lock().unwrap_or_else(|e| e.into_inner());
     let lib = lib_dir();
     let build = std::env::temp_dir().join(format!("reflex-c-host-{}", std::process::id()));
     std::fs::create_dir_all(&build).unwrap();
@@ -187,13 +252,22 @@ fn the_c_host_loop_logs_what_the_simulator_logs_with_no_contact() {
 #[test]
 #[ignore = "needs Debian's mono-mcs and mono-runtime; .ci/run installs them and runs it with --ignored"]
 fn csharp_binding_tests_and_host_loop_pass_under_mono() {
+    let _turn = MAKE.lock().unwrap_or_else(|e| e.into_inner());
     let build = std::env::temp_dir().join(format!("reflex-csharp-{}", std::process::id()));
+    // Tests.cs checks panic catching through Engine.DebugPanic: the binding's tests run
+    // against the testing library (bindings/c's testlib), as the C tests do.
+    let testing = bindings_c_make("testlib", &build.join("c"));
+    assert!(
+        testing.status.success(),
+        "building the testing library failed:\n{}",
+        String::from_utf8_lossy(&testing.stderr)
+    );
     let out = Command::new("make")
         .arg("-C")
         .arg(root().join("bindings/csharp"))
         .arg("test")
         .arg("compare")
-        .arg(format!("LIBDIR={}", lib_dir().display()))
+        .arg(format!("LIBDIR={}", build.join("c/lib").display()))
         .arg(format!("BUILD={}", build.display()))
         .output()
         .expect("make runs");
