@@ -2,8 +2,17 @@
 #
 #   make -C bindings/c test                 # C and C++ tests, static and shared library
 #   make -C bindings/c valgrind             # the C tests under valgrind (no errors, no leaks)
-#   make -C bindings/c install PREFIX=DIR   # DIR/lib/libreflex.{so,a}, DIR/include/reflex.h,
+#   make -C bindings/c install PREFIX=DIR   # DIR/lib/libreflex.so.X.Y.Z (+ .so.X, .so links),
+#                                           # DIR/lib/libreflex.a, DIR/include/reflex.h,
 #                                           # DIR/lib/pkgconfig/reflex.pc
+#   make -C bindings/c uninstall PREFIX=DIR # removes exactly those files
+#
+# Install variables: DESTDIR (staging root, prepended to every installed path but never written
+# into the files), PREFIX (default /usr/local), INSTALL_LIBDIR (relative to PREFIX, default lib;
+# lib/x86_64-linux-gnu for Debian multiarch), NOSTRIP=1 (install the libraries as cargo built
+# them). By default the installed .so is stripped with --strip-unneeded, and the installed .a
+# with --strip-debug and without the LLVM bitcode that rustc embeds for its own LTO (no C or
+# C++ linker reads it); the libraries in target/ are never touched.
 #
 # LIBDIR picks the cargo output folder (default: the release build in $CARGO_TARGET_DIR or the
 # workspace's target folder).
@@ -17,31 +26,55 @@ BUILD     ?= $(TARGET)/c-tests
 # tests/test_hooks.h), kept here so that it never replaces the production one in $(LIBDIR).
 TESTLIB   ?= $(BUILD)/lib
 PREFIX    ?= /usr/local
+DESTDIR   ?=
+INSTALL_LIBDIR ?= lib
 VERSION   := $(shell sed -n 's/^version = "\(.*\)"/\1/p' $(ROOT)/Cargo.toml | head -n 1)
+MAJOR     := $(firstword $(subst ., ,$(VERSION)))
 CARGO     ?= cargo
-NM        ?= nm
 CC        ?= gcc
 CXX       ?= g++
+INSTALL   ?= install
+STRIP     ?= strip
+READELF   ?= readelf
+NM        ?= nm
 CFLAGS    := -std=c11 -Wall -Wextra -Wpedantic -Werror -g -I$(ROOT)/bindings/c/include
 CXXFLAGS  := -std=c++17 -Wall -Wextra -Wpedantic -Werror -g -I$(ROOT)/bindings/c/include
+# What the static library needs besides itself (rustc --print native-static-libs).
 NATIVE    := -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc
 CARGOFLAGS := $(if $(filter release,$(PROFILE)),--release,)
 MANIFEST  := --manifest-path $(ROOT)/Cargo.toml
 
+ifneq ($(filter /%,$(INSTALL_LIBDIR)),)
+$(error INSTALL_LIBDIR is relative to PREFIX (lib, lib/x86_64-linux-gnu), not $(INSTALL_LIBDIR))
+endif
+libdir     := $(PREFIX)/$(INSTALL_LIBDIR)
+includedir := $(PREFIX)/include
+DEST_LIB   := $(DESTDIR)$(libdir)
+DEST_INC   := $(DESTDIR)$(includedir)
+DEST_PC    := $(DEST_LIB)/pkgconfig
+SUBST      := -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@INSTALL_LIBDIR@|$(INSTALL_LIBDIR)|g' \
+              -e 's|@VERSION@|$(VERSION)|g' -e 's|@NATIVE@|$(NATIVE)|g'
+# Every file install writes (uninstall removes these).
+INSTALLED  := $(DEST_LIB)/libreflex.so.$(VERSION) $(DEST_LIB)/libreflex.so.$(MAJOR) \
+              $(DEST_LIB)/libreflex.so $(DEST_LIB)/libreflex.a $(DEST_INC)/reflex.h \
+              $(DEST_PC)/reflex.pc
+
 TESTS := test_engine test_threads test_controller
 
-.PHONY: all lib testlib test valgrind install clean FORCE
+.PHONY: all lib testlib test valgrind install uninstall clean FORCE
 
 all: test
 
 # The production library in $(LIBDIR). SKIP_CARGO=1 when it is already built (the Rust tests
-# that drive this Makefile).
+# that drive this Makefile). The libreflex.so.$(MAJOR) link beside it (cargo makes none) lets
+# programs linked against $(LIBDIR) load it by its SONAME.
 lib:
 ifeq ($(SKIP_CARGO),1)
 	@test -f $(LIBDIR)/libreflex.a && test -f $(LIBDIR)/libreflex.so
 else
 	$(CARGO) build $(CARGOFLAGS) -p reflex-ffi $(MANIFEST)
 endif
+	@ln -sfn libreflex.so $(LIBDIR)/libreflex.so.$(MAJOR)
 
 $(BUILD):
 	mkdir -p $(BUILD)
@@ -55,8 +88,10 @@ $(TESTLIB)/stamp: FORCE | $(BUILD)
 	for f in libreflex.a libreflex.so; do \
 	  cmp -s $(LIBDIR)/$$f $(TESTLIB)/$$f || { cp $(LIBDIR)/$$f $(TESTLIB)/$$f && changed=1; } || exit 1; \
 	done; \
+	ln -sf libreflex.so $(TESTLIB)/libreflex.so.$(MAJOR); \
 	if [ -n "$$changed" ] || [ ! -f $@ ]; then touch $@; fi
 	$(CARGO) build $(CARGOFLAGS) -p reflex-ffi $(MANIFEST)
+	@ln -sfn libreflex.so $(LIBDIR)/libreflex.so.$(MAJOR)
 
 # The testing library alone (the C# binding's tests use it too: LIBDIR=$(TESTLIB) there).
 testlib: $(TESTLIB)/stamp
@@ -88,15 +123,30 @@ valgrind: $(BINARIES)
 	  REFLEX_ROOT=$(ROOT) valgrind --quiet --error-exitcode=1 --leak-check=full --suppressions=$(ROOT)/bindings/c/valgrind.supp \
 	    --errors-for-leak-kinds=definite,indirect,possible $$t || exit 1; done
 
-# Installs the production library only: it must lack the test-only symbols.
+# Installs the production library only: its SONAME must be libreflex.so.$(MAJOR)
+# (crates/bridge-ffi/build.rs) and it must lack the test-only symbols.
 install: lib
+	@soname=$$($(READELF) -d $(LIBDIR)/libreflex.so | sed -n 's/.*Library soname: \[\(.*\)\].*/\1/p'); \
+	if [ "$$soname" != libreflex.so.$(MAJOR) ]; then \
+	  echo "$(LIBDIR)/libreflex.so has SONAME '$$soname', expected libreflex.so.$(MAJOR)" >&2; exit 1; fi
 	@if $(NM) -D $(LIBDIR)/libreflex.so | grep -q reflex_engine_debug_panic; then \
 	  echo "$(LIBDIR)/libreflex.so was built with the testing feature: rebuild it without" >&2; exit 1; fi
-	install -d $(PREFIX)/lib $(PREFIX)/include $(PREFIX)/lib/pkgconfig
-	install -m 644 $(LIBDIR)/libreflex.a $(PREFIX)/lib/
-	install -m 755 $(LIBDIR)/libreflex.so $(PREFIX)/lib/
-	install -m 644 include/reflex.h $(PREFIX)/include/
-	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' reflex.pc.in > $(PREFIX)/lib/pkgconfig/reflex.pc
+	$(INSTALL) -d $(DEST_LIB) $(DEST_INC) $(DEST_PC)
+	$(INSTALL) -m 755 $(LIBDIR)/libreflex.so $(DEST_LIB)/libreflex.so.$(VERSION)
+	$(INSTALL) -m 644 $(LIBDIR)/libreflex.a $(DEST_LIB)/libreflex.a
+ifneq ($(NOSTRIP),1)
+	$(STRIP) --strip-unneeded $(DEST_LIB)/libreflex.so.$(VERSION)
+	$(STRIP) --strip-debug --enable-deterministic-archives -R .llvmbc -R .llvmcmd $(DEST_LIB)/libreflex.a
+endif
+	ln -sf libreflex.so.$(VERSION) $(DEST_LIB)/libreflex.so.$(MAJOR)
+	ln -sf libreflex.so.$(MAJOR) $(DEST_LIB)/libreflex.so
+	$(INSTALL) -m 644 include/reflex.h $(DEST_INC)/reflex.h
+	sed $(SUBST) reflex.pc.in > $(DEST_PC)/reflex.pc && chmod 644 $(DEST_PC)/reflex.pc
+
+# Same PREFIX, DESTDIR and INSTALL_LIBDIR as the install. Leaves the shared folders (lib,
+# include, pkgconfig) in place, empty or not.
+uninstall:
+	rm -f $(INSTALLED)
 
 clean:
 	rm -rf $(BUILD)

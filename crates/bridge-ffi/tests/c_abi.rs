@@ -28,6 +28,8 @@ fn root() -> PathBuf {
 /// The folder holding libreflex.{a,so}: the profile folder this test binary was built into.
 /// `cargo test` builds only the rlib of this crate for its tests, so the C libraries are
 /// built here (an incremental `cargo build` of this one package, same profile and folder).
+/// Programs linked against it need libreflex.so by its SONAME, libreflex.so.MAJOR
+/// (crates/bridge-ffi/build.rs): the link is made beside it, as `make -C bindings/c lib` does.
 fn lib_dir() -> PathBuf {
     static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     BUILT
@@ -52,6 +54,14 @@ fn lib_dir() -> PathBuf {
                 "building libreflex failed:\n{}",
                 String::from_utf8_lossy(&out.stderr)
             );
+            let soname =
+                profile_dir.join(concat!("libreflex.so.", env!("CARGO_PKG_VERSION_MAJOR")));
+            match std::os::unix::fs::symlink("libreflex.so", &soname) {
+                Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+                    panic!("cannot link {}: {e}", soname.display())
+                }
+                _ => {}
+            }
             profile_dir
         })
         .clone()
