@@ -1,11 +1,14 @@
-# Reflex C bindings: build the library, run the C/C++ tests, install for pkg-config.
+# Reflex C bindings: build the library, run the C/C++ tests, install for pkg-config and CMake.
 #
 #   make -C bindings/c test                 # C and C++ tests, static and shared library
 #   make -C bindings/c valgrind             # the C tests under valgrind (no errors, no leaks)
 #   make -C bindings/c install PREFIX=DIR   # DIR/lib/libreflex.so.X.Y.Z (+ .so.X, .so links),
 #                                           # DIR/lib/libreflex.a, DIR/include/reflex.h,
-#                                           # DIR/lib/pkgconfig/reflex.pc
+#                                           # DIR/lib/pkgconfig/reflex.pc,
+#                                           # DIR/lib/cmake/reflex/reflex{Config,ConfigVersion}.cmake
 #   make -C bindings/c uninstall PREFIX=DIR # removes exactly those files
+#   make -C bindings/c cmake-test PREFIX=DIR  # builds and runs examples/host.c through
+#                                           # find_package(reflex) against that install
 #
 # Install variables: DESTDIR (staging root, prepended to every installed path but never written
 # into the files), PREFIX (default /usr/local), INSTALL_LIBDIR (relative to PREFIX, default lib;
@@ -33,6 +36,7 @@ MAJOR     := $(firstword $(subst ., ,$(VERSION)))
 CARGO     ?= cargo
 CC        ?= gcc
 CXX       ?= g++
+CMAKE     ?= cmake
 INSTALL   ?= install
 STRIP     ?= strip
 READELF   ?= readelf
@@ -47,21 +51,30 @@ MANIFEST  := --manifest-path $(ROOT)/Cargo.toml
 ifneq ($(filter /%,$(INSTALL_LIBDIR)),)
 $(error INSTALL_LIBDIR is relative to PREFIX (lib, lib/x86_64-linux-gnu), not $(INSTALL_LIBDIR))
 endif
+empty :=
+space := $(empty) $(empty)
 libdir     := $(PREFIX)/$(INSTALL_LIBDIR)
 includedir := $(PREFIX)/include
 DEST_LIB   := $(DESTDIR)$(libdir)
 DEST_INC   := $(DESTDIR)$(includedir)
 DEST_PC    := $(DEST_LIB)/pkgconfig
+DEST_CMAKE := $(DEST_LIB)/cmake/reflex
+# From the lib folder up to PREFIX ("..", or "../.." for lib/x86_64-linux-gnu): the CMake
+# package finds the prefix from its own location, so it also works from a DESTDIR tree.
+LIBDIR_UP  := $(subst $(space),/,$(foreach d,$(subst /, ,$(INSTALL_LIBDIR)),..))
 SUBST      := -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@INSTALL_LIBDIR@|$(INSTALL_LIBDIR)|g' \
-              -e 's|@VERSION@|$(VERSION)|g' -e 's|@NATIVE@|$(NATIVE)|g'
-# Every file install writes (uninstall removes these).
+              -e 's|@LIBDIR_UP@|$(LIBDIR_UP)|g' -e 's|@VERSION@|$(VERSION)|g' \
+              -e 's|@MAJOR@|$(MAJOR)|g' -e 's|@NATIVE@|$(NATIVE)|g' \
+              -e 's|@NATIVE_CMAKE@|$(subst $(space),;,$(patsubst -l%,%,$(NATIVE)))|g'
+# Every file install writes (uninstall removes these, then the reflex CMake folder).
 INSTALLED  := $(DEST_LIB)/libreflex.so.$(VERSION) $(DEST_LIB)/libreflex.so.$(MAJOR) \
               $(DEST_LIB)/libreflex.so $(DEST_LIB)/libreflex.a $(DEST_INC)/reflex.h \
-              $(DEST_PC)/reflex.pc
+              $(DEST_PC)/reflex.pc $(DEST_CMAKE)/reflexConfig.cmake \
+              $(DEST_CMAKE)/reflexConfigVersion.cmake
 
 TESTS := test_engine test_threads test_controller
 
-.PHONY: all lib testlib test valgrind install uninstall clean FORCE
+.PHONY: all lib testlib test valgrind install uninstall cmake-test clean FORCE
 
 all: test
 
@@ -131,7 +144,7 @@ install: lib
 	  echo "$(LIBDIR)/libreflex.so has SONAME '$$soname', expected libreflex.so.$(MAJOR)" >&2; exit 1; fi
 	@if $(NM) -D $(LIBDIR)/libreflex.so | grep -q reflex_engine_debug_panic; then \
 	  echo "$(LIBDIR)/libreflex.so was built with the testing feature: rebuild it without" >&2; exit 1; fi
-	$(INSTALL) -d $(DEST_LIB) $(DEST_INC) $(DEST_PC)
+	$(INSTALL) -d $(DEST_LIB) $(DEST_INC) $(DEST_PC) $(DEST_CMAKE)
 	$(INSTALL) -m 755 $(LIBDIR)/libreflex.so $(DEST_LIB)/libreflex.so.$(VERSION)
 	$(INSTALL) -m 644 $(LIBDIR)/libreflex.a $(DEST_LIB)/libreflex.a
 ifneq ($(NOSTRIP),1)
@@ -142,11 +155,28 @@ endif
 	ln -sf libreflex.so.$(MAJOR) $(DEST_LIB)/libreflex.so
 	$(INSTALL) -m 644 include/reflex.h $(DEST_INC)/reflex.h
 	sed $(SUBST) reflex.pc.in > $(DEST_PC)/reflex.pc && chmod 644 $(DEST_PC)/reflex.pc
+	sed $(SUBST) cmake/reflexConfig.cmake.in > $(DEST_CMAKE)/reflexConfig.cmake && chmod 644 $(DEST_CMAKE)/reflexConfig.cmake
+	sed $(SUBST) cmake/reflexConfigVersion.cmake.in > $(DEST_CMAKE)/reflexConfigVersion.cmake && chmod 644 $(DEST_CMAKE)/reflexConfigVersion.cmake
 
 # Same PREFIX, DESTDIR and INSTALL_LIBDIR as the install. Leaves the shared folders (lib,
-# include, pkgconfig) in place, empty or not.
+# include, pkgconfig, cmake) in place, empty or not.
 uninstall:
 	rm -f $(INSTALLED)
+	if [ -d $(DEST_CMAKE) ]; then rmdir --ignore-fail-on-non-empty $(DEST_CMAKE); fi
+
+# Builds examples/host.c with CMake, find_package(reflex) from $(DESTDIR)$(PREFIX), against
+# reflex::reflex (shared; CMake's build RPATH points at the installed lib folder) and
+# reflex::reflex_static, and runs both self-tests.
+CMAKE_BUILD := $(BUILD)/cmake
+cmake-test: | $(BUILD)
+	@test -f $(DEST_CMAKE)/reflexConfig.cmake || { \
+	  echo "no reflex CMake package in $(DEST_CMAKE): make install PREFIX=$(PREFIX) first" >&2; exit 1; }
+	rm -rf $(CMAKE_BUILD)
+	$(CMAKE) -S examples/cmake -B $(CMAKE_BUILD) -DCMAKE_PREFIX_PATH=$(DESTDIR)$(PREFIX) \
+	  -DCMAKE_BUILD_TYPE=Release "-DCMAKE_C_FLAGS=-Wall -Wextra -Wpedantic -Werror"
+	$(CMAKE) --build $(CMAKE_BUILD)
+	cd $(ROOT) && $(CMAKE_BUILD)/host --self-test assets/robots/reflex_arm6.urdf scenarios/quiet_cell.ron
+	cd $(ROOT) && $(CMAKE_BUILD)/host_static --self-test assets/robots/reflex_arm6.urdf scenarios/quiet_cell.ron
 
 clean:
 	rm -rf $(BUILD)

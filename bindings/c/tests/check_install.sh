@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # What a distribution would package: `make install DESTDIR=STAGE PREFIX=/usr` into a staging
 # tree, then checks the tree (exact file list, versioned links, SONAME, no RPATH, stripped
-# libraries without test-only symbols, a pkg-config file that names neither the stage nor an
-# rpath), then `make uninstall` with the same variables and checks that no file or link is
-# left (the shared folders lib, include, pkgconfig stay, as with automake).
+# libraries without test-only symbols, pkg-config and CMake files that name neither the stage
+# nor an rpath), then `make uninstall` with the same variables and checks that no file or link
+# is left (the shared folders lib, include, pkgconfig, cmake stay, as with automake).
 #
 #   bindings/c/tests/check_install.sh [PROFILE]    # default release; builds the library first
 set -euo pipefail
@@ -23,6 +23,8 @@ fail() {
 make -s -C "$cdir" install PROFILE="$profile" DESTDIR="$stage" PREFIX=/usr >/dev/null
 
 expected="usr/include/reflex.h
+usr/lib/cmake/reflex/reflexConfig.cmake
+usr/lib/cmake/reflex/reflexConfigVersion.cmake
 usr/lib/libreflex.a
 usr/lib/libreflex.so
 usr/lib/libreflex.so.$major
@@ -58,7 +60,9 @@ pc=$lib/pkgconfig/reflex.pc
 grep -qx 'prefix=/usr' "$pc" || fail "reflex.pc: prefix is not /usr"
 grep -qx 'Libs: -L${libdir} -lreflex' "$pc" || fail "reflex.pc: Libs is not '-L\${libdir} -lreflex'"
 grep -q '^Libs.private: .*-lpthread' "$pc" || fail "reflex.pc: Libs.private lacks the native libraries"
-if grep -q -e rpath -e "$stage" "$pc"; then fail "reflex.pc names an rpath or the staging folder"; fi
+if grep -rq -e rpath -e "$stage" "$pc" "$lib/cmake/reflex"; then
+  fail "reflex.pc or the CMake package names an rpath or the staging folder"
+fi
 
 built=${CARGO_TARGET_DIR:-$cdir/../../target}/$profile
 echo "check_install: installed libreflex.so.$version $(stat -c %s "$so") bytes," \
