@@ -27,6 +27,12 @@ OPT       ?= -O2 -g
 CXXFLAGS  := -std=c++20 -Wall -Wextra -Wpedantic -Werror $(OPT) $(INCLUDES)
 CFLAGS    := -std=c11 -Wall -Wextra -Wpedantic -Werror $(OPT) $(INCLUDES)
 LDLIBS    := -L$(LIBDIR) -Wl,-rpath,$(LIBDIR) -lreflex
+# test_api checks panic catching through reflex_engine_debug_panic (bindings/c/tests/test_hooks.h),
+# which only reflex-ffi's testing build has: bindings/c's testlib builds it into TESTLIBDIR and
+# leaves the production library in LIBDIR without it. DT_RPATH: the copy wins over LD_LIBRARY_PATH.
+TESTLIBDIR ?= $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/c-tests/lib
+TEST_LDLIBS := -L$(TESTLIBDIR) -Wl,--disable-new-dtags,-rpath,$(TESTLIBDIR) -lreflex
+TEST_INCLUDES := -I$(ROOT)/bindings/c/tests
 SANITIZE  := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 HEADERS   := $(CPP)/include/reflex.hpp $(ROOT)/bindings/c/include/reflex.h
 LIB       := $(LIBDIR)/libreflex.so
@@ -44,24 +50,29 @@ VG := $(VALGRIND) --quiet --error-exitcode=1 --leak-check=full \
       --errors-for-leak-kinds=definite,indirect,possible \
       --suppressions=$(ROOT)/bindings/c/valgrind.supp
 
-.PHONY: all lib test compare asan valgrind libcxx install clean
+.PHONY: all lib test compare asan valgrind libcxx install clean FORCE
 
 all: test
 
+# The SONAME link libreflex.so.0 beside LIBDIR's library (bindings/c's lib target makes it).
 lib:
 	@test -f $(LIB) || { echo "no $(LIB): build it with 'cargo build --release -p reflex-ffi' or set LIBDIR" >&2; exit 1; }
+	@$(MAKE) -s -C $(ROOT)/bindings/c lib SKIP_CARGO=1 LIBDIR=$(LIBDIR)
+
+$(TESTLIBDIR)/stamp: FORCE
+	$(MAKE) -C $(ROOT)/bindings/c testlib LIBDIR=$(LIBDIR) PROFILE=$(notdir $(LIBDIR)) TESTLIB=$(TESTLIBDIR)
 
 $(BUILD) $(BUILD)/asan:
 	mkdir -p $@
 
-$(BUILD)/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(LIB) | $(BUILD)
-	$(CXX) $(CXXFLAGS) -o $@ $< $(LDLIBS)
+$(BUILD)/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(TESTLIBDIR)/stamp | $(BUILD)
+	$(CXX) $(CXXFLAGS) $(TEST_INCLUDES) -o $@ $< $(TEST_LDLIBS)
 
 $(BUILD)/host_loop: $(CPP)/examples/host_loop.cpp $(HEADERS) $(LIB) | $(BUILD)
 	$(CXX) $(CXXFLAGS) -o $@ $< $(LDLIBS)
 
-$(BUILD)/asan/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(LIB) | $(BUILD)/asan
-	$(CXX) $(CXXFLAGS) $(SANITIZE) -o $@ $< $(LDLIBS)
+$(BUILD)/asan/test_api: $(CPP)/tests/test_api.cpp $(HEADERS) $(TESTLIBDIR)/stamp | $(BUILD)/asan
+	$(CXX) $(CXXFLAGS) $(TEST_INCLUDES) $(SANITIZE) -o $@ $< $(TEST_LDLIBS)
 
 $(BUILD)/asan/host_loop: $(CPP)/examples/host_loop.cpp $(HEADERS) $(LIB) | $(BUILD)/asan
 	$(CXX) $(CXXFLAGS) $(SANITIZE) -o $@ $< $(LDLIBS)

@@ -28,6 +28,7 @@ all: test
 
 lib:
 	@test -f $(LIBDIR)/libreflex.so || { echo "no $(LIBDIR)/libreflex.so: build it (cargo build --release -p reflex-ffi) or set LIBDIR"; exit 1; }
+	@$(MAKE) -s -C $(ROOT)/bindings/c lib SKIP_CARGO=1 LIBDIR=$(LIBDIR)
 
 $(BUILD):
 	mkdir -p $(BUILD)

@@ -544,9 +544,6 @@ class Engine {
     return Path(raw, from.size());
   }
 
-  /// Panics inside the engine on purpose (tests of REFLEX_STATUS_PANIC / POISONED only).
-  void debug_panic() { check(reflex_engine_debug_panic(handle_.get())); }
-
  private:
   detail::Handle<reflex_engine, reflex_engine_free> handle_;
 };

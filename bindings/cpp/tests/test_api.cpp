@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "reflex.hpp"
+#include "test_hooks.h" /* bindings/c/tests: reflex_engine_debug_panic, testing builds only */
 
 namespace {
 
@@ -289,7 +290,7 @@ void test_engine() {
 
   // A panic inside the library is an exception, and the engine is poisoned afterwards.
   std::fprintf(stderr, "test_api: a Rust panic message follows (reflex_engine_debug_panic, expected)\n");
-  EXPECT_ERROR(REFLEX_STATUS_PANIC, "panic", engine.debug_panic());
+  EXPECT_ERROR(REFLEX_STATUS_PANIC, "panic", reflex::check(reflex_engine_debug_panic(engine.get())));
   EXPECT_ERROR(REFLEX_STATUS_POISONED, "free it", (void)engine.dof());
 }
 
