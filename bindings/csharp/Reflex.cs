@@ -10,8 +10,11 @@
 // Threading is the C contract's: an object is used by one thread at a time; distinct objects
 // may be used from different threads in parallel.
 using System;
+using System.Runtime.CompilerServices;
 using System.Runtime.InteropServices;
 using System.Text;
+
+[assembly: InternalsVisibleTo("Tests")]
 
 namespace Reflex
 {
@@ -732,8 +735,10 @@ namespace Reflex
             return new Path(p, from.Length);
         }
 
-        /// <summary>Panics inside the engine on purpose (tests of Panic and Poisoned only).</summary>
-        public void DebugPanic()
+        /// <summary>Panics inside the engine on purpose: for the tests of Panic and Poisoned,
+        /// against the testing build of the library only (the production library has no such
+        /// symbol), so it is not part of the public API.</summary>
+        internal void DebugPanic()
         {
             Native.Check(Native.reflex_engine_debug_panic(Handle));
         }
