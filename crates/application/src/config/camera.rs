@@ -196,6 +196,28 @@ impl CameraSpec {
         Ok(())
     }
 
+    /// The camera's model (resized to `size` if given), its pose and its rate (capped at
+    /// `max_rate_hz` if given), errors naming `at` in `source`.
+    pub fn resolve(
+        &self,
+        size: Option<(u32, u32)>,
+        max_rate_hz: Option<f64>,
+        at: &str,
+        source: &Source,
+    ) -> Result<(CameraModel, Pose, f64)> {
+        let model = self
+            .model(size)
+            .map_err(|e| source.invalid(format!("{at}.model"), e.to_string()))?;
+        let pose = self
+            .camera_to_world()
+            .map_err(|m| source.invalid(format!("{at}.pose"), m))?;
+        let rate = match max_rate_hz {
+            Some(max) if max > 0.0 => self.rate_hz.min(max),
+            _ => self.rate_hz,
+        };
+        Ok((model, pose, rate))
+    }
+
     /// The camera's pose in the world (checked by [`CameraSpec::validate`]).
     pub fn camera_to_world(&self) -> std::result::Result<Pose, String> {
         pose_from_spec(&self.pose)

@@ -205,16 +205,8 @@ impl Controller {
         let mut cameras = Vec::new();
         for (i, c) in spec.cameras.iter().enumerate() {
             let at = format!("cameras[{i}] '{}'", c.name);
-            let model = c
-                .model(options.camera_size)
-                .map_err(|e| source.invalid(format!("{at}.model"), e.to_string()))?;
-            let pose = c
-                .camera_to_world()
-                .map_err(|m| source.invalid(format!("{at}.pose"), m))?;
-            let rate_hz = match options.max_camera_rate_hz {
-                Some(max) if max > 0.0 => c.rate_hz.min(max),
-                _ => c.rate_hz,
-            };
+            let (model, pose, rate_hz) =
+                c.resolve(options.camera_size, options.max_camera_rate_hz, &at, source)?;
             reactor.add_camera(model, pose, rate_hz)?;
             cameras.push(ControllerCamera {
                 name: c.name.clone(),

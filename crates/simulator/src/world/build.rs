@@ -166,18 +166,10 @@ impl World {
         let mut cameras = Vec::new();
         for (i, c) in scenario.cameras.iter().enumerate() {
             let at = format!("cameras[{i}] '{}'", c.name);
-            let model = c
-                .model(options.camera_size)
-                .map_err(|e| source.invalid(format!("{at}.model"), e.to_string()))?;
-            let pose = c
-                .camera_to_world()
-                .map_err(|m| source.invalid(format!("{at}.pose"), m))?;
+            let (model, pose, rate) =
+                c.resolve(options.camera_size, options.max_camera_rate_hz, &at, source)?;
             let renderer = RayCastCamera::new(model, pose, c.noise_model())
                 .map_err(|e| source.invalid(format!("{at}.noise"), e.to_string()))?;
-            let rate = match options.max_camera_rate_hz {
-                Some(max) if max > 0.0 => c.rate_hz.min(max),
-                _ => c.rate_hz,
-            };
             cameras.push(SimCamera {
                 model,
                 pose,
