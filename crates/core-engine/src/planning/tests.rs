@@ -309,16 +309,23 @@ fn a_wall_of_points_that_blocks_everything_fails_fast_and_clearly() {
         other => panic!("expected NoPathFound, got {other:?}"),
     }
     assert!(err.to_string().contains("iteration cap"), "{err}");
-    // And the time budget is honoured too.
+    // And the time budget is honoured too: with no iteration cap to reach first (on a fast
+    // machine 3000 iterations take less than 20 ms), only the clock can end the search.
+    let uncapped = PlannerConfig {
+        rrt: RrtConfig {
+            max_iterations: usize::MAX,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut planner = Planner::new(arm(), uncapped).unwrap();
+    planner.set_obstacle_points(&cloud, 0.04).unwrap();
     let t = Instant::now();
     let err = planner
         .plan(&start, &goal, Duration::from_millis(20))
         .unwrap_err();
-    assert!(
-        t.elapsed() < Duration::from_millis(500),
-        "{:?}",
-        t.elapsed()
-    );
+    // A bound that catches a search that ignores its deadline, far above any machine's 20 ms.
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
     assert!(err.to_string().contains("time budget"), "{err}");
 }
 
