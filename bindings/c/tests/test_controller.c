@@ -18,6 +18,7 @@
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
 #include "common.h"
+#include "test_hooks.h"
 #pragma GCC diagnostic pop
 
 /* The run every loop here drives: quiet_cell, small images, half a second (50 steps). */
@@ -1205,6 +1206,70 @@ static void test_sim_odd_orders(void) {
   reflex_sim_free(sim);
 }
 
+/* A panic inside a controller or a simulation is caught (PANIC, with its message); the
+ * object then refuses every call with POISONED and a message, frees cleanly, and other
+ * objects are untouched. */
+static void test_calls_after_a_panic(void) {
+  reflex_sim *sim = small_sim();
+  reflex_sim *other = small_sim();
+  CHECKED(sim != NULL && other != NULL);
+  if (sim == NULL || other == NULL) {
+    reflex_sim_free(sim);
+    reflex_sim_free(other);
+    return;
+  }
+  reflex_controller *c = NULL;
+  OK(reflex_controller_from_scenario(sim, &c));
+  EXPECT(REFLEX_STATUS_PANIC, "panic inside Reflex|reflex_controller_debug_panic", reflex_controller_debug_panic(c));
+  size_t n = 0, camera = 0;
+  double t = 0.0, stamp = 0.0;
+  double q[MAX_DOF] = {0};
+  float depth[PIXELS];
+  fill(depth, PIXELS, 2.0f);
+  uint32_t w = 0, h = 0;
+  reflex_state state;
+  reflex_command cmd;
+  reflex_event event;
+  bool more = false;
+  const char *poisoned = "panicked in an earlier call|free it";
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_dof(c, &n));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_state(c, &state));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_camera_count(c, &n));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_camera_index(c, "kinect", &n));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_camera_size(c, 0, &w, &h));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_set_baseline(c, 0, depth, 1, PIXELS, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_push_joints(c, 0.01, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_push_frame(c, 0, 0.01, 0.01, depth, PIXELS, NULL));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_tick(c, 0.01, &cmd, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_setpoint(c, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_next_event(c, &event, &more));
+  reflex_controller_free(c);
+
+  EXPECT(REFLEX_STATUS_PANIC, "reflex_sim_debug_panic", reflex_sim_debug_panic(sim));
+  reflex_sim_info info;
+  reflex_ground_truth truth;
+  char name[64];
+  reflex_controller *c2 = (reflex_controller *)1;
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_get_info(sim, &info));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_start_joints(sim, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_camera_name(sim, 0, name, sizeof name, &n));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_camera_size(sim, 0, &w, &h));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_controller_from_scenario(sim, &c2));
+  CHECKED(c2 == NULL);
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_begin_step(sim, &t));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_set_joints(sim, q, 6));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_capture(sim, &n));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_delivered(sim, 0, &camera, &stamp, NULL, 0));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_end_step(sim, &truth));
+  EXPECT(REFLEX_STATUS_POISONED, poisoned, reflex_sim_next_event(sim, &more));
+  reflex_sim_free(sim);
+
+  /* The other simulation was never touched: it still steps. */
+  OK(reflex_sim_begin_step(other, &t));
+  OK(reflex_sim_end_step(other, &truth));
+  reflex_sim_free(other);
+}
+
 int main(void) {
   verbose = getenv("REFLEX_TEST_VERBOSE") != NULL;
   test_names();
@@ -1222,6 +1287,7 @@ int main(void) {
   test_sim_odd_orders();
   test_refused_calls_change_nothing(0);
   test_refused_calls_change_nothing(1);
+  test_calls_after_a_panic();
   free(json_buf);
   if (failures) {
     fprintf(stderr, "test_controller: %d of %d check(s) failed\n", failures, checks);

@@ -14,6 +14,10 @@ extern "C" {
  * refuses every later call with REFLEX_STATUS_POISONED (free it). */
 enum reflex_status reflex_engine_debug_panic(struct reflex_engine *engine);
 
+/* The same for a controller and a simulation. */
+enum reflex_status reflex_controller_debug_panic(struct reflex_controller *controller);
+enum reflex_status reflex_sim_debug_panic(struct reflex_sim *sim);
+
 #ifdef __cplusplus
 }
 #endif

@@ -429,6 +429,25 @@ pub unsafe extern "C" fn reflex_controller_dof(
     }
 }
 
+/// Panics inside the controller on purpose, for the tests of `REFLEX_STATUS_PANIC` and
+/// `REFLEX_STATUS_POISONED`. Only in a library built with the `testing` feature; declared in
+/// `bindings/c/tests/test_hooks.h`.
+///
+/// # Safety
+/// `controller` must be NULL or live.
+#[cfg(feature = "testing")]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_controller_debug_panic(
+    controller: *mut reflex_controller,
+) -> reflex_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_object(controller_object(controller), "controller", |_| {
+            panic!("reflex_controller_debug_panic was called")
+        })
+    }
+}
+
 /// The controller's state now.
 ///
 /// # Safety

@@ -195,6 +195,23 @@ pub unsafe extern "C" fn reflex_sim_free(sim: *mut reflex_sim) {
     }
 }
 
+/// Panics inside the simulation on purpose, for the tests of `REFLEX_STATUS_PANIC` and
+/// `REFLEX_STATUS_POISONED`. Only in a library built with the `testing` feature; declared in
+/// `bindings/c/tests/test_hooks.h`.
+///
+/// # Safety
+/// `sim` must be NULL or live.
+#[cfg(feature = "testing")]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_sim_debug_panic(sim: *mut reflex_sim) -> reflex_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_object(sim_object(sim), "sim", |_| {
+            panic!("reflex_sim_debug_panic was called")
+        })
+    }
+}
+
 /// Sizes and clock of the simulation.
 ///
 /// # Safety
