@@ -142,7 +142,7 @@ install: lib
 	@soname=$$($(READELF) -d $(LIBDIR)/libreflex.so | sed -n 's/.*Library soname: \[\(.*\)\].*/\1/p'); \
 	if [ "$$soname" != libreflex.so.$(MAJOR) ]; then \
 	  echo "$(LIBDIR)/libreflex.so has SONAME '$$soname', expected libreflex.so.$(MAJOR)" >&2; exit 1; fi
-	@if $(NM) -D $(LIBDIR)/libreflex.so | grep -q reflex_engine_debug_panic; then \
+	@if $(NM) -D $(LIBDIR)/libreflex.so | grep -q _debug_panic; then \
 	  echo "$(LIBDIR)/libreflex.so was built with the testing feature: rebuild it without" >&2; exit 1; fi
 	$(INSTALL) -d $(DEST_LIB) $(DEST_INC) $(DEST_PC) $(DEST_CMAKE)
 	$(INSTALL) -m 755 $(LIBDIR)/libreflex.so $(DEST_LIB)/libreflex.so.$(VERSION)

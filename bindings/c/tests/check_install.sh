@@ -51,7 +51,7 @@ if grep -qE '\.debug_|\.llvmbc' <<<"$a_sections"; then fail "libreflex.a keeps d
 so_symbols=$(nm -D --defined-only "$so")
 a_symbols=$(nm --defined-only "$lib/libreflex.a" 2>/dev/null)
 for symbols in "$so_symbols" "$a_symbols"; do
-  if grep -q reflex_engine_debug_panic <<<"$symbols"; then fail "a test-only symbol was installed"; fi
+  if grep -q _debug_panic <<<"$symbols"; then fail "a test-only symbol was installed"; fi
   grep -q ' T reflex_engine_new$' <<<"$symbols" || fail "reflex_engine_new is not exported"
 done
 

@@ -16,7 +16,11 @@ static MAKE: Mutex<()> = Mutex::new(());
 
 /// The test-only functions: compiled with the `testing` feature alone, declared in
 /// `bindings/c/tests/test_hooks.h`, never in `reflex.h` or the production library.
-const TEST_ONLY: &[&str] = &["reflex_engine_debug_panic"];
+const TEST_ONLY: &[&str] = &[
+    "reflex_controller_debug_panic",
+    "reflex_engine_debug_panic",
+    "reflex_sim_debug_panic",
+];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
