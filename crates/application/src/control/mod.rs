@@ -23,7 +23,7 @@ pub mod state;
 pub mod tracking;
 pub mod watchdog;
 
-pub use reactor::{ControlReport, Decision, Motion, NewPath, Reactor, ReactorConfig, Transition};
+pub use reactor::{ControlReport, Decision, Motion, NewPath, Reactor, ReactorConfig, StateChange};
 pub use replan::{PlanningReplanner, ReplanConfig};
 pub use replanner::{Replan, ReplanRequest, ReplanStats, Replanner, ResumeOriginalPath};
 pub use state::{Input, Reason, State};

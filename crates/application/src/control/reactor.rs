@@ -226,10 +226,10 @@ pub struct ControlReport {
     pub predicted_in: Option<f64>,
 }
 
-/// One state change.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Transition {
-    /// Time.
+/// One state change, as the event log writes it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StateChange {
+    /// Time of the tick.
     pub t: f64,
     /// From.
     pub from: State,
@@ -237,22 +237,23 @@ pub struct Transition {
     pub to: State,
     /// Why.
     pub reason: Reason,
-    /// Measured separation at the time, metres.
+    /// Measured separation (nearest obstacle point), metres.
     pub min_distance: Option<f64>,
-    /// Nearest robot body.
+    /// Robot body nearest to it.
     pub link: Option<String>,
-    /// Nearest obstacle point (or the predicted obstacle's centre).
-    pub point: Option<[f64; 3]>,
-    /// The executor's speed scale at the time.
+    /// The obstacle point (world frame; for a predicted collision the predicted obstacle's).
+    pub obstacle_point: Option<[f64; 3]>,
+    /// The robot's speed scale at the time.
     pub speed_scale: f64,
     /// `S_p` and its terms for the nearest obstacle.
     pub separation: Option<Separation>,
     /// The camera of an input fault.
-    pub camera: Option<usize>,
+    pub camera: Option<String>,
 }
 
 #[derive(Debug, Clone, Default)]
 struct CameraData {
+    name: String,
     points: Vec<[f32; 3]>,
     /// Cluster index of each point (u32::MAX: none).
     cluster_of: Vec<u32>,
@@ -295,7 +296,7 @@ pub struct Reactor {
     corners: Vec<Point3<f64>>,
     corners_prev: Vec<Point3<f64>>,
     report: ControlReport,
-    transitions: Vec<Transition>,
+    transitions: Vec<StateChange>,
     timing: PipelineTiming,
     pending_path: Option<NewPath>,
     /// Seconds the robot's surroundings have been clear (for a planner that plans around).
@@ -463,13 +464,15 @@ impl Reactor {
     }
 
     /// Takes the state changes since the last call.
-    pub fn drain_transitions(&mut self) -> Vec<Transition> {
+    pub fn drain_transitions(&mut self) -> Vec<StateChange> {
         std::mem::take(&mut self.transitions)
     }
 
-    /// Adds a camera at `camera_to_world` delivering `rate_hz` frames per second.
+    /// Adds the camera `name` (as state changes name it) at `camera_to_world` delivering
+    /// `rate_hz` frames per second.
     pub fn add_camera(
         &mut self,
+        name: &str,
         model: CameraModel,
         camera_to_world: Pose,
         rate_hz: f64,
@@ -484,6 +487,7 @@ impl Reactor {
         self.watchdog.add_camera(rate_hz, pixels);
         self.tracker.add_camera();
         self.cameras.push(CameraData {
+            name: name.to_string(),
             pixels,
             ..Default::default()
         });
@@ -845,7 +849,7 @@ impl Reactor {
         if let Some((input, reason)) = step
             && let Some(next) = transition(state, input)
         {
-            self.transitions.push(Transition {
+            self.transitions.push(StateChange {
                 t,
                 from: state,
                 to: next,
@@ -854,12 +858,14 @@ impl Reactor {
                 link: nearest
                     .map(|n| self.robot.body_name(n.1).to_string())
                     .or_else(|| prediction.map(|p| self.robot.body_name(p.body).to_string())),
-                point: nearest
+                obstacle_point: nearest
                     .map(|n| [n.2.x, n.2.y, n.2.z])
                     .or_else(|| prediction.map(|p| [p.point.x, p.point.y, p.point.z])),
                 speed_scale: scale_now,
                 separation: nearest.map(|n| n.3),
-                camera: fault.and_then(|f| f.camera),
+                camera: fault
+                    .and_then(|f| f.camera)
+                    .map(|k| self.cameras[k].name.clone()),
             });
             self.state = next;
             if matches!(next, State::Stopping | State::Stopped | State::Fault) {

@@ -16,6 +16,8 @@
 //! stamp must not lie after its arrival. Such inputs, NaN, wrong lengths and unknown cameras
 //! are errors that change nothing.
 
+use std::collections::VecDeque;
+
 use reflex_core::Pose;
 use reflex_core::collision::SceneShape;
 use reflex_core::pipeline::FrameReport;
@@ -27,7 +29,7 @@ use crate::control::{
     Motion, PlanningReplanner, Reactor, ReactorConfig, Reason, ReplanConfig, ReplanStats, State,
 };
 use crate::error::{AppError, Result};
-use crate::host::events::{ControlEvent, ControlStats, StateChange, WaypointArrival};
+use crate::host::events::{ControlEvent, ControlStats, WaypointArrival};
 use crate::trajectory::{Executor, Trajectory};
 
 /// Overrides for quick runs (tests, previews): smaller images, slower cameras.
@@ -113,7 +115,7 @@ pub struct Controller {
     transitions: u64,
     replans: u64,
     min_measured: Option<f64>,
-    events: Vec<ControlEvent>,
+    events: VecDeque<ControlEvent>,
     joint_time: Option<f64>,
     last_tick: Option<f64>,
     stamps: Vec<Option<f64>>,
@@ -207,7 +209,7 @@ impl Controller {
             let at = format!("cameras[{i}] '{}'", c.name);
             let (model, pose, rate_hz) =
                 c.resolve(options.camera_size, options.max_camera_rate_hz, &at, source)?;
-            reactor.add_camera(model, pose, rate_hz)?;
+            reactor.add_camera(&c.name, model, pose, rate_hz)?;
             cameras.push(ControllerCamera {
                 name: c.name.clone(),
                 model,
@@ -255,7 +257,7 @@ impl Controller {
             transitions: 0,
             replans: 0,
             min_measured: None,
-            events: Vec::new(),
+            events: VecDeque::new(),
             joint_time: None,
             last_tick: None,
             stamps,
@@ -486,18 +488,7 @@ impl Controller {
                 self.replans += 1;
             }
             self.last_reason = tr.reason;
-            self.events.push(ControlEvent::StateChanged(StateChange {
-                t,
-                from: tr.from,
-                to: tr.to,
-                reason: tr.reason,
-                min_distance: tr.min_distance,
-                link: tr.link,
-                obstacle_point: tr.point,
-                speed_scale: tr.speed_scale,
-                separation: tr.separation,
-                camera: tr.camera.map(|k| self.cameras[k].name.clone()),
-            }));
+            self.events.push_back(ControlEvent::StateChanged(tr));
         }
         let report = self.reactor.report();
         if let Some(d) = report.min_distance {
@@ -537,7 +528,7 @@ impl Controller {
             self.first_waypoint_arrivals.push(t);
         }
         self.events
-            .push(ControlEvent::WaypointReached(WaypointArrival {
+            .push_back(ControlEvent::WaypointReached(WaypointArrival {
                 t,
                 waypoint: self.executor.trajectory().waypoint_names()[waypoint].clone(),
                 index: waypoint,
@@ -547,16 +538,12 @@ impl Controller {
 
     /// Takes the events since the last call, oldest first.
     pub fn drain_events(&mut self) -> Vec<ControlEvent> {
-        std::mem::take(&mut self.events)
+        self.events.drain(..).collect()
     }
 
     /// Takes the oldest pending event, if any.
     pub fn pop_event(&mut self) -> Option<ControlEvent> {
-        if self.events.is_empty() {
-            None
-        } else {
-            Some(self.events.remove(0))
-        }
+        self.events.pop_front()
     }
 
     /// Counts so far.

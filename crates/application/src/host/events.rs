@@ -4,33 +4,8 @@
 
 use serde::Serialize;
 
-use crate::control::ssm::Separation;
-use crate::control::{Reason, State};
-
-/// The controller changed state.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StateChange {
-    /// Time of the tick.
-    pub t: f64,
-    /// From.
-    pub from: State,
-    /// To.
-    pub to: State,
-    /// Why.
-    pub reason: Reason,
-    /// Measured separation (nearest obstacle point), metres.
-    pub min_distance: Option<f64>,
-    /// Robot body nearest to it.
-    pub link: Option<String>,
-    /// The obstacle point (world frame).
-    pub obstacle_point: Option<[f64; 3]>,
-    /// The robot's speed scale at the time.
-    pub speed_scale: f64,
-    /// `S_p` and its terms for the nearest obstacle.
-    pub separation: Option<Separation>,
-    /// The camera of an input fault.
-    pub camera: Option<String>,
-}
+use crate::control::State;
+pub use crate::control::StateChange;
 
 /// The robot's setpoint arrived at a waypoint of its task.
 #[derive(Debug, Clone, PartialEq, Serialize)]
