@@ -6,6 +6,7 @@
 //!
 //! | module | owns |
 //! | --- | --- |
+//! | [`bounds`] | cheap conservative bounds of shapes, built once and shared by the filter, the renderer and the detector (hull face planes) |
 //! | [`robot`] | URDF loading (package roots, STL/OBJ/DAE meshes), the kinematic tree, forward kinematics, collision shapes and per-link OBBs |
 //! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
 //! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
@@ -19,6 +20,7 @@
 //! point clouds are flat `[f32; 3]` arrays. Inputs from users are checked and turned into
 //! [`CoreError`]s; nothing here panics on bad input.
 
+pub mod bounds;
 pub mod collision;
 pub mod error;
 pub mod filtering;

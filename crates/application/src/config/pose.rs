@@ -162,6 +162,7 @@ pub fn build_shape(
             let source = file.display().to_string();
             let shape = if convex {
                 CollisionShape::convex_hull(pose, &mesh.vertices, source)
+                    .map(|hull| hull.with_surface(&mesh.vertices, &mesh.triangles))
             } else {
                 CollisionShape::trimesh(pose, mesh.vertices, mesh.triangles, source)
             };

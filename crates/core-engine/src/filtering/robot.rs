@@ -22,18 +22,23 @@
 //! test. Other cells' points are tested link by link, the last link hit first. The answers
 //! are the per-point path's, point for point (tested).
 //!
-//! The exact test is parry's `distance_to_point <= padding`. Before it, each shape has an
-//! analytic `f32` test in its own frame (ball, box, cylinder, capsule). Where that test
-//! clears the padded surface by more than [`BAND`] (its own and parry's rounding are orders
-//! of magnitude smaller) it answers; only points in that thin band go to parry, so the
-//! answers stay parry's. Convex hulls have their face planes: a point more than
-//! [`HULL_BAND`] below all of them is inside (parry's answer too). Parry answers the rest of
-//! a hull's points by GJK, which can call points millimetres outside "inside", so those keep
-//! parry's answer, as do triangle meshes.
+//! The exact test is "distance to the shape <= padding". For primitives the distance is
+//! parry's `distance_to_point`; before it, each shape has an analytic `f32` test in its own
+//! frame (ball, box, cylinder, capsule), and where that test clears the padded surface by more
+//! than [`BAND`] (its own and parry's rounding are orders of magnitude smaller) it answers, so
+//! only points in that thin band go to parry. Convex hulls (the meshes of real robots) are
+//! answered by their [`DistanceGrid`] (one lookup, built once per hull and shared across
+//! updates), and where the grid cannot tell, by the hull's exact distance to its boundary
+//! triangles ([`HullPlanes::distance`]), not by parry: parry's GJK calls some points
+//! millimetres outside a hull "inside". Triangle meshes keep parry's answer.
+
+use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 
+use crate::bounds::distance_grid::{GRID_CELL, GRID_MARGIN};
+use crate::bounds::{DistanceGrid, HullPlanes};
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::array_to_parry;
@@ -171,9 +176,6 @@ impl WorldBox {
 const BAND: f32 = 1e-4;
 /// Growth of [`BAND`] with the size of the coordinates (their `f32` rounding grows too).
 const BAND_PER_M: f32 = 1e-6;
-/// How deep inside a convex hull's face planes a point must be to be called inside without
-/// parry (whose GJK answer is fuzzy near the surface).
-const HULL_BAND: f32 = 2e-3;
 
 /// The analytic test of a shape, in its own frame.
 #[derive(Debug, Clone)]
@@ -190,75 +192,60 @@ enum FastShape {
         b: [f32; 3],
         radius: f32,
     },
-    /// Face planes `[nx, ny, nz, d]` in [`HullPlanes::planes`]; `inside` when the planes
-    /// bound the hull tightly enough to prove "inside".
+    /// A convex hull: its planes, exact distance and distance grid; `inside` when the face
+    /// planes bound the hull tightly enough to prove "inside" for whole grid cells.
     Hull {
-        planes: std::ops::Range<usize>,
+        bounds: Arc<HullBounds>,
         inside: bool,
     },
     /// No analytic test (triangle meshes): parry only.
     Exact,
 }
 
-/// Face planes of convex hulls in their own frame, computed once per shape (they do not
-/// depend on the pose) and kept across updates. Each entry holds its shape, so the pointer
-/// it is found by stays unique.
+/// What the filter keeps of a hull: built once per shape, shared across updates.
+#[derive(Debug)]
+struct HullBounds {
+    planes: HullPlanes,
+    grid: DistanceGrid,
+}
+
+/// The hulls' bounds by shape, kept across updates. Each entry holds its shape, so the
+/// pointer it is found by stays unique.
 #[derive(Debug, Clone, Default)]
-struct HullPlanes {
+struct HullCache {
     shapes: Vec<(parry3d::shape::SharedShape, FastShape)>,
-    planes: Vec<[f32; 4]>,
 }
 
 /// Hull shapes remembered at most; beyond, the cache starts over at the next update (a host
 /// attaching a new hull at every pick must not grow it without bound).
 const MAX_CACHED_HULLS: usize = 1024;
 
-impl HullPlanes {
-    /// Forgets everything when full. Only between updates: placed shapes index the planes.
+impl HullCache {
+    /// Forgets everything when full.
     fn trim(&mut self) {
         if self.shapes.len() > MAX_CACHED_HULLS {
             self.shapes.clear();
-            self.planes.clear();
         }
     }
 
-    fn planes_of(&mut self, shape: &parry3d::shape::SharedShape) -> FastShape {
+    fn bounds_of(&mut self, shape: &parry3d::shape::SharedShape) -> FastShape {
         if let Some((_, fast)) = self
             .shapes
             .iter()
-            .find(|(s, _)| std::sync::Arc::ptr_eq(&s.0, &shape.0))
+            .find(|(s, _)| Arc::ptr_eq(&s.0, &shape.0))
         {
             return fast.clone();
         }
         let Some(hull) = shape.as_convex_polyhedron() else {
             return FastShape::Exact;
         };
-        let start = self.planes.len();
-        let (points, adjacent) = (hull.points(), hull.vertices_adj_to_face());
-        let mut deviation = 0f32;
-        for face in hull.faces() {
-            let n = face.normal;
-            // The supporting plane of all the hull's points: the hull lies below it whatever
-            // the face list looks like.
-            let d = points
-                .iter()
-                .map(|&v| n.dot(v))
-                .fold(f32::NEG_INFINITY, f32::max);
-            let first = face.first_vertex_or_edge as usize;
-            let count = face.num_vertices_or_edges as usize;
-            let on_face = adjacent[first..first + count]
-                .iter()
-                .map(|&v| n.dot(points[v as usize]))
-                .fold(f32::NEG_INFINITY, f32::max);
-            deviation = deviation.max(d - on_face);
-            self.planes.push([n.x, n.y, n.z, d]);
-        }
-        let fast = if self.planes.len() > start {
-            // Every face's own plane supports the hull: the faces are its facets, and their
-            // planes bound it tightly, so far enough below all of them is inside.
+        let planes = HullPlanes::of(hull);
+        let fast = if planes.triangle_count() > 0 {
+            let inside = planes.deviation() <= BAND * 0.01;
+            let grid = DistanceGrid::new(&planes, GRID_CELL, GRID_MARGIN);
             FastShape::Hull {
-                planes: start..self.planes.len(),
-                inside: deviation <= BAND * 0.01,
+                bounds: Arc::new(HullBounds { planes, grid }),
+                inside,
             }
         } else {
             FastShape::Exact
@@ -284,7 +271,7 @@ impl PlacedShape {
     fn new(
         pose: parry3d::math::Pose,
         shape: parry3d::shape::SharedShape,
-        hulls: &mut HullPlanes,
+        hulls: &mut HullCache,
     ) -> Self {
         use parry3d::math::Vec3;
         let axis = |v: Vec3| {
@@ -308,16 +295,13 @@ impl PlacedShape {
                 radius: c.radius,
             }
         } else if shape.as_convex_polyhedron().is_some() {
-            hulls.planes_of(&shape)
+            hulls.bounds_of(&shape)
         } else {
             FastShape::Exact
         };
         let aabb = shape.compute_aabb(&pose);
         let size = aabb.mins.abs().max(aabb.maxs.abs()).element_sum();
-        let band = match fast {
-            FastShape::Hull { .. } => HULL_BAND,
-            _ => BAND,
-        } + BAND_PER_M * size;
+        let band = BAND + BAND_PER_M * size;
         Self {
             pose,
             shape,
@@ -328,21 +312,22 @@ impl PlacedShape {
         }
     }
 
-    /// Whether `p` is within `pad` of the shape: parry's answer, from the analytic test where
-    /// it clears the band.
+    /// Whether `p` is within `pad` of the shape: the exact answer, from the analytic test or
+    /// the hull's grid where they clear the band.
     #[inline]
-    fn within(&self, p: &[f32; 3], pad: f32, planes: &[[f32; 4]]) -> bool {
+    fn within(&self, p: &[f32; 3], pad: f32) -> bool {
         let band = self.band;
-        let Some(distance) = self.analytic(p, planes) else {
-            return self.exact(p, pad);
+        let local = self.local(p);
+        let distance = match &self.fast {
+            FastShape::Hull { bounds, .. } => {
+                return bounds
+                    .grid
+                    .within(local, pad, band)
+                    .unwrap_or_else(|| bounds.planes.distance(local) <= pad);
+            }
+            FastShape::Exact => return self.exact(p, pad),
+            fast => analytic(fast, local),
         };
-        if let FastShape::Hull { inside, .. } = self.fast {
-            // Only "inside" is decided here. Parry answers hulls by GJK, which reports some
-            // points up to millimetres outside as inside (distance 0; seen on the Panda's and
-            // UR5's hulls at zero padding), so an "outside" from the planes could contradict
-            // the rule; those points keep parry's answer.
-            return (inside && distance <= -band) || self.exact(p, pad);
-        }
         if distance <= pad - band {
             true
         } else if distance > pad + band {
@@ -357,60 +342,26 @@ impl PlacedShape {
     /// distance is at most this one's plus `margin` (well above the `f32` rounding).
     /// Distances to convex shapes and the hull plane bound are convex in `p`, so all corners
     /// of a box passing means the whole box does.
-    fn surely_within(&self, p: &[f32; 3], pad: f32, margin: f32, planes: &[[f32; 4]]) -> bool {
-        let Some(distance) = self.analytic(p, planes) else {
-            return false;
-        };
-        match self.fast {
-            FastShape::Hull { inside, .. } => inside && distance <= -self.band - margin,
-            _ => distance <= pad - self.band - margin,
+    fn surely_within(&self, p: &[f32; 3], pad: f32, margin: f32) -> bool {
+        let local = self.local(p);
+        match &self.fast {
+            FastShape::Hull { bounds, inside } => {
+                *inside && bounds.planes.plane_bound(local) <= -self.band - margin
+            }
+            FastShape::Exact => false,
+            fast => analytic(fast, local) <= pad - self.band - margin,
         }
     }
 
-    /// The analytic distance of `p` to the shape (0 inside), or for hulls the largest face
-    /// plane value (a lower bound, negative only inside); `None` without an analytic test.
+    /// `p` in the shape's own frame.
     #[inline]
-    fn analytic(&self, p: &[f32; 3], planes: &[[f32; 4]]) -> Option<f32> {
+    fn local(&self, p: &[f32; 3]) -> [f32; 3] {
         let d = [
             p[0] - self.origin[0],
             p[1] - self.origin[1],
             p[2] - self.origin[2],
         ];
-        let [x, y, z] = self.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2]);
-        Some(match &self.fast {
-            FastShape::Ball(r) => (x * x + y * y + z * z).sqrt() - r,
-            FastShape::Cuboid(h) => {
-                let ox = (x.abs() - h[0]).max(0.0);
-                let oy = (y.abs() - h[1]).max(0.0);
-                let oz = (z.abs() - h[2]).max(0.0);
-                (ox * ox + oy * oy + oz * oz).sqrt()
-            }
-            FastShape::Cylinder {
-                half_height,
-                radius,
-            } => {
-                let radial = ((x * x + z * z).sqrt() - radius).max(0.0);
-                let axial = (y.abs() - half_height).max(0.0);
-                (radial * radial + axial * axial).sqrt()
-            }
-            FastShape::Capsule { a, b, radius } => {
-                let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                let aq = [x - a[0], y - a[1], z - a[2]];
-                let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-                let t = if len2 > 0.0 {
-                    ((aq[0] * ab[0] + aq[1] * ab[1] + aq[2] * ab[2]) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let e = [aq[0] - t * ab[0], aq[1] - t * ab[1], aq[2] - t * ab[2]];
-                (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - radius
-            }
-            FastShape::Hull { planes: range, .. } => planes[range.clone()]
-                .iter()
-                .map(|n| n[0] * x + n[1] * y + n[2] * z - n[3])
-                .fold(f32::NEG_INFINITY, f32::max),
-            FastShape::Exact => return None,
-        })
+        self.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2])
     }
 
     /// Parry's exact padded containment (the rule itself).
@@ -419,6 +370,43 @@ impl PlacedShape {
         self.shape
             .distance_to_point(&self.pose, array_to_parry(*p), true)
             <= pad
+    }
+}
+
+/// The analytic distance of a primitive from `local` (its own frame), 0 inside. Hulls and
+/// triangle meshes have none here (infinite).
+#[inline]
+fn analytic(fast: &FastShape, local: [f32; 3]) -> f32 {
+    let [x, y, z] = local;
+    match fast {
+        FastShape::Ball(r) => (x * x + y * y + z * z).sqrt() - r,
+        FastShape::Cuboid(h) => {
+            let ox = (x.abs() - h[0]).max(0.0);
+            let oy = (y.abs() - h[1]).max(0.0);
+            let oz = (z.abs() - h[2]).max(0.0);
+            (ox * ox + oy * oy + oz * oz).sqrt()
+        }
+        FastShape::Cylinder {
+            half_height,
+            radius,
+        } => {
+            let radial = ((x * x + z * z).sqrt() - radius).max(0.0);
+            let axial = (y.abs() - half_height).max(0.0);
+            (radial * radial + axial * axial).sqrt()
+        }
+        FastShape::Capsule { a, b, radius } => {
+            let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let aq = [x - a[0], y - a[1], z - a[2]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+            let t = if len2 > 0.0 {
+                ((aq[0] * ab[0] + aq[1] * ab[1] + aq[2] * ab[2]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let e = [aq[0] - t * ab[0], aq[1] - t * ab[1], aq[2] - t * ab[2]];
+            (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - radius
+        }
+        FastShape::Hull { .. } | FastShape::Exact => f32::INFINITY,
     }
 }
 
@@ -439,8 +427,8 @@ pub struct RobotFilter {
     links: Vec<LinkState>,
     boxes: Vec<WorldBox>,
     shapes: Vec<PlacedShape>,
-    /// Face planes of the hulls among `shapes` (and of earlier ones).
-    hulls: HullPlanes,
+    /// Bounds of the hulls among `shapes` (and of earlier ones).
+    hulls: HullCache,
     robot: Aabb,
     grid: CandidateGrid,
     /// Constant padding (`padding_per_m2 == 0`) with a candidate grid: that padding, and per
@@ -619,7 +607,7 @@ impl RobotFilter {
             links: Vec::new(),
             boxes: Vec::new(),
             shapes: Vec::new(),
-            hulls: HullPlanes::default(),
+            hulls: HullCache::default(),
             robot: Aabb::new_invalid(),
             grid: CandidateGrid::default(),
             fixed: FixedPadding::default(),
@@ -759,11 +747,9 @@ impl RobotFilter {
             }
             let shapes_pass = match self.params.mode {
                 RobotFilterMode::Obb => true,
-                RobotFilterMode::Exact => self.shapes[link.shapes.clone()].iter().any(|s| {
-                    corners
-                        .iter()
-                        .all(|c| s.surely_within(c, pad, m, &self.hulls.planes))
-                }),
+                RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
+                    .iter()
+                    .any(|s| corners.iter().all(|c| s.surely_within(c, pad, m))),
             };
             if shapes_pass {
                 return INSIDE;
@@ -840,7 +826,7 @@ impl RobotFilter {
             RobotFilterMode::Obb => true,
             RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
                 .iter()
-                .any(|s| s.within(p, pad, &self.hulls.planes)),
+                .any(|s| s.within(p, pad)),
         }
     }
 
@@ -922,7 +908,7 @@ impl RobotFilter {
             RobotFilterMode::Obb => true,
             RobotFilterMode::Exact => self.shapes[link.shapes.clone()]
                 .iter()
-                .any(|s| s.within(p, pad, &self.hulls.planes)),
+                .any(|s| s.within(p, pad)),
         }
     }
 
@@ -1095,6 +1081,37 @@ mod tests {
     }
 
     /// Shapes of every kind the analytic tests cover, in the frame `origin`.
+    /// The distance from `q` to a hull given as its boundary triangles: 0 where `q` is below
+    /// every triangle's plane (f64, oriented away from the centroid), else parry's distance to
+    /// the triangle mesh (exact triangle projections, no GJK).
+    fn hull_oracle_distance(
+        mesh: &parry3d::shape::TriMesh,
+        pose: &parry3d::math::Pose,
+        q: parry3d::math::Vec3,
+    ) -> f64 {
+        let local = pose.inverse_transform_point(q);
+        let v: Vec<Vector3<f64>> = mesh
+            .vertices()
+            .iter()
+            .map(|p| Vector3::new(p.x as f64, p.y as f64, p.z as f64))
+            .collect();
+        let centroid = v.iter().sum::<Vector3<f64>>() / v.len() as f64;
+        let l = Vector3::new(local.x as f64, local.y as f64, local.z as f64);
+        let inside = mesh.indices().iter().all(|t| {
+            let [a, b, c] = t.map(|i| v[i as usize]);
+            let mut n = (b - a).cross(&(c - a));
+            if n.dot(&(a - centroid)) < 0.0 {
+                n = -n;
+            }
+            n.dot(&(l - a)) <= 0.0
+        });
+        if inside {
+            0.0
+        } else {
+            parry3d::query::PointQuery::distance_to_local_point(mesh, local, false) as f64
+        }
+    }
+
     fn test_shapes(origin: Pose, seed: u64) -> Vec<CollisionShape> {
         let hull_points: Vec<[f32; 3]> = random_points(seed, 24)
             .into_iter()
@@ -1128,12 +1145,25 @@ mod tests {
             let origin = pose_from_xyz_rpy([xyz[0], xyz[1], xyz[2]], [rpy[0], rpy[1], rpy[2]]);
             let link = pose_from_xyz_rpy([0.3, -0.2, 0.5], [0.2, 0.0, 1.0]);
             for shape in test_shapes(origin, seed) {
-                let mut hulls = HullPlanes::default();
+                let mut hulls = HullCache::default();
                 let placed = PlacedShape::new(shape.parry_pose(&link), shape.shape.clone(), &mut hulls);
-                let planes = hulls.planes.clone();
                 prop_assert!(!matches!(placed.fast, FastShape::Exact), "{:?}", shape.kind);
-                let exact = |p: &[f32; 3]| {
-                    placed.shape.distance_to_point(&placed.pose, array_to_parry(*p), true) <= pad
+                // Primitives: parry's padded containment. Hulls: an independent oracle (the
+                // hull as a parry triangle mesh, inside by f64 facet planes), compared away
+                // from the padded surface's f32 rounding.
+                let surface = placed.shape.as_convex_polyhedron().map(|h| {
+                    let (v, i) = parry3d::transformation::convex_hull(h.points());
+                    parry3d::shape::TriMesh::new(v, i).unwrap()
+                });
+                let exact = |p: &[f32; 3]| -> Option<bool> {
+                    let q = array_to_parry(*p);
+                    match &surface {
+                        None => Some(placed.shape.distance_to_point(&placed.pose, q, true) <= pad),
+                        Some(mesh) => {
+                            let d = hull_oracle_distance(mesh, &placed.pose, q);
+                            ((d - pad as f64).abs() > 1e-5).then_some(d <= pad as f64)
+                        }
+                    }
                 };
                 // Random points around the shape, then each pushed onto the padded surface
                 // along its direction to the shape (and a hair either side).
@@ -1155,14 +1185,99 @@ mod tests {
                         }
                     }
                     for t in tests {
-                        prop_assert_eq!(
-                            placed.within(&t, pad, &planes),
-                            exact(&t),
-                            "{:?} point {} {:?} pad {}", shape.kind, i, t, pad
+                        if let Some(expected) = exact(&t) {
+                            prop_assert_eq!(
+                                placed.within(&t, pad),
+                                expected,
+                                "{:?} point {} {:?} pad {}", shape.kind, i, t, pad
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The real meshes (UR5, Panda hulls at random joint states): every point the filter
+    /// tests near a link (random ones around it and ones pushed to a hair off the padded
+    /// surface) gets the oracle's answer, and the filter keeps exactly the points the
+    /// brute-force rule keeps.
+    #[test]
+    #[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+    fn real_meshes_agree_with_the_oracle() {
+        use crate::planning::test_support::shared_model;
+        for urdf in [
+            "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+            "example-robot-data/robots/panda_description/urdf/panda.urdf",
+        ] {
+            let model = shared_model(urdf);
+            let mut checked = 0usize;
+            for (seed, pad) in [(1u64, 0.0f32), (2, 0.02), (3, 0.03), (4, 0.05)] {
+                let mut q = model.home_positions();
+                let r = random_points(seed, q.len());
+                for (j, (qj, joint)) in q.iter_mut().zip(model.independent_joints()).enumerate() {
+                    let t = (r[j][0] + 1.0) as f64 * 0.5;
+                    let (lo, hi) = (joint.limits.lower.max(-3.0), joint.limits.upper.min(3.0));
+                    *qj = lo + t.clamp(0.0, 1.0) * (hi - lo);
+                }
+                let mut poses = model.pose_buffer();
+                model.forward_kinematics(&q, &mut poses).unwrap();
+                let mut filter = RobotFilter::new(RobotFilterParams {
+                    padding: pad as f64,
+                    ..Default::default()
+                })
+                .unwrap();
+                filter.update(&model, &poses).unwrap();
+                let points = points_around_shapes(&filter, pad, seed);
+                let meshes: Vec<_> = filter
+                    .shapes
+                    .iter()
+                    .map(|s| {
+                        s.shape.as_convex_polyhedron().map(|h| {
+                            let (v, i) = parry3d::transformation::convex_hull(h.points());
+                            parry3d::shape::TriMesh::new(v, i).unwrap()
+                        })
+                    })
+                    .collect();
+                let mut expected = Vec::new();
+                for p in &points {
+                    let q = array_to_parry(*p);
+                    let mut verdict = Some(false);
+                    for (s, mesh) in filter.shapes.iter().zip(&meshes) {
+                        let d = match mesh {
+                            Some(m) => hull_oracle_distance(m, &s.pose, q),
+                            None => s.shape.distance_to_point(&s.pose, q, true) as f64,
+                        };
+                        if (d - pad as f64).abs() <= 1e-5 {
+                            verdict = None;
+                            break;
+                        }
+                        if d <= pad as f64 {
+                            verdict = Some(true);
+                            break;
+                        }
+                    }
+                    expected.push(verdict);
+                }
+                let mut input = PointCloud::default();
+                for (i, p) in points.iter().enumerate() {
+                    input.push(*p, i as u32);
+                }
+                let mut out = PointCloud::default();
+                filter.filter(&input, [2.0, 1.0, 1.5], &mut out);
+                let kept: std::collections::HashSet<u32> = out.pixels.iter().copied().collect();
+                for (i, (p, e)) in points.iter().zip(&expected).enumerate() {
+                    if let Some(robot) = e {
+                        checked += 1;
+                        assert_eq!(
+                            !kept.contains(&(i as u32)),
+                            *robot,
+                            "{urdf}: point {p:?} pad {pad}"
                         );
                     }
                 }
             }
+            assert!(checked > 1000, "{urdf}: only {checked} points decided");
         }
     }
 

@@ -70,6 +70,10 @@ pub struct CollisionShape {
     /// Vertices of the shape in its own frame where it is a mesh (hull or trimesh); used for
     /// bounding volumes and rendering.
     pub vertices: Vec<[f32; 3]>,
+    /// What a camera sees where it differs from [`shape`](Self::shape): a hull's source mesh
+    /// as a triangle mesh (a depth camera sees the mesh's concavities, not its hull). `None`:
+    /// the camera sees the query shape.
+    pub surface: Option<SharedShape>,
 }
 
 impl std::fmt::Debug for CollisionShape {
@@ -95,6 +99,7 @@ impl CollisionShape {
             pose: origin,
             shape: SharedShape::new(Cuboid::new(to_parry_vec(&half))),
             vertices: Vec::new(),
+            surface: None,
         }
     }
 
@@ -105,6 +110,7 @@ impl CollisionShape {
             pose: origin,
             shape: SharedShape::new(Ball::new(radius as f32)),
             vertices: Vec::new(),
+            surface: None,
         }
     }
 
@@ -119,6 +125,7 @@ impl CollisionShape {
             pose: origin * y_to_z(),
             shape: SharedShape::new(Cylinder::new(half_length as f32, radius as f32)),
             vertices: Vec::new(),
+            surface: None,
         }
     }
 
@@ -133,6 +140,7 @@ impl CollisionShape {
             pose: origin,
             shape: SharedShape::new(Capsule::new_z(half_length as f32, radius as f32)),
             vertices: Vec::new(),
+            surface: None,
         }
     }
 
@@ -171,6 +179,7 @@ impl CollisionShape {
             pose: origin,
             shape: SharedShape::new(hull),
             vertices: hull_vertices,
+            surface: None,
         })
     }
 
@@ -195,7 +204,24 @@ impl CollisionShape {
             pose: origin,
             shape,
             vertices,
+            surface: None,
         })
+    }
+
+    /// This shape with the triangles of its source mesh as the surface cameras see (for a
+    /// hull: [`surface`](Self::surface)). A mesh parry rejects leaves the hull as the surface.
+    pub fn with_surface(mut self, vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> Self {
+        let points = vertices
+            .iter()
+            .map(|v| parry3d::math::Vec3::new(v[0], v[1], v[2]))
+            .collect();
+        self.surface = SharedShape::trimesh(points, triangles.to_vec()).ok();
+        self
+    }
+
+    /// The shape a camera sees: [`surface`](Self::surface), or the query shape.
+    pub fn visible_shape(&self) -> &SharedShape {
+        self.surface.as_ref().unwrap_or(&self.shape)
     }
 
     /// The farthest extent of the shape along unit `dir` (link frame): `max over x of dir . x`.

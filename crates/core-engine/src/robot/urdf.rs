@@ -424,6 +424,7 @@ fn link_shapes(
                     MeshMode::ConvexHull => {
                         CollisionShape::convex_hull(origin, &mesh.vertices, source)
                             .ok_or_else(degenerate)?
+                            .with_surface(&mesh.vertices, &mesh.triangles)
                     }
                     MeshMode::TriMesh => {
                         CollisionShape::trimesh(origin, mesh.vertices, mesh.triangles, source)

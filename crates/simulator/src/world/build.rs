@@ -71,7 +71,7 @@ impl World {
                 pose_from_spec(&s.pose).map_err(|m| source.invalid(format!("{at}.pose"), m))?;
             let shape = build_shape(&s.shape, pose, false, source, &at)?;
             let label = next_label(s.name.clone(), LabelKind::Static, &mut labels, source)?;
-            scene.add_static(label, shape.shape, shape.pose)?;
+            scene.add_static(label, shape.visible_shape().clone(), shape.pose)?;
         }
         let mut link_poses = model.pose_buffer();
         model.forward_kinematics_from(&base, &q, &mut link_poses)?;
@@ -84,7 +84,7 @@ impl World {
             let label = next_label(name.clone(), LabelKind::Robot, &mut labels, source)?;
             for s in &link.shapes {
                 let scene_id =
-                    scene.add_dynamic(label, s.shape.clone(), link_poses[li] * s.pose)?;
+                    scene.add_dynamic(label, s.visible_shape().clone(), link_poses[li] * s.pose)?;
                 robot_bodies.push(RobotBody {
                     link: li,
                     local: s.pose,
@@ -99,7 +99,7 @@ impl World {
             let label = next_label(name.clone(), LabelKind::Robot, &mut labels, source)?;
             let scene_id = scene.add_dynamic(
                 label,
-                tool.shape.shape.clone(),
+                tool.shape.visible_shape().clone(),
                 link_poses[tool.link_index] * tool.shape.pose,
             )?;
             robot_bodies.push(RobotBody {
@@ -127,7 +127,8 @@ impl World {
                 &at,
             )?;
             let label = next_label(o.name.clone(), LabelKind::Obstacle, &mut labels, source)?;
-            let scene_id = scene.add_dynamic(label, shape.shape.clone(), Pose::identity())?;
+            let scene_id =
+                scene.add_dynamic(label, shape.visible_shape().clone(), Pose::identity())?;
             scene.set_visible(scene_id, false);
             let flow = match &o.flow {
                 FlowSpec::Speed { waypoints, speed } => {

@@ -27,9 +27,11 @@ pub mod scene;
 
 use nalgebra::{Point3, Vector3};
 use parry3d::math::Pose as ParryPose;
+use parry3d::math::Vec3;
 use parry3d::query::Ray;
 use rayon::prelude::*;
 
+use crate::bounds::hull::clip_ray;
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::{array_to_parry, to_parry_pose};
@@ -126,15 +128,69 @@ struct ActiveBody {
     pose: ParryPose,
     center: [f32; 3],
     radius2: f32,
-    /// Analytic cast for cylinders (parry's is iterative).
-    cylinder: Option<LocalCylinder>,
+    /// Exact cast where parry's is iterative (cylinders) or inexact (hulls).
+    cast: LocalCast,
     /// Inclusive pixel rectangle `(u0, u1, v0, v1)`.
     rect: (usize, usize, usize, usize),
 }
 
 /// A static body prepared for the static render: parry pose, world sphere centre, squared
-/// radius, index, analytic cylinder.
-type StaticCast = (ParryPose, [f32; 3], f32, usize, Option<LocalCylinder>);
+/// radius, index, exact cast.
+type StaticCast = (ParryPose, [f32; 3], f32, usize, LocalCast);
+
+/// How a body's rays are cut: parry's cast, or an exact one of our own.
+#[derive(Clone, Copy)]
+enum LocalCast {
+    Parry,
+    Cylinder(LocalCylinder),
+    /// Face planes placed relative to the camera, a range of the camera's plane buffer.
+    Hull(usize, usize),
+}
+
+impl LocalCast {
+    /// The exact cast of `body` from the camera at `origin`, placing hull planes into `planes`.
+    fn new(body: &SceneBody, origin: [f32; 3], planes: &mut Vec<[f32; 4]>) -> Self {
+        if let Some(c) = LocalCylinder::new(body, origin) {
+            return LocalCast::Cylinder(c);
+        }
+        let Some(hull) = &body.hull else {
+            return LocalCast::Parry;
+        };
+        let m = body.pose.rotation.to_rotation_matrix();
+        let m = m.matrix();
+        let rotation = [0, 1, 2].map(|i| [0, 1, 2].map(|k| m[(i, k)] as f32));
+        let t = body.pose.translation.vector;
+        let start = planes.len();
+        hull.place_into(
+            rotation,
+            [t.x as f32, t.y as f32, t.z as f32],
+            origin,
+            planes,
+        );
+        LocalCast::Hull(start, planes.len())
+    }
+
+    /// The depth of the first hit before `max`, `None` for no hit.
+    #[inline]
+    fn cast(
+        &self,
+        body: &SceneBody,
+        pose: &ParryPose,
+        origin: Vec3,
+        dir: [f32; 3],
+        max: f32,
+        planes: &[[f32; 4]],
+    ) -> Option<f32> {
+        match self {
+            LocalCast::Cylinder(c) => c.cast(dir, max),
+            LocalCast::Hull(a, b) => clip_ray(&planes[*a..*b], dir, max),
+            LocalCast::Parry => {
+                body.shape
+                    .cast_ray(pose, &Ray::new(origin, array_to_parry(dir)), max, true)
+            }
+        }
+    }
+}
 
 /// The CPU ray-casting depth camera (parry3d `RayCast`, rayon over rows).
 #[derive(Debug, Clone)]
@@ -147,6 +203,8 @@ pub struct RayCastCamera {
     static_revision: Option<u64>,
     clean: Vec<f32>,
     active: Vec<ActiveBodyDebug>,
+    /// Hull planes of this frame's moving bodies, placed relative to the camera.
+    planes: Vec<[f32; 4]>,
 }
 
 /// `ActiveBody` with a `Debug` that says nothing (parry poses print long).
@@ -173,6 +231,7 @@ impl RayCastCamera {
             static_revision: None,
             clean: vec![f32::INFINITY; n],
             active: Vec::new(),
+            planes: Vec::new(),
         })
     }
 
@@ -193,6 +252,7 @@ impl RayCastCamera {
         let projector = &self.projector;
         let origin = array_to_parry(projector.origin());
         let o = projector.origin();
+        let mut planes = Vec::new();
         let bodies: Vec<StaticCast> = scene
             .statics()
             .iter()
@@ -205,7 +265,7 @@ impl RayCastCamera {
                     [c.x as f32, c.y as f32, c.z as f32],
                     r * r,
                     k,
-                    LocalCylinder::new(b, o),
+                    LocalCast::new(b, o, &mut planes),
                 )
             })
             .collect();
@@ -220,25 +280,17 @@ impl RayCastCamera {
                     let dir = projector.world_ray(i);
                     let mut best = f32::INFINITY;
                     let mut label = NO_LABEL;
-                    for &(pose, center, radius2, k, cylinder) in &bodies {
-                        if !sphere_may_hit(o, dir, center, radius2, best) {
+                    for (pose, center, radius2, k, cast) in &bodies {
+                        if !sphere_may_hit(o, dir, *center, *radius2, best) {
                             continue;
                         }
                         let max = if best.is_finite() { best } else { f32::MAX };
-                        let hit = match &cylinder {
-                            Some(c) => c.cast(dir, max),
-                            None => statics[k].shape.cast_ray(
-                                &pose,
-                                &Ray::new(origin, array_to_parry(dir)),
-                                max,
-                                true,
-                            ),
-                        };
+                        let hit = cast.cast(&statics[*k], pose, origin, dir, max, &planes);
                         if let Some(t) = hit
                             && t < best
                         {
                             best = t;
-                            label = statics[k].label;
+                            label = statics[*k].label;
                         }
                     }
                     depth_row[u] = best;
@@ -288,6 +340,7 @@ impl RayCastCamera {
     /// Prepares the visible moving bodies whose rectangles meet the image.
     fn prepare_dynamics(&mut self, scene: &RenderScene) {
         self.active.clear();
+        self.planes.clear();
         for (index, body) in scene.dynamics().iter().enumerate() {
             if !body.visible {
                 continue;
@@ -297,9 +350,9 @@ impl RayCastCamera {
                 continue;
             };
             let r = body.radius as f32;
-            let cylinder = LocalCylinder::new(body, self.projector.origin());
+            let cast = LocalCast::new(body, self.projector.origin(), &mut self.planes);
             self.active.push(ActiveBodyDebug(ActiveBody {
-                cylinder,
+                cast,
                 index,
                 pose: to_parry_pose(&body.pose),
                 center: [c.x as f32, c.y as f32, c.z as f32],
@@ -460,6 +513,7 @@ impl DepthRenderer for RayCastCamera {
         self.prepare_dynamics(scene);
         let projector = &self.projector;
         let active = &self.active;
+        let planes = &self.planes;
         let dynamics = scene.dynamics();
         let o = projector.origin();
         let origin = array_to_parry(o);
@@ -486,15 +540,7 @@ impl DepthRenderer for RayCastCamera {
                         }
                         casts += 1;
                         let max = if best.is_finite() { best } else { f32::MAX };
-                        let hit = match &body.cylinder {
-                            Some(c) => c.cast(dir, max),
-                            None => shape.shape.cast_ray(
-                                &body.pose,
-                                &Ray::new(origin, array_to_parry(dir)),
-                                max,
-                                true,
-                            ),
-                        };
+                        let hit = body.cast.cast(shape, &body.pose, origin, dir, max, planes);
                         if let Some(t) = hit
                             && t < best
                         {

@@ -3,6 +3,7 @@
 use nalgebra::Vector3;
 use parry3d::shape::SharedShape;
 
+use crate::bounds::HullPlanes;
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::from_parry_vec;
@@ -24,6 +25,8 @@ pub struct SceneBody {
     /// Bounding sphere in the shape's frame: centre and radius (the cheap precheck).
     pub(crate) local_center: Vector3<f64>,
     pub(crate) radius: f64,
+    /// Face planes where the shape is a convex hull (parry's hull ray cast is inexact).
+    pub(crate) hull: Option<std::sync::Arc<HullPlanes>>,
 }
 
 impl std::fmt::Debug for SceneBody {
@@ -57,12 +60,15 @@ impl SceneBody {
         }
         Ok(Self {
             label,
-            shape,
             pose,
             visible: true,
             // Rounding of the f32 shape: grow the sphere a little so it always encloses it.
             local_center: from_parry_vec(sphere.center),
             radius: radius * (1.0 + 1e-5) + 1e-5,
+            hull: shape
+                .as_convex_polyhedron()
+                .map(|h| std::sync::Arc::new(HullPlanes::of(h))),
+            shape,
         })
     }
 

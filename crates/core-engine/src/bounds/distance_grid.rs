@@ -1,0 +1,168 @@
+//! A hull's distance sampled on a grid in its own frame: most point tests answered by one
+//! lookup, exact answers kept.
+//!
+//! Each cell holds the distance from its centre `c` to the hull: exact where it is at most the
+//! grid's margin, a lower bound (the plane bound) beyond. Distance is 1-Lipschitz, so for a
+//! point `p` with `e = |p - c|` the true distance lies in `[g - e, g + e]`: the test against a
+//! padding answers where that interval is on one side of it, and says "unknown" otherwise (a
+//! shell about one cell thick around the padded surface), where the caller asks the exact
+//! distance. The grid spans the hull's box grown by the margin; a point outside it is farther
+//! than the margin.
+
+use rayon::prelude::*;
+
+use super::hull::HullPlanes;
+
+/// Cell size of the grids the robot filter builds, metres: the undecided shell around the
+/// padded surface is at most `sqrt(3)` cells thick.
+pub const GRID_CELL: f32 = 0.01;
+/// How far past the hull the grids reach, metres: paddings up to this (less half a cell's
+/// diagonal) are answered by the grid.
+pub const GRID_MARGIN: f32 = 0.06;
+
+/// The distance grid of one hull.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DistanceGrid {
+    min: [f32; 3],
+    cell: f32,
+    inv_cell: f32,
+    dims: [usize; 3],
+    fdims: [f32; 3],
+    margin: f32,
+    values: Vec<f32>,
+}
+
+impl DistanceGrid {
+    /// Samples `hull` with cells of `cell` metres over its box grown by `margin`.
+    pub fn new(hull: &HullPlanes, cell: f32, margin: f32) -> Self {
+        let (lo, hi) = hull.bounds();
+        let min = lo.map(|v| v - margin);
+        let dims: [usize; 3] = std::array::from_fn(|k| {
+            (((hi[k] - lo[k] + 2.0 * margin) / cell).ceil() as usize).max(1)
+        });
+        let slice = dims[0] * dims[1];
+        let mut values = vec![0f32; slice * dims[2]];
+        values
+            .par_chunks_mut(slice)
+            .enumerate()
+            .for_each(|(z, out)| {
+                for y in 0..dims[1] {
+                    for x in 0..dims[0] {
+                        let c = [
+                            min[0] + (x as f32 + 0.5) * cell,
+                            min[1] + (y as f32 + 0.5) * cell,
+                            min[2] + (z as f32 + 0.5) * cell,
+                        ];
+                        let bound = hull.plane_bound(c);
+                        out[y * dims[0] + x] = if bound > margin {
+                            bound
+                        } else {
+                            hull.distance(c)
+                        };
+                    }
+                }
+            });
+        Self {
+            min,
+            cell,
+            inv_cell: 1.0 / cell,
+            dims,
+            fdims: dims.map(|d| d as f32),
+            margin,
+            values,
+        }
+    }
+
+    /// Whether `p` (hull frame) lies within `pad` of the hull: `Some(answer)` where the grid
+    /// proves it with `band` to spare on either side, `None` where only the exact distance
+    /// can tell.
+    #[inline]
+    pub fn within(&self, p: [f32; 3], pad: f32, band: f32) -> Option<bool> {
+        let x = (p[0] - self.min[0]) * self.inv_cell;
+        let y = (p[1] - self.min[1]) * self.inv_cell;
+        let z = (p[2] - self.min[2]) * self.inv_cell;
+        let [fx, fy, fz] = self.fdims;
+        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
+            // Outside the grown box: farther than the margin (or NaN: unknown).
+            return (x.is_finite() && y.is_finite() && z.is_finite() && self.margin > pad + band)
+                .then_some(false);
+        }
+        let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
+        let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
+        let d = [
+            (ix as f32 + 0.5 - x) * self.cell,
+            (iy as f32 + 0.5 - y) * self.cell,
+            (iz as f32 + 0.5 - z) * self.cell,
+        ];
+        let e = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if g - e > pad + band {
+            Some(false)
+        } else if g <= self.margin && g + e <= pad - band {
+            Some(true)
+        } else {
+            None
+        }
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.values.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d::math::Vec3;
+    use parry3d::shape::ConvexPolyhedron;
+    use proptest::prelude::*;
+
+    /// An irregular hull: an octahedron stretched and sheared.
+    fn hull() -> HullPlanes {
+        let pts = [
+            [0.2, 0.0, 0.0],
+            [-0.15, 0.02, 0.0],
+            [0.0, 0.1, 0.03],
+            [0.01, -0.12, 0.0],
+            [0.0, 0.0, 0.3],
+            [0.03, 0.0, -0.25],
+            [0.1, 0.08, 0.1],
+        ]
+        .map(|p| Vec3::new(p[0], p[1], p[2]));
+        HullPlanes::of(&ConvexPolyhedron::from_convex_hull(&pts).unwrap())
+    }
+
+    proptest! {
+        /// Wherever the grid answers, the exact distance agrees, at any padding.
+        #[test]
+        fn the_grid_never_contradicts_the_exact_distance(
+            p in prop::array::uniform3(-0.4f32..0.5),
+            pad in 0.0f32..0.08,
+        ) {
+            let hull = hull();
+            let grid = DistanceGrid::new(&hull, GRID_CELL, GRID_MARGIN);
+            if let Some(answer) = grid.within(p, pad, 1e-4) {
+                prop_assert_eq!(answer, hull.distance(p) <= pad, "p {:?} pad {}", p, pad);
+            }
+        }
+    }
+
+    #[test]
+    fn most_points_are_answered_by_the_grid() {
+        let hull = hull();
+        let grid = DistanceGrid::new(&hull, GRID_CELL, GRID_MARGIN);
+        let (mut answered, mut total) = (0, 0);
+        for i in 0..40 {
+            for j in 0..40 {
+                for k in 0..40 {
+                    let p = [i, j, k].map(|v| -0.4 + v as f32 * 0.0225);
+                    total += 1;
+                    answered += grid.within(p, 0.02, 1e-4).is_some() as usize;
+                }
+            }
+        }
+        // The undecided shell is about one cell thick around a hull of ~0.3 m: well under a
+        // fifth of a 0.9 m cube's points.
+        assert!(answered * 5 > total * 4, "{answered} of {total}");
+    }
+}
