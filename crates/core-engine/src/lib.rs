@@ -8,7 +8,7 @@
 //! | --- | --- |
 //! | [`robot`] | URDF loading (package roots, STL/OBJ/DAE meshes), the kinematic tree, forward kinematics, collision shapes and per-link OBBs |
 //! | [`sensing`] | camera models (the report's Kinect convention and real cameras), depth frames to world point clouds |
-//! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF) |
+//! | [`collision`] | robot vs. dynamic points (clear / near miss / collision, distances, closest points), noise clusters, robot vs. scene shapes and self-collision (SRDF pairs, or pairs computed as MoveIt does) |
 //! | [`filtering`] | Filter 1, the robot's own points (padded OBBs or exact shapes); Filter 2, the static environment: a K-frame baseline, voxel-grid, k-d tree and per-pixel methods, and the brute-force oracle |
 //! | [`pipeline`] | the frame loop: generate, robot filter, static filter, noise clusters, detection, with reused buffers and per-stage times |
 //! | [`planning`] | collision-free paths: the robot as spheres vs. a points grid, RRT-Connect (seeded), shortcutting and smoothing, exact validation, time parameterization within velocity and acceleration limits, damped least squares IK |

@@ -77,22 +77,13 @@ impl RobotCollider {
 
     /// The first self-collision found at these link poses, if any.
     pub fn self_collision(&self, model: &RobotModel, poses: &[Pose]) -> Option<Contact> {
-        let links = model.links();
-        for &(a, b) in &self.self_pairs {
-            for sa in &links[a].shapes {
-                let pa = sa.parry_pose(&poses[a]);
-                for sb in &links[b].shapes {
-                    let pb = sb.parry_pose(&poses[b]);
-                    if intersects(&pa, &sa.shape, &pb, &sb.shape) {
-                        return Some(Contact::SelfCollision {
-                            link_a: a,
-                            link_b: b,
-                        });
-                    }
-                }
-            }
-        }
-        None
+        self.self_pairs
+            .iter()
+            .find(|&&(a, b)| links_touch(model, poses, a, b))
+            .map(|&(a, b)| Contact::SelfCollision {
+                link_a: a,
+                link_b: b,
+            })
     }
 
     /// The first link touching a scene shape (or closer than `margin` metres), if any.
@@ -144,6 +135,19 @@ impl RobotCollider {
         }
         best
     }
+}
+
+/// Whether any shape of link `a` touches any shape of link `b` at these link poses: the one
+/// exact self-collision test, shared by [`RobotCollider`] and the pair sampling.
+pub(crate) fn links_touch(model: &RobotModel, poses: &[Pose], a: usize, b: usize) -> bool {
+    let links = model.links();
+    links[a].shapes.iter().any(|sa| {
+        let pa = sa.parry_pose(&poses[a]);
+        links[b].shapes.iter().any(|sb| {
+            let pb = sb.parry_pose(&poses[b]);
+            intersects(&pa, &sa.shape, &pb, &sb.shape)
+        })
+    })
 }
 
 fn intersects(

@@ -67,6 +67,11 @@ impl DisabledPairs {
         self.pairs.contains(&(a.min(b), a.max(b)))
     }
 
+    /// The pairs, each `(a, b)` with `a < b`, in increasing order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = (usize, usize)> + '_ {
+        self.pairs.iter().copied()
+    }
+
     /// Number of disabled pairs.
     pub fn len(&self) -> usize {
         self.pairs.len()
