@@ -8,7 +8,7 @@
 //! | [`text`] | RON parsing with file, line, column, field and hint; path search |
 //! | [`pose`] | [`PoseSpec`], [`ShapeSpec`] and their checks |
 //! | [`camera`] | [`CameraSpec`]: intrinsics, depth kind, range, frame, pose, rate, noise |
-//! | [`robot`] | [`RobotSpec`]: URDF, package roots, base, tool, start joints |
+//! | [`robot`] | [`RobotSpec`]: URDF, package roots, base, tool, start joints, SRDF (else computed pairs) |
 //! | [`task`] | [`TaskSpec`]: named joint waypoints |
 //! | [`safety`] | [`SafetySpec`]: clearance, filters, stopping model, SSM terms |
 //! | [`cell`] | [`ControllerSpec`]: all of the above plus the control period |
@@ -27,7 +27,7 @@ pub mod text;
 pub use camera::{CameraModelSpec, CameraSpec, DepthSpec, FovAxisSpec, FrameSpec, NoiseSpec};
 pub use cell::{ControllerSpec, StaticSpec};
 pub use pose::{PoseSpec, ShapeSpec, build_shape, pose_from_spec};
-pub use robot::{Robot, RobotSpec, Tool, ToolSpec};
+pub use robot::{PairSource, Robot, RobotSpec, Tool, ToolSpec};
 pub use safety::{SafetySpec, StoppingSpec};
 pub use task::{TaskSpec, WaypointSpec};
 pub use text::{Source, parse_ron, resolve_path};

@@ -2,8 +2,10 @@
 //! carries and the joints it starts at. One description for scenario files and the
 //! controller's configuration.
 
+use std::path::PathBuf;
+
 use reflex_core::Pose;
-use reflex_core::collision::DisabledPairs;
+use reflex_core::collision::{DisabledPairs, PairReport, PairSampling};
 use reflex_core::robot::{CollisionShape, LoadOptions, MeshMode, PackageRoots, RobotModel};
 use serde::{Deserialize, Serialize};
 
@@ -47,7 +49,9 @@ pub struct RobotSpec {
     #[serde(default)]
     pub start_joints: Option<Vec<f64>>,
     /// The robot's SRDF: its `disable_collisions` pairs are never checked for
-    /// self-collision (absent: every pair is).
+    /// self-collision. Absent: the pairs are computed once at load, from the model with its
+    /// tool, as MoveIt's setup assistant does (adjacent links, pairs touching at the home
+    /// position, pairs touching always or never over 10,000 seeded random configurations).
     #[serde(default)]
     pub srdf: Option<String>,
     /// Use triangle meshes instead of convex hulls for mesh links.
@@ -82,8 +86,19 @@ pub struct Robot {
     pub tool: Option<Tool>,
     /// The joint vector at time 0 (checked against the limits).
     pub start: Vec<f64>,
-    /// Link pairs never checked for self-collision (from the SRDF).
+    /// Link pairs never checked for self-collision (from the SRDF, else computed).
     pub disabled_pairs: DisabledPairs,
+    /// Where `disabled_pairs` came from.
+    pub pair_source: PairSource,
+}
+
+/// Where a robot's disabled self-collision pairs came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PairSource {
+    /// The SRDF file at this path.
+    Srdf(PathBuf),
+    /// Computed from the model and its tool (no SRDF given), each pair with its reason.
+    Computed(PairReport),
 }
 
 impl RobotSpec {
@@ -112,7 +127,8 @@ impl RobotSpec {
         Ok(())
     }
 
-    /// Loads the URDF (and its meshes), the tool and the start joints.
+    /// Loads the URDF (and its meshes), the tool, the start joints and the disabled pairs
+    /// (the SRDF's, else computed: see [`RobotSpec::srdf`]).
     pub fn load(&self, source: &Source) -> Result<Robot> {
         let urdf = source.resolve(&self.urdf, "robot.urdf")?;
         let mut roots = Vec::new();
@@ -136,12 +152,6 @@ impl RobotSpec {
             "robot.start_joints",
             source,
         )?;
-        let disabled_pairs = match &self.srdf {
-            Some(srdf) => {
-                DisabledPairs::from_srdf_file(&source.resolve(srdf, "robot.srdf")?, &model)?
-            }
-            None => DisabledPairs::none(),
-        };
         let tool = match &self.tool {
             Some(tool) => {
                 let at = format!("robot.tool '{}'", tool.name);
@@ -171,12 +181,33 @@ impl RobotSpec {
             }
             None => None,
         };
+        let (disabled_pairs, pair_source) = match &self.srdf {
+            Some(srdf) => {
+                let path = source.resolve(srdf, "robot.srdf")?;
+                let pairs = DisabledPairs::from_srdf_file(&path, &model)?;
+                (pairs, PairSource::Srdf(path))
+            }
+            None => {
+                // The tool moves with its link, so it takes part in the sampling.
+                let with_tool;
+                let sampled = match &tool {
+                    Some(t) => {
+                        with_tool = model.with_attached_shape(t.link_index, t.shape.clone())?;
+                        &with_tool
+                    }
+                    None => &model,
+                };
+                let (pairs, report) = DisabledPairs::compute(sampled, &PairSampling::default())?;
+                (pairs, PairSource::Computed(report))
+            }
+        };
         Ok(Robot {
             model,
             base,
             tool,
             start,
             disabled_pairs,
+            pair_source,
         })
     }
 }
@@ -216,4 +247,74 @@ pub fn joint_vector(
         .check_positions(&q)
         .map_err(|e| source.invalid(at, e.to_string()))?;
     Ok(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use reflex_core::collision::PairReason;
+
+    use super::*;
+    use crate::config::parse_ron;
+
+    fn load(srdf: &str) -> Result<Robot> {
+        let text = format!(
+            r#"(urdf: "assets/robots/reflex_arm6.urdf", {srdf}
+                tool: (name: "gripper", link: "tool0", shape: Cylinder(radius: 0.03, length: 0.12),
+                       pose: XyzRpy(xyz: (0.06, 0.0, 0.0), rpy_deg: (0.0, 90.0, 0.0))))"#
+        );
+        let spec: RobotSpec = parse_ron(&text, "<test>").unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        spec.load(&Source::text("<test>", Some(&root)))
+    }
+
+    #[test]
+    fn pairs_are_computed_with_the_tool_without_an_srdf_and_read_with_one() {
+        let robot = load("").unwrap();
+        let PairSource::Computed(report) = &robot.pair_source else {
+            panic!("no SRDF: computed, got {:?}", robot.pair_source);
+        };
+        assert_eq!(robot.disabled_pairs.len(), report.disabled.len());
+        let m = &robot.model;
+        let reason = |a: &str, b: &str| {
+            let (a, b) = (m.link_index(a).unwrap(), m.link_index(b).unwrap());
+            report
+                .disabled
+                .iter()
+                .find(|p| (p.link_a, p.link_b) == (a.min(b), a.max(b)))
+                .map(|p| p.reason)
+        };
+        // tool0 has no geometry of its own: its pairs exist because the tool is on it.
+        assert_eq!(reason("link_6", "tool0"), Some(PairReason::Adjacent));
+        assert_eq!(reason("link_5", "tool0"), Some(PairReason::Never));
+        assert_eq!(reason("base_link", "link_1"), Some(PairReason::Adjacent));
+
+        let dir = std::env::temp_dir().join(format!("reflex-app-srdf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("arm.srdf");
+        std::fs::write(
+            &good,
+            r#"<robot name="reflex_arm6"><disable_collisions link1="link_1" link2="link_3"/></robot>"#,
+        )
+        .unwrap();
+        let robot = load(&format!("srdf: {:?},", good.display().to_string())).unwrap();
+        assert_eq!(robot.pair_source, PairSource::Srdf(good.clone()));
+        assert_eq!(robot.disabled_pairs.len(), 1);
+
+        let other = dir.join("other.srdf");
+        std::fs::write(
+            &other,
+            "<robot name=\"ur5\">\n<disable_collisions link1=\"link_1\" link2=\"wrist_1_link\"/></robot>",
+        )
+        .unwrap();
+        let e = load(&format!("srdf: {:?},", other.display().to_string()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("other.srdf") && e.contains("line 2") && e.contains("'wrist_1_link'"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -162,6 +162,7 @@ impl Controller {
             tool,
             start,
             disabled_pairs,
+            pair_source: _,
         } = robot;
         let task = &spec.task;
         let trajectory = spec.task.trajectory(&model, &start, source)?;
