@@ -90,6 +90,7 @@ impl From<CoreError> for FfiError {
             CoreError::Io { .. } => reflex_status::Io,
             CoreError::UrdfParse { .. }
             | CoreError::UrdfModel { .. }
+            | CoreError::Srdf { .. }
             | CoreError::MeshNotFound { .. }
             | CoreError::Mesh { .. } => reflex_status::Model,
             CoreError::WrongLength { .. } => reflex_status::WrongLength,

@@ -24,6 +24,11 @@ pub enum CoreError {
     #[error("URDF {origin}: {message}")]
     UrdfModel { origin: String, message: String },
 
+    /// An SRDF that does not fit its model: invalid XML, a pair without a link, a link the
+    /// model lacks.
+    #[error("SRDF {origin}: {message}")]
+    Srdf { origin: String, message: String },
+
     /// A mesh referenced by the model was not found anywhere.
     #[error(
         "mesh '{uri}' of link '{link}' not found; searched: {}. \

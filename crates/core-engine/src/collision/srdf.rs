@@ -29,8 +29,8 @@ impl DisabledPairs {
 
     /// Reads SRDF text; `origin` names it in errors.
     pub fn from_srdf_str(text: &str, origin: &str, model: &RobotModel) -> Result<Self> {
-        let bad = |message: String| CoreError::UrdfModel {
-            origin: format!("SRDF {origin}"),
+        let bad = |message: String| CoreError::Srdf {
+            origin: origin.to_string(),
             message,
         };
         let doc = roxmltree::Document::parse(text).map_err(|e| bad(format!("invalid XML: {e}")))?;
