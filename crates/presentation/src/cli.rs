@@ -63,6 +63,11 @@ pub struct PlanArgs {
     /// Obstacles as shapes, as camera points, or both.
     #[arg(long, value_enum, default_value_t = PlanObstacles::Both)]
     pub obstacles: PlanObstacles,
+    /// The robot's SRDF, instead of the scenario's `robot.srdf`; its `disable_collisions`
+    /// pairs are not checked for self-collision. Neither given: the pairs are computed from
+    /// the robot (see `reflex inspect --disabled-pairs`).
+    #[arg(long, value_name = "FILE")]
+    pub srdf: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -79,9 +84,31 @@ pub struct InspectArgs {
     /// Joint values, `NAME=VALUE,...` (radians or metres); joints not named are 0.
     #[arg(long, value_name = "NAME=VALUE,...")]
     pub joints: Vec<String>,
-    /// Print one JSON object instead of tables.
+    /// The robot's SRDF: its `disable_collisions` pairs are the ones not checked for
+    /// self-collision. Without it they are computed from the URDF as MoveIt's setup assistant
+    /// does (adjacent links, pairs touching at home, always or never over 10,000 samples).
+    #[arg(long, value_name = "FILE")]
+    pub srdf: Option<PathBuf>,
+    /// Print the disabled self-collision pairs, one per line with its reason (srdf, adjacent,
+    /// default, always, never), instead of the tables.
+    #[arg(long)]
+    pub disabled_pairs: bool,
+    /// With --disabled-pairs: `text` (default) or `srdf`, an SRDF document to save and pass
+    /// back with --srdf.
+    #[arg(long, value_enum, requires = "disabled_pairs", conflicts_with = "json")]
+    pub format: Option<PairFormat>,
+    /// Print one JSON object instead of tables (with the disabled pairs).
     #[arg(long)]
     pub json: bool,
+}
+
+/// How `reflex inspect --disabled-pairs` prints the pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PairFormat {
+    /// One pair per line with its reason.
+    Text,
+    /// An SRDF document with one `disable_collisions` element per pair.
+    Srdf,
 }
 
 #[derive(Debug, Args)]
@@ -98,6 +125,10 @@ pub struct ProcessArgs {
     /// Joint values, `NAME=VALUE,...`; joints not named are 0.
     #[arg(long, value_name = "NAME=VALUE,...")]
     pub joints: Vec<String>,
+    /// The robot's SRDF, checked against the URDF and reported (the pipeline makes no
+    /// self-collision check, so without it no pairs are computed).
+    #[arg(long, value_name = "FILE")]
+    pub srdf: Option<PathBuf>,
     /// Depth frame(s) of the empty cell (repeatable: a K-frame baseline). `.f32` (raw metres),
     /// `.npy` (float32 metres or uint16 mm) or 16-bit `.png` (mm).
     #[arg(long, value_name = "DEPTH", required = true)]

@@ -117,3 +117,71 @@ fn bad_input_is_one_line_and_exit_code_2() {
         assert!(err.starts_with("error:"), "{err}");
     }
 }
+
+#[test]
+fn srdf_overrides_the_scenario_and_without_one_the_pairs_are_computed() {
+    let plan = |extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "scenarios/bin_picking.ron",
+            "--from",
+            "home",
+            "--to",
+            "place",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        reflex(&args)
+    };
+    let o = plan(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pair_source"], "computed");
+    assert!(v["disabled_pairs"].as_u64().unwrap() > 0);
+
+    let dir = std::env::temp_dir().join(format!("reflex-plan-srdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let srdf = dir.join("arm.srdf");
+    std::fs::write(
+        &srdf,
+        r#"<robot name="reflex_arm6">
+             <disable_collisions link1="base_link" link2="link_2"/>
+             <disable_collisions link1="link_4" link2="link_6"/>
+           </robot>"#,
+    )
+    .unwrap();
+    let srdf = srdf.to_str().unwrap();
+    let o = plan(&["--srdf", srdf]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pair_source"], format!("SRDF {srdf}"));
+    assert_eq!(v["disabled_pairs"], 2);
+
+    let other = dir.join("other.srdf");
+    std::fs::write(
+        &other,
+        r#"<robot name="ur5"><disable_collisions link1="link_1" link2="wrist_1_link"/></robot>"#,
+    )
+    .unwrap();
+    let broken = dir.join("broken.srdf");
+    std::fs::write(&broken, "<robot name=\"reflex_arm6\"><disable_collisions").unwrap();
+    let missing = dir.join("missing.srdf");
+    for (path, expected) in [
+        (
+            other.to_str().unwrap(),
+            "link 'wrist_1_link' is not in robot 'reflex_arm6'",
+        ),
+        (broken.to_str().unwrap(), "invalid XML"),
+        (missing.to_str().unwrap(), "no such file"),
+    ] {
+        let o = plan(&["--srdf", path]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{path}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{path}: {err}");
+        assert!(
+            err.contains(path) && err.contains(expected),
+            "{path}: {err}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

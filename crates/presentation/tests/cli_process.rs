@@ -137,6 +137,52 @@ fn frames_from_files_give_a_report_per_frame() {
         text.contains("after robot filter") && text.contains("near_miss"),
         "{text}"
     );
+    // An SRDF is checked against the robot and reported; a wrong one fails before any frame.
+    std::fs::write(
+        dir.join("arm.srdf"),
+        r#"<robot name="reflex_arm6"><disable_collisions link1="link_4" link2="link_6"/></robot>"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("other.srdf"),
+        r#"<robot name="ur5"><disable_collisions link1="link_4" link2="wrist_1_link"/></robot>"#,
+    )
+    .unwrap();
+    let with_srdf = |srdf: &str| {
+        reflex(&[
+            "process",
+            "--camera",
+            &p("camera.ron"),
+            "--robot",
+            "assets/robots/reflex_arm6.urdf",
+            "--srdf",
+            srdf,
+            "--baseline",
+            &p("empty.f32"),
+            "--frame",
+            &p("near.f32"),
+            "--json",
+        ])
+    };
+    let out = with_srdf(&p("arm.srdf"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["srdf"]["file"], p("arm.srdf"));
+    assert_eq!(v["srdf"]["disabled_pairs"], 1);
+    for (srdf, expected) in [
+        (p("other.srdf"), "link 'wrist_1_link' is not in robot"),
+        (p("none.srdf"), "cannot read"),
+    ] {
+        let out = with_srdf(&srdf);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(&srdf) && err.contains(expected), "{err}");
+        assert!(out.stdout.is_empty());
+    }
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -1,12 +1,14 @@
 //! `reflex inspect`: a robot model as tables or one JSON object.
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
 
+use reflex_core::collision::{DisabledPairs, PairReason, PairSampling, RobotCollider};
 use reflex_core::math::rotation_row_major;
 use reflex_core::robot::{JointKind, LoadOptions, PackageRoots, RobotModel, ShapeKind};
 use serde_json::{Value, json};
 
-use crate::cli::InspectArgs;
+use crate::cli::{InspectArgs, PairFormat};
 use crate::commands::parse_joint_values;
 use crate::error::CliError;
 
@@ -25,16 +27,186 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     }
     let mut poses = model.pose_buffer();
     model.forward_kinematics(&q, &mut poses)?;
+    let pairs = PairList::new(&model, args.srdf.as_deref())?;
 
     let mut out = std::io::stdout().lock();
     if args.json {
-        serde_json::to_writer_pretty(&mut out, &to_json(&model, &poses))
-            .map_err(std::io::Error::from)?;
+        let mut doc = to_json(&model, &poses);
+        doc["disabled_pairs"] = pairs.to_json(&model);
+        serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
         writeln!(out)?;
+    } else if args.disabled_pairs {
+        match args.format.unwrap_or(PairFormat::Text) {
+            PairFormat::Text => pairs.print(&mut out, &model)?,
+            PairFormat::Srdf => pairs.print_srdf(&mut out, &model)?,
+        }
     } else {
         print_tables(&mut out, &model, &q, &poses)?;
+        writeln!(out, "\nself-collision: {}", pairs.summary())?;
     }
     Ok(())
+}
+
+/// Where the disabled pairs came from.
+enum PairOrigin {
+    Srdf(PathBuf),
+    Computed(PairSampling),
+}
+
+/// A model's disabled self-collision pairs with their reasons, and how many pairs stay checked.
+struct PairList {
+    origin: PairOrigin,
+    /// `(link_a, link_b, reason)`, `link_a < link_b`, sorted.
+    pairs: Vec<(usize, usize, PairReason)>,
+    checked: usize,
+}
+
+impl PairList {
+    /// The SRDF's pairs, else the pairs computed from the model.
+    fn new(model: &RobotModel, srdf: Option<&Path>) -> Result<Self, CliError> {
+        let (origin, disabled, pairs) = match srdf {
+            Some(path) => {
+                let disabled = DisabledPairs::from_srdf_file(path, model)?;
+                let pairs = disabled
+                    .iter()
+                    .map(|(a, b)| (a, b, PairReason::Srdf))
+                    .collect();
+                (PairOrigin::Srdf(path.to_path_buf()), disabled, pairs)
+            }
+            None => {
+                let started = std::time::Instant::now();
+                let (disabled, report) = DisabledPairs::compute(model, &PairSampling::default())?;
+                tracing::info!(
+                    ms = started.elapsed().as_secs_f64() * 1e3,
+                    samples = report.sampling.samples,
+                    "computed the disabled pairs"
+                );
+                let pairs = report
+                    .disabled
+                    .iter()
+                    .map(|p| (p.link_a, p.link_b, p.reason))
+                    .collect();
+                (PairOrigin::Computed(report.sampling), disabled, pairs)
+            }
+        };
+        let checked = RobotCollider::new(model, &disabled).self_pairs().len();
+        Ok(Self {
+            origin,
+            pairs,
+            checked,
+        })
+    }
+
+    fn count(&self, reason: PairReason) -> usize {
+        self.pairs.iter().filter(|p| p.2 == reason).count()
+    }
+
+    /// One line: how many pairs, from where, how many checked.
+    fn summary(&self) -> String {
+        let source = match &self.origin {
+            PairOrigin::Srdf(path) => format!("from the SRDF {}", path.display()),
+            PairOrigin::Computed(s) => format!(
+                "computed: {} adjacent, {} default, {} always, {} never over {} samples \
+                 (seed {}); give --srdf FILE to use an SRDF",
+                self.count(PairReason::Adjacent),
+                self.count(PairReason::Default),
+                self.count(PairReason::Always),
+                self.count(PairReason::Never),
+                s.samples,
+                s.seed
+            ),
+        };
+        format!(
+            "{} pairs disabled ({source}), {} pairs checked",
+            self.pairs.len(),
+            self.checked
+        )
+    }
+
+    fn print(&self, out: &mut impl Write, model: &RobotModel) -> std::io::Result<()> {
+        writeln!(out, "robot {}: {}", model.name(), self.summary())?;
+        let links = model.links();
+        for &(a, b, reason) in &self.pairs {
+            writeln!(
+                out,
+                "  {:<24} {:<24} {}",
+                links[a].name,
+                links[b].name,
+                reason.as_str()
+            )?;
+        }
+        Ok(())
+    }
+
+    /// An SRDF document that `--srdf` reads back (MoveIt's reason names; none for pairs
+    /// taken from an SRDF).
+    fn print_srdf(&self, out: &mut impl Write, model: &RobotModel) -> std::io::Result<()> {
+        writeln!(out, "<?xml version=\"1.0\"?>")?;
+        let how = match &self.origin {
+            PairOrigin::Srdf(path) => format!("read from {}", path.display()),
+            PairOrigin::Computed(s) => format!(
+                "computed by reflex from the URDF over {} samples (seed {})",
+                s.samples, s.seed
+            ),
+        };
+        // "--" may not appear inside an XML comment.
+        writeln!(
+            out,
+            "<!-- Disabled self-collision pairs of {}, {} -->",
+            model.name().replace("--", "- -"),
+            how.replace("--", "- -")
+        )?;
+        writeln!(out, "<robot name=\"{}\">", xml_escape(model.name()))?;
+        let links = model.links();
+        for &(a, b, reason) in &self.pairs {
+            let reason = match reason {
+                PairReason::Srdf => String::new(),
+                PairReason::Adjacent => " reason=\"Adjacent\"".into(),
+                PairReason::Default => " reason=\"Default\"".into(),
+                PairReason::Always => " reason=\"Always\"".into(),
+                PairReason::Never => " reason=\"Never\"".into(),
+            };
+            writeln!(
+                out,
+                "  <disable_collisions link1=\"{}\" link2=\"{}\"{reason}/>",
+                xml_escape(&links[a].name),
+                xml_escape(&links[b].name)
+            )?;
+        }
+        writeln!(out, "</robot>")
+    }
+
+    fn to_json(&self, model: &RobotModel) -> Value {
+        let links = model.links();
+        let (source, srdf, samples, seed) = match &self.origin {
+            PairOrigin::Srdf(path) => (
+                "srdf",
+                json!(path.display().to_string()),
+                Value::Null,
+                Value::Null,
+            ),
+            PairOrigin::Computed(s) => ("computed", Value::Null, json!(s.samples), json!(s.seed)),
+        };
+        json!({
+            "source": source,
+            "srdf": srdf,
+            "samples": samples,
+            "seed": seed,
+            "checked": self.checked,
+            "pairs": self.pairs.iter().map(|&(a, b, reason)| json!({
+                "link1": links[a].name,
+                "link2": links[b].name,
+                "reason": reason.as_str(),
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
+
+fn xml_escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// JSON numbers cannot be infinite: an absent limit is `null`.

@@ -6,11 +6,12 @@
 use std::io::Write;
 use std::time::Duration;
 
+use reflex_app::config::PairSource;
 use reflex_core::collision::SceneShape;
 use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
 use reflex_core::sensing::PointCloud;
 use reflex_sim::events::LabelKind;
-use reflex_sim::{SimOptions, Simulation};
+use reflex_sim::{Scenario, SimOptions, Simulation};
 
 use crate::cli::{PlanArgs, PlanObstacles};
 use crate::error::CliError;
@@ -24,9 +25,11 @@ pub struct PlanScene {
     pub clearance: f64,
 }
 
-/// Opens `path`, steps to `time` (seconds) and collects the scene.
+/// Opens `path` (its robot with the SRDF `srdf` where given, instead of the scenario's),
+/// steps to `time` (seconds) and collects the scene.
 pub fn scene_at(
     path: &std::path::Path,
+    srdf: Option<&std::path::Path>,
     time: f64,
     seed: Option<u64>,
 ) -> Result<PlanScene, CliError> {
@@ -39,7 +42,20 @@ pub fn scene_at(
         seed,
         ..Default::default()
     };
-    let mut sim = Simulation::open_with(path, &options)?;
+    let mut loaded = Scenario::load(path)?;
+    if let Some(srdf) = srdf {
+        // Absolute, so that it is read from where the user is, not the scenario's folder.
+        let srdf = std::path::absolute(srdf)
+            .map_err(|e| CliError::Input(format!("--srdf {}: {e}", srdf.display())))?;
+        if !srdf.is_file() {
+            return Err(CliError::Input(format!(
+                "--srdf {}: no such file",
+                srdf.display()
+            )));
+        }
+        loaded.scenario.robot.srdf = Some(srdf.to_string_lossy().into_owned());
+    }
+    let mut sim = Simulation::from_scenario(loaded, &options)?;
     let end = sim.world().total_steps() as f64 * sim.scenario().simulation.time_step;
     if time > end + 1e-9 {
         return Err(CliError::Input(format!(
@@ -180,7 +196,7 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
             args.budget_ms
         )));
     }
-    let scene = scene_at(&args.scenario, args.time, None)?;
+    let scene = scene_at(&args.scenario, args.srdf.as_deref(), args.time, None)?;
     let from = resolve_joints(&scene.sim, &args.from, "--from")?;
     let to = resolve_joints(&scene.sim, &args.to, "--to")?;
     let config = PlannerConfig {
@@ -189,8 +205,14 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
             ..Default::default()
         },
         seed: args.seed,
+        disabled_pairs: scene.sim.world().disabled_pairs().clone(),
         ..Default::default()
     };
+    let pair_source = match scene.sim.world().pair_source() {
+        PairSource::Srdf(path) => format!("SRDF {}", path.display()),
+        PairSource::Computed(_) => "computed".to_string(),
+    };
+    let disabled_pairs = scene.sim.world().disabled_pairs().len();
     let mut planner = Planner::new(scene.sim.world().robot().clone(), config)?;
     let use_shapes = args.obstacles != PlanObstacles::Points;
     let use_points = args.obstacles != PlanObstacles::Shapes;
@@ -214,6 +236,8 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
             "scene_shapes": shapes.len(),
             "obstacle_points": points.len(),
             "clearance": scene.clearance,
+            "disabled_pairs": disabled_pairs,
+            "pair_source": pair_source,
             "waypoints": path.waypoints,
             "length": st.length,
             "duration": path.trajectory.duration(),
@@ -227,7 +251,8 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
     } else {
         writeln!(
             out,
-            "{} at t = {:.3} s: {} scene shapes, {} obstacle points (clearance {} m)",
+            "{} at t = {:.3} s: {} scene shapes, {} obstacle points (clearance {} m), \
+             {disabled_pairs} self-collision pairs disabled ({pair_source})",
             scene.sim.scenario().name,
             scene.sim.time(),
             shapes.len(),

@@ -3,6 +3,7 @@
 use std::io::Write;
 
 use reflex_core::Pose;
+use reflex_core::collision::DisabledPairs;
 use reflex_core::filtering::{RobotFilterParams, StaticFilterConfig, StaticMethod};
 use reflex_core::pipeline::{FrameReport, Pipeline, PipelineConfig, StageTimes};
 use reflex_core::robot::{LoadOptions, PackageRoots, RobotModel};
@@ -26,6 +27,12 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
     };
     let model = RobotModel::from_urdf_file(&args.robot, &options)?;
     let q = model.positions_from_named(&parse_joint_values(&args.joints)?)?;
+    // Checked here so that a wrong SRDF fails before any frame; the pipeline itself makes no
+    // self-collision check.
+    let srdf = match &args.srdf {
+        Some(path) => Some((path, DisabledPairs::from_srdf_file(path, &model)?.len())),
+        None => None,
+    };
     let config = PipelineConfig {
         robot_filter: RobotFilterParams {
             padding: args.padding,
@@ -81,6 +88,10 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
             .collect();
         let doc = json!({
             "robot": pipeline.model().name(),
+            "srdf": srdf.map(|(path, pairs)| json!({
+                "file": path.display().to_string(),
+                "disabled_pairs": pairs,
+            })),
             "method": method.name(),
             "repeat": args.repeat,
             "frames": frames,
@@ -88,6 +99,13 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
         serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
         writeln!(out)?;
     } else {
+        if let Some((path, pairs)) = srdf {
+            writeln!(
+                out,
+                "SRDF {}: {pairs} disabled self-collision pairs (not used by the pipeline)",
+                path.display()
+            )?;
+        }
         writeln!(
             out,
             "static filter: {}, {} frame(s), times are medians of {} run(s)",

@@ -225,6 +225,8 @@ impl World {
             scenario: scenario.clone(),
             origin,
             model,
+            disabled_pairs: robot.disabled_pairs.clone(),
+            pair_source: robot.pair_source.clone(),
             base,
             start: q.clone(),
             q: q.clone(),

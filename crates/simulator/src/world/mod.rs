@@ -20,7 +20,9 @@ pub mod cameras;
 pub mod ground_truth;
 
 use parry3d::shape::SharedShape;
+use reflex_app::config::PairSource;
 use reflex_core::Pose;
+use reflex_core::collision::DisabledPairs;
 use reflex_core::robot::RobotModel;
 use reflex_core::sensing::virtual_camera::DynamicId;
 use reflex_core::sensing::{CameraModel, DepthFrame, DepthProjector, DepthRenderer, RenderScene};
@@ -88,6 +90,9 @@ pub struct World {
     pub(crate) scenario: Scenario,
     pub(crate) origin: String,
     pub(crate) model: RobotModel,
+    /// The robot's disabled self-collision pairs, for planners built on this world.
+    pub(crate) disabled_pairs: DisabledPairs,
+    pub(crate) pair_source: PairSource,
     pub(crate) base: Pose,
     pub(crate) start: Vec<f64>,
     pub(crate) q: Vec<f64>,
@@ -169,6 +174,16 @@ impl World {
     /// The robot model.
     pub fn robot(&self) -> &RobotModel {
         &self.model
+    }
+
+    /// The robot's disabled self-collision pairs (its SRDF's, else computed at load).
+    pub fn disabled_pairs(&self) -> &DisabledPairs {
+        &self.disabled_pairs
+    }
+
+    /// Where [`World::disabled_pairs`] came from.
+    pub fn pair_source(&self) -> &PairSource {
+        &self.pair_source
     }
 
     /// Pose of the robot's root link in the world.
