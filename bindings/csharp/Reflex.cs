@@ -550,6 +550,8 @@ namespace Reflex
         public double Clearance { get; set; }
         public double StaticRadius { get; set; }
         public StaticMethod StaticMethod { get; set; }
+        /// <summary>The robot's SRDF (pairs not checked for self-collision when planning); null: computed from the URDF at the first plan.</summary>
+        public string SrdfPath { get; set; }
     }
 
     /// <summary>A depth camera (reflex_camera). Camera frame: X down the rows, Y to the left, Z forward.</summary>
@@ -612,7 +614,7 @@ namespace Reflex
             string[] roots = config.PackageRoots ?? new string[0];
             if (config.BaseToWorld != null && config.BaseToWorld.Length != 16)
                 throw new ArgumentException("BaseToWorld must be null or hold 16 values (4x4 row-major)");
-            var allocated = new IntPtr[roots.Length + 3];
+            var allocated = new IntPtr[roots.Length + 4];
             int count = 0;
             try
             {
@@ -625,6 +627,7 @@ namespace Reflex
                     package_root_count = new UIntPtr((uint)roots.Length),
                 };
                 if (config.UrdfPath != null) c.urdf_path = allocated[count++] = Native.AllocUtf8(config.UrdfPath);
+                if (config.SrdfPath != null) c.srdf_path = allocated[count++] = Native.AllocUtf8(config.SrdfPath);
                 if (roots.Length > 0)
                 {
                     var array = allocated[count++] = Marshal.AllocHGlobal(IntPtr.Size * roots.Length);
@@ -1158,6 +1161,7 @@ namespace Reflex
             public double clearance;
             public double static_radius;
             public uint static_method;
+            public IntPtr srdf_path;
         }
 
         [StructLayout(LayoutKind.Sequential)]

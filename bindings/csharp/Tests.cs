@@ -275,6 +275,9 @@ namespace ReflexTests
             config.UrdfPath = "/no/such/robot.urdf";
             Expect(Status.Io, "/no/such/robot.urdf", () => new Engine(config), "a missing URDF file");
             config = ArmConfig();
+            config.SrdfPath = "/no/such/robot.srdf";
+            Expect(Status.Model, "/no/such/robot.srdf", () => new Engine(config), "a missing SRDF file");
+            config = ArmConfig();
             config.Padding = double.NaN;
             Expect(Status.InvalidArgument, "padding", () => new Engine(config), "NaN padding");
             config = ArmConfig();

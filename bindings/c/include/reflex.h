@@ -527,6 +527,13 @@ typedef struct reflex_engine_config {
    * a wrong value from a host is an error, not undefined behaviour.
    */
   uint32_t static_method;
+  /**
+   * Path of the robot's SRDF (UTF-8, NUL-terminated): its `disable_collisions` pairs are
+   * not checked for self-collision by `reflex_engine_plan`. NULL (the default): the pairs
+   * are computed from the URDF at the first planning call, as MoveIt's setup assistant
+   * does (adjacent links, pairs touching at home, always or never over 10,000 samples).
+   */
+  const char *srdf_path;
 } reflex_engine_config;
 
 /**
@@ -968,8 +975,8 @@ enum reflex_status reflex_controller_next_event(struct reflex_controller *contro
 size_t reflex_controller_event_json(struct reflex_controller *controller, char *buf, size_t len);
 
 /**
- * Fills `out` with the default parameters (NULL paths, padding 0.03 m, clearance 0.10 m,
- * static radius 0.02 m, voxel method).
+ * Fills `out` with the default parameters (NULL paths, so no SRDF, padding 0.03 m,
+ * clearance 0.10 m, static radius 0.02 m, voxel method).
  *
  * # Safety
  * `out` must be NULL or point to writable memory for a `reflex_engine_config`.
@@ -977,7 +984,9 @@ size_t reflex_controller_event_json(struct reflex_controller *controller, char *
 enum reflex_status reflex_engine_config_default(struct reflex_engine_config *out);
 
 /**
- * Creates an engine: loads the URDF (and its meshes) and checks every parameter. On success
+ * Creates an engine: loads the URDF (and its meshes) and the SRDF if given, and checks every
+ * parameter; a bad SRDF (missing, invalid XML, naming a link the URDF lacks) is
+ * REFLEX_STATUS_MODEL with a message naming the file. On success
  * `*out` holds a new engine that the caller frees with `reflex_engine_free`; on failure
  * `*out` is set to NULL.
  *

@@ -1,4 +1,8 @@
 /* The engine through the C ABI: a frame end to end, and every bad input a host can give. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <unistd.h>
+
 #include "common.h"
 #include "test_hooks.h"
 
@@ -62,6 +66,57 @@ static void test_bad_engine_configs(void) {
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_new(&config, &engine));
   CHECK(engine == NULL);
   reflex_engine_free(NULL); /* accepted */
+}
+
+static void write_text(const char *path, const char *text) {
+  FILE *f = fopen(path, "w");
+  CHECK(f != NULL);
+  if (f != NULL) {
+    fputs(text, f);
+    fclose(f);
+  }
+}
+
+/* srdf_path: NULL by default (pairs computed at the first plan); a file that is missing, not
+ * XML or names a link the URDF lacks is REFLEX_STATUS_MODEL naming the file; a good one
+ * plans. */
+static void test_srdf_path(void) {
+  char urdf[1024];
+  arm_urdf(urdf, sizeof urdf);
+  reflex_engine_config config;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_config_default(&config));
+  CHECK(config.srdf_path == NULL);
+  config.urdf_path = urdf;
+  reflex_engine *engine = (reflex_engine *)0x1;
+  config.srdf_path = "/no/such/robot.srdf";
+  EXPECT_STATUS(REFLEX_STATUS_MODEL, reflex_engine_new(&config, &engine));
+  CHECK(engine == NULL);
+  CHECK(last_error_contains("srdf_path") && last_error_contains("/no/such/robot.srdf"));
+
+  char path[256];
+  snprintf(path, sizeof path, "/tmp/reflex-test-engine-%ld.srdf", (long)getpid());
+  config.srdf_path = path;
+  write_text(path, "<robot name=\"ur5\">\n<disable_collisions link1=\"link_1\" link2=\"wrist_1_link\"/></robot>");
+  EXPECT_STATUS(REFLEX_STATUS_MODEL, reflex_engine_new(&config, &engine));
+  CHECK(last_error_contains(path) && last_error_contains("line 2") && last_error_contains("'wrist_1_link'"));
+  write_text(path, "<robot name=\"reflex_arm6\"><disable_collisions");
+  EXPECT_STATUS(REFLEX_STATUS_MODEL, reflex_engine_new(&config, &engine));
+  CHECK(last_error_contains(path) && last_error_contains("invalid XML"));
+  CHECK(engine == NULL);
+
+  write_text(path, "<robot name=\"reflex_arm6\"><disable_collisions link1=\"link_4\" link2=\"link_6\"/></robot>");
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_new(&config, &engine));
+  CHECK(engine != NULL);
+  remove(path);
+  if (engine != NULL) {
+    double from[6] = {1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
+    double to[6] = {-1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
+    reflex_path *p = NULL;
+    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, from, to, 6, 1.0, &p));
+    CHECK(reflex_path_len(p) >= 2);
+    reflex_path_free(p);
+    reflex_engine_free(engine);
+  }
 }
 
 static void test_bad_cameras_and_joints(reflex_engine *engine) {
@@ -258,6 +313,7 @@ int main(void) {
   test_version_and_status();
   test_last_error_truncates_and_reports_full_length();
   test_bad_engine_configs();
+  test_srdf_path();
   reflex_engine *engine = new_engine();
   CHECK(engine != NULL);
   if (engine != NULL) {

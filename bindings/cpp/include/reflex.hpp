@@ -308,6 +308,9 @@ struct EngineConfig {
   double static_radius = 0.0;
   /// The static filter.
   StaticMethod static_method = StaticMethod::Voxel;
+  /// The robot's SRDF (pairs not checked for self-collision when planning); empty: the pairs
+  /// are computed from the URDF at the first plan.
+  FilePath srdf_path;
 
   /// The library's defaults, no URDF.
   EngineConfig() {
@@ -429,6 +432,7 @@ class Engine {
     c.clearance = config.clearance;
     c.static_radius = config.static_radius;
     c.static_method = static_cast<uint32_t>(config.static_method);
+    c.srdf_path = config.srdf_path.empty() ? nullptr : config.srdf_path.c_str();
     reflex_engine* raw = nullptr;
     check(reflex_engine_new(&c, &raw));
     handle_.reset(raw);

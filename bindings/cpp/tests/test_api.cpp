@@ -249,6 +249,9 @@ void test_engine() {
   CHECK(names.size() == engine.link_count());
   CHECK(!names.empty() && !names.front().empty());
   EXPECT_ERROR(REFLEX_STATUS_OUT_OF_RANGE, "link index", (void)engine.link_name(names.size()));
+  reflex::EngineConfig no_srdf = config;
+  no_srdf.srdf_path = "/no/such/robot.srdf";
+  EXPECT_ERROR(REFLEX_STATUS_MODEL, "/no/such/robot.srdf", reflex::Engine{no_srdf});
 
   reflex::Camera cam;
   cam.width = 64;

@@ -57,6 +57,7 @@ int main(void) {
   FIELD(reflex_engine_config, clearance);
   FIELD(reflex_engine_config, static_radius);
   FIELD(reflex_engine_config, static_method);
+  FIELD(reflex_engine_config, srdf_path);
 
   SIZE(reflex_camera);
   FIELD(reflex_camera, width);

@@ -3,7 +3,7 @@
 use std::ffi::c_char;
 use std::path::PathBuf;
 
-use reflex_core::collision::{DetectionParams, Verdict};
+use reflex_core::collision::{DetectionParams, DisabledPairs, Verdict};
 use reflex_core::filtering::{RobotFilterParams, StaticFilterConfig, StaticMethod};
 use reflex_core::math::pose_from_row_major_4x4;
 use reflex_core::pipeline::{Pipeline, PipelineConfig};
@@ -52,6 +52,11 @@ pub struct reflex_engine_config {
     /// The static filter, a `reflex_static_method` value (default voxel). An integer, so that
     /// a wrong value from a host is an error, not undefined behaviour.
     pub static_method: u32,
+    /// Path of the robot's SRDF (UTF-8, NUL-terminated): its `disable_collisions` pairs are
+    /// not checked for self-collision by `reflex_engine_plan`. NULL (the default): the pairs
+    /// are computed from the URDF at the first planning call, as MoveIt's setup assistant
+    /// does (adjacent links, pairs touching at home, always or never over 10,000 samples).
+    pub srdf_path: *const c_char,
 }
 
 /// How a camera's field of view is measured.
@@ -152,6 +157,8 @@ pub struct Engine {
     pub(crate) pipeline: Pipeline,
     /// Created at the first planning call.
     pub(crate) planner: Option<reflex_core::planning::Planner>,
+    /// The SRDF's pairs; `None` without an SRDF: computed with the planner.
+    pub(crate) disabled_pairs: Option<DisabledPairs>,
     /// Reused between frames: processing a frame allocates nothing.
     report: reflex_core::pipeline::FrameReport,
 }
@@ -194,8 +201,8 @@ fn pose_arg(m: &[f64; 16], name: &str) -> Result<Pose, FfiError> {
     })
 }
 
-/// Fills `out` with the default parameters (NULL paths, padding 0.03 m, clearance 0.10 m,
-/// static radius 0.02 m, voxel method).
+/// Fills `out` with the default parameters (NULL paths, so no SRDF, padding 0.03 m,
+/// clearance 0.10 m, static radius 0.02 m, voxel method).
 ///
 /// # Safety
 /// `out` must be NULL or point to writable memory for a `reflex_engine_config`.
@@ -213,12 +220,15 @@ pub unsafe extern "C" fn reflex_engine_config_default(
             clearance: 0.10,
             static_radius: 0.02,
             static_method: reflex_static_method::Voxel as u32,
+            srdf_path: std::ptr::null(),
         };
         Ok(())
     })
 }
 
-/// Creates an engine: loads the URDF (and its meshes) and checks every parameter. On success
+/// Creates an engine: loads the URDF (and its meshes) and the SRDF if given, and checks every
+/// parameter; a bad SRDF (missing, invalid XML, naming a link the URDF lacks) is
+/// REFLEX_STATUS_MODEL with a message naming the file. On success
 /// `*out` holds a new engine that the caller frees with `reflex_engine_free`; on failure
 /// `*out` is set to NULL.
 ///
@@ -282,6 +292,17 @@ pub unsafe extern "C" fn reflex_engine_new(
             ..Default::default()
         };
         let model = RobotModel::from_urdf_file(std::path::Path::new(urdf), &options)?;
+        let disabled_pairs = if c.srdf_path.is_null() {
+            None
+        } else {
+            // SAFETY: non-NULL, a NUL-terminated string per the contract.
+            let srdf = unsafe { str_arg(c.srdf_path, "config->srdf_path") }?;
+            let pairs =
+                DisabledPairs::from_srdf_file(std::path::Path::new(srdf), &model).map_err(|e| {
+                    FfiError::new(reflex_status::Model, format!("config->srdf_path: {e}"))
+                })?;
+            Some(pairs)
+        };
         let config = PipelineConfig {
             robot_filter: RobotFilterParams {
                 padding,
@@ -304,6 +325,7 @@ pub unsafe extern "C" fn reflex_engine_new(
                 inner: Engine {
                     pipeline,
                     planner: None,
+                    disabled_pairs,
                     report: Default::default(),
                 },
                 poisoned: false,

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use reflex_core::CoreError;
+use reflex_core::collision::{DisabledPairs, PairSampling};
 use reflex_core::planning::{PlannedPath, Planner, PlannerConfig};
 
 use crate::engine::{Engine, engine_object, reflex_engine};
@@ -22,7 +23,16 @@ pub struct reflex_path {
 fn planner(e: &mut Engine) -> Result<&mut Planner, FfiError> {
     if e.planner.is_none() {
         let model = Arc::new(e.pipeline.model().clone());
-        e.planner = Some(Planner::new(model, PlannerConfig::default())?);
+        // Computed once per engine, with its planner, when no SRDF was given.
+        let disabled_pairs = match &e.disabled_pairs {
+            Some(pairs) => pairs.clone(),
+            None => DisabledPairs::compute(&model, &PairSampling::default())?.0,
+        };
+        let config = PlannerConfig {
+            disabled_pairs,
+            ..Default::default()
+        };
+        e.planner = Some(Planner::new(model, config)?);
     }
     Ok(e.planner.as_mut().expect("created above"))
 }
