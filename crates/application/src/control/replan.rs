@@ -153,7 +153,7 @@ pub struct ReplanConfig {
     pub velocity_scale: f64,
     /// Acceleration limit of every joint (the task's), rad/s^2.
     pub acceleration: f64,
-    /// Link pairs never checked against each other (the robot's SRDF).
+    /// Link pairs never checked against each other (the robot's SRDF, else computed).
     pub disabled_pairs: DisabledPairs,
 }
 

@@ -22,7 +22,8 @@ use super::time_param::{TimingConfig, Trajectory, parameterize};
 pub struct PlannerConfig {
     /// Collision checking (resolutions, scene margin, grid, robot base pose).
     pub checker: CheckerConfig,
-    /// SRDF pairs never checked for self-collision.
+    /// Pairs never checked for self-collision: an SRDF's, or [`DisabledPairs::compute`]'s
+    /// (default: none; parent and child links are never checked anyway).
     pub disabled_pairs: DisabledPairs,
     /// The tree search.
     pub rrt: RrtConfig,
