@@ -29,8 +29,8 @@ impl DisabledPairs {
 
     /// Reads SRDF text; `origin` names it in errors.
     pub fn from_srdf_str(text: &str, origin: &str, model: &RobotModel) -> Result<Self> {
-        let bad = |message: String| CoreError::UrdfModel {
-            origin: format!("SRDF {origin}"),
+        let bad = |message: String| CoreError::Srdf {
+            origin: origin.to_string(),
             message,
         };
         let doc = roxmltree::Document::parse(text).map_err(|e| bad(format!("invalid XML: {e}")))?;
@@ -65,6 +65,11 @@ impl DisabledPairs {
     /// Whether the pair is disabled (in either order).
     pub fn contains(&self, a: usize, b: usize) -> bool {
         self.pairs.contains(&(a.min(b), a.max(b)))
+    }
+
+    /// The pairs, each `(a, b)` with `a < b`, in increasing order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = (usize, usize)> + '_ {
+        self.pairs.iter().copied()
     }
 
     /// Number of disabled pairs.
