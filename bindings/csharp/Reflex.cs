@@ -144,7 +144,7 @@ namespace Reflex
     public static class Library
     {
         /// <summary>The ABI version this binding was written against (REFLEX_ABI_VERSION).</summary>
-        public const uint HeaderAbiVersion = 1;
+        public const uint HeaderAbiVersion = 2;
 
         /// <summary>The library's version, e.g. "0.1.0".</summary>
         public static string Version { get { return Native.Utf8(Native.reflex_version()); } }

@@ -21,7 +21,7 @@
 /**
  * Version of the ABI described by reflex.h; bumped on any incompatible change.
  */
-#define REFLEX_ABI_VERSION 1
+#define REFLEX_ABI_VERSION 2
 
 /**
  * The outcome of a call. `REFLEX_STATUS_OK` is 0; values are never reused for another

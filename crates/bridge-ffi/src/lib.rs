@@ -30,7 +30,7 @@ pub mod sim;
 pub use status::reflex_status;
 
 /// Version of the ABI described by reflex.h; bumped on any incompatible change.
-pub const REFLEX_ABI_VERSION: u32 = 1;
+pub const REFLEX_ABI_VERSION: u32 = 2;
 
 /// The library's version, e.g. "0.1.0" (static, NUL-terminated, never freed).
 #[unsafe(no_mangle)]
