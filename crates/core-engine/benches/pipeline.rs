@@ -1,6 +1,6 @@
 //! The perception pipeline stage by stage and whole, on the synthetic bin-picking cell (the
-//! arm reaching towards the bin, one 0.3 m box intruding), at 512 x 424 and 1280 x 720.
-//! Single thread. `cargo bench -p reflex-core --bench pipeline`; `reflex bench` prints the
+//! robot reaching towards the bin, one 0.3 m box intruding): the project's arm at 512 x 424
+//! and 1280 x 720, the UR5 and the Panda (real meshes) at 512 x 424. Single thread. `cargo bench -p reflex-core --bench pipeline`; `reflex bench` prints the
 //! same stages as one table with the O(N x M) reference.
 
 use std::hint::black_box;
@@ -14,14 +14,18 @@ use reflex_core::collision::{
 use reflex_core::filtering::{
     RobotFilter, RobotFilterParams, StaticFilter, StaticFilterConfig, StaticMethod,
 };
-use reflex_core::pipeline::bench_scene::{ARM_JOINTS, BinPickingScene};
+use reflex_core::pipeline::bench_scene::{BenchRobot, BinPickingScene};
 use reflex_core::pipeline::{Pipeline, PipelineConfig};
 use reflex_core::sensing::PointCloud;
 use reflex_core::sensing::virtual_camera::DepthFrame;
 
 fn stages(c: &mut Criterion) {
-    for (w, h) in [(512u32, 424u32), (1280, 720)] {
-        let mut cell = BinPickingScene::new(BinPickingScene::arm().unwrap(), w, h).unwrap();
+    let robots = BenchRobot::shipped(&BenchRobot::assets_dir()).unwrap();
+    let mut runs = vec![(&robots[0], 1280u32, 720u32)];
+    runs.extend(robots.iter().map(|r| (r, 512, 424)));
+    for (robot, w, h) in runs {
+        let joints = &robot.joints;
+        let mut cell = BinPickingScene::with_robot(robot.model.clone(), joints, w, h).unwrap();
         let mut empty = DepthFrame::new(cell.camera.projector().model());
         cell.render(&mut empty).unwrap();
         cell.set_intruder(true);
@@ -30,9 +34,9 @@ fn stages(c: &mut Criterion) {
         let projector = cell.camera.projector().clone();
         let model = cell.model.clone();
         let mut poses = model.pose_buffer();
-        model.forward_kinematics(&ARM_JOINTS, &mut poses).unwrap();
+        model.forward_kinematics(joints, &mut poses).unwrap();
 
-        let mut group = c.benchmark_group(format!("pipeline_{w}x{h}"));
+        let mut group = c.benchmark_group(format!("pipeline_{}_{w}x{h}", robot.name));
         group
             .sample_size(20)
             .measurement_time(Duration::from_secs(2))
@@ -89,7 +93,7 @@ fn stages(c: &mut Criterion) {
                 ..Default::default()
             };
             let mut pipeline = Pipeline::new(model.clone(), Pose::identity(), config).unwrap();
-            pipeline.set_joint_positions(&ARM_JOINTS).unwrap();
+            pipeline.set_joint_positions(joints).unwrap();
             let id = pipeline
                 .add_camera(*projector.model(), *projector.camera_to_world())
                 .unwrap();

@@ -170,6 +170,17 @@ pub struct BenchArgs {
     /// Measure the planner instead, on a problem set built from the shipped scenarios.
     #[arg(long)]
     pub planning: bool,
+    /// Measure this robot instead of the shipped ones (the project's arm, the UR5 and the
+    /// Panda, from assets/robots).
+    #[arg(long, value_name = "URDF")]
+    pub robot: Option<PathBuf>,
+    /// With --robot: a folder searched for `package://NAME/...` mesh URIs (repeatable).
+    #[arg(long = "package-path", value_name = "DIR")]
+    pub package_paths: Vec<PathBuf>,
+    /// With --robot: its joint values in the cell, `NAME=VALUE,...` (default: each joint's
+    /// home value, zero clamped into its limits).
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    pub joints: Vec<String>,
 }
 
 #[derive(Debug, Args)]

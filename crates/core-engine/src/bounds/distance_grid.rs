@@ -104,6 +104,31 @@ impl DistanceGrid {
         }
     }
 
+    /// A lower bound of the distance from `p` (hull frame) to the hull: `g - e`, or the
+    /// margin outside the grid (0 for NaN).
+    #[inline]
+    pub fn lower_bound(&self, p: [f32; 3]) -> f32 {
+        let x = (p[0] - self.min[0]) * self.inv_cell;
+        let y = (p[1] - self.min[1]) * self.inv_cell;
+        let z = (p[2] - self.min[2]) * self.inv_cell;
+        let [fx, fy, fz] = self.fdims;
+        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
+            return if x.is_finite() && y.is_finite() && z.is_finite() {
+                self.margin
+            } else {
+                0.0
+            };
+        }
+        let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
+        let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
+        let d = [
+            (ix as f32 + 0.5 - x) * self.cell,
+            (iy as f32 + 0.5 - y) * self.cell,
+            (iz as f32 + 0.5 - z) * self.cell,
+        ];
+        g - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    }
+
     /// Number of cells.
     pub fn cells(&self) -> usize {
         self.values.len()
@@ -144,6 +169,7 @@ mod tests {
             if let Some(answer) = grid.within(p, pad, 1e-4) {
                 prop_assert_eq!(answer, hull.distance(p) <= pad, "p {:?} pad {}", p, pad);
             }
+            prop_assert!(grid.lower_bound(p) <= hull.distance(p) + 1e-6);
         }
     }
 

@@ -50,7 +50,7 @@ impl HullPlanes {
                 let [a, b, c] = t.map(|i| vertices[i as usize]);
                 let mut n = (b - a).cross(c - a);
                 let len = n.length();
-                if !(len > 0.0) {
+                if len.is_nan() || len <= 0.0 {
                     return None;
                 }
                 n /= len;
@@ -75,30 +75,39 @@ impl HullPlanes {
     /// triangle among those facing `p` (from outside, the nearest point of a convex set lies
     /// on a face whose plane `p` is above).
     pub fn distance(&self, p: [f32; 3]) -> f32 {
+        self.closest(p).1
+    }
+
+    /// The closest point of the hull to `p` (hull frame; `p` itself inside) and the distance
+    /// (0 inside), as [`distance`](Self::distance) finds it.
+    pub fn closest(&self, p: [f32; 3]) -> ([f32; 3], f32) {
         // Inside: below every triangle's own plane (those are facets by construction, where
         // a face plane of a hull with a deviation might not be).
-        let inside = self
-            .triangles
-            .iter()
-            .all(|(_, n)| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - n[3] <= 0.0);
-        if inside {
-            return 0.0;
-        }
-        let mut best = f32::INFINITY;
-        for (tri, n) in &self.triangles {
-            if n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - n[3] >= 0.0 {
-                best = best.min(point_triangle_distance(p, tri));
+        let height = |n: &[f32; 4]| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - n[3];
+        let (mut top, mut highest) = (0, f32::NEG_INFINITY);
+        for (k, (_, n)) in self.triangles.iter().enumerate() {
+            let h = height(n);
+            if h > highest {
+                (top, highest) = (k, h);
             }
         }
-        if best.is_finite() {
-            best
-        } else {
-            // Rounding left no face facing p although a plane is below it: all of them.
-            self.triangles
-                .iter()
-                .map(|(tri, _)| point_triangle_distance(p, tri))
-                .fold(f32::INFINITY, f32::min)
+        if highest <= 0.0 {
+            return (p, 0.0);
         }
+        // The triangle p is highest above is usually the nearest; any other can only be
+        // nearer if p lies above its plane by less than the best distance so far (the plane
+        // distance bounds the triangle's from below).
+        let mut best = closest_on_triangle(p, &self.triangles[top].0);
+        for (k, (tri, n)) in self.triangles.iter().enumerate() {
+            let h = height(n);
+            if k != top && h >= 0.0 && h < best.1 {
+                let candidate = closest_on_triangle(p, tri);
+                if candidate.1 < best.1 {
+                    best = candidate;
+                }
+            }
+        }
+        best
     }
 
     /// The hull's axis-aligned box in its own frame, `(lo, hi)`.
@@ -175,9 +184,14 @@ impl HullPlanes {
     }
 }
 
-/// The distance from `p` to the triangle `t` (Ericson, Real-Time Collision Detection 5.1.5:
-/// the closest point by Voronoi regions).
+/// The distance from `p` to the triangle `t`.
 pub fn point_triangle_distance(p: [f32; 3], t: &[[f32; 3]; 3]) -> f32 {
+    closest_on_triangle(p, t).1
+}
+
+/// The closest point of triangle `t` to `p` and its distance (Ericson, Real-Time Collision
+/// Detection 5.1.5: by Voronoi regions).
+pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], f32) {
     let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     let at = |a: [f32; 3], d: [f32; 3], s: f32| [a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2]];
@@ -219,7 +233,7 @@ pub fn point_triangle_distance(p: [f32; 3], t: &[[f32; 3]; 3]) -> f32 {
         }
     };
     let d = sub(p, closest);
-    dot(d, d).sqrt()
+    (closest, dot(d, d).sqrt())
 }
 
 /// The largest `n . p - d` over `planes`.

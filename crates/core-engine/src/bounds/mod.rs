@@ -14,5 +14,36 @@
 pub mod distance_grid;
 pub mod hull;
 
+use std::sync::Arc;
+
+use parry3d::shape::ConvexPolyhedron;
+
 pub use distance_grid::DistanceGrid;
 pub use hull::HullPlanes;
+
+/// What every query keeps of a convex hull, built once when the shape is made (a link's mesh
+/// at load time) and shared by the robot filter and the point detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HullBounds {
+    /// Face planes, exact distance and closest point.
+    pub planes: HullPlanes,
+    /// The distance grid in the hull's frame ([`distance_grid::GRID_CELL`] cells, reaching
+    /// [`distance_grid::GRID_MARGIN`] past the hull).
+    pub grid: DistanceGrid,
+}
+
+impl HullBounds {
+    /// The bounds of `hull`; `None` for a hull without triangles (no volume).
+    pub fn of(hull: &ConvexPolyhedron) -> Option<Arc<Self>> {
+        let planes = HullPlanes::of(hull);
+        if planes.triangle_count() == 0 {
+            return None;
+        }
+        let grid = DistanceGrid::new(
+            &planes,
+            distance_grid::GRID_CELL,
+            distance_grid::GRID_MARGIN,
+        );
+        Some(Arc::new(Self { planes, grid }))
+    }
+}

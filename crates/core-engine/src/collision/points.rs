@@ -358,13 +358,34 @@ impl PointDetector {
             if placed.bound.distance(q.x, q.y, q.z) - BOUND_SLACK > limit {
                 continue;
             }
-            queries += 1;
-            let shape = &model.links()[placed.link].shapes[placed.shape].shape;
-            let projection = shape.project_point(&placed.pose, q, true);
-            let d = if projection.is_inside {
-                0.0
+            let source = &model.links()[placed.link].shapes[placed.shape];
+            let (d, on_link) = if let Some(hull) = &source.hull {
+                // Hulls: the grid's lower bound culls, then the exact triangle distance
+                // (parry's GJK projection is inexact near a hull's surface).
+                let local = placed.pose.inverse_transform_point(q);
+                let local = [local.x, local.y, local.z];
+                if hull.grid.lower_bound(local) - BOUND_SLACK > limit
+                    || hull.planes.plane_bound(local) - BOUND_SLACK > limit
+                {
+                    continue;
+                }
+                queries += 1;
+                let (c, d) = hull.planes.closest(local);
+                (
+                    d,
+                    placed
+                        .pose
+                        .transform_point(parry3d::math::Vec3::new(c[0], c[1], c[2])),
+                )
             } else {
-                (projection.point - q).length()
+                queries += 1;
+                let projection = source.shape.project_point(&placed.pose, q, true);
+                let d = if projection.is_inside {
+                    0.0
+                } else {
+                    (projection.point - q).length()
+                };
+                (d, projection.point)
             };
             // Ties go to the smallest point index (and, within a point, the first shape).
             let better = match best {
@@ -375,7 +396,7 @@ impl PointDetector {
                 *best = Some(Best {
                     distance: d,
                     point: i,
-                    on_link: projection.point,
+                    on_link,
                 });
             }
         }

@@ -27,9 +27,9 @@
 //! frame (ball, box, cylinder, capsule), and where that test clears the padded surface by more
 //! than [`BAND`] (its own and parry's rounding are orders of magnitude smaller) it answers, so
 //! only points in that thin band go to parry. Convex hulls (the meshes of real robots) are
-//! answered by their [`DistanceGrid`] (one lookup, built once per hull and shared across
-//! updates), and where the grid cannot tell, by the hull's exact distance to its boundary
-//! triangles ([`HullPlanes::distance`]), not by parry: parry's GJK calls some points
+//! answered by their distance grid (one lookup; [`crate::bounds::HullBounds`], built once
+//! with the shape), and where the grid cannot tell, by the hull's exact distance to its
+//! boundary triangles ([`crate::bounds::HullPlanes::distance`]), not by parry: parry's GJK calls some points
 //! millimetres outside a hull "inside". Triangle meshes keep parry's answer.
 
 use std::sync::Arc;
@@ -37,8 +37,7 @@ use std::sync::Arc;
 use nalgebra::{Point3, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 
-use crate::bounds::distance_grid::{GRID_CELL, GRID_MARGIN};
-use crate::bounds::{DistanceGrid, HullPlanes};
+use crate::bounds::HullBounds;
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::array_to_parry;
@@ -202,59 +201,6 @@ enum FastShape {
     Exact,
 }
 
-/// What the filter keeps of a hull: built once per shape, shared across updates.
-#[derive(Debug)]
-struct HullBounds {
-    planes: HullPlanes,
-    grid: DistanceGrid,
-}
-
-/// The hulls' bounds by shape, kept across updates. Each entry holds its shape, so the
-/// pointer it is found by stays unique.
-#[derive(Debug, Clone, Default)]
-struct HullCache {
-    shapes: Vec<(parry3d::shape::SharedShape, FastShape)>,
-}
-
-/// Hull shapes remembered at most; beyond, the cache starts over at the next update (a host
-/// attaching a new hull at every pick must not grow it without bound).
-const MAX_CACHED_HULLS: usize = 1024;
-
-impl HullCache {
-    /// Forgets everything when full.
-    fn trim(&mut self) {
-        if self.shapes.len() > MAX_CACHED_HULLS {
-            self.shapes.clear();
-        }
-    }
-
-    fn bounds_of(&mut self, shape: &parry3d::shape::SharedShape) -> FastShape {
-        if let Some((_, fast)) = self
-            .shapes
-            .iter()
-            .find(|(s, _)| Arc::ptr_eq(&s.0, &shape.0))
-        {
-            return fast.clone();
-        }
-        let Some(hull) = shape.as_convex_polyhedron() else {
-            return FastShape::Exact;
-        };
-        let planes = HullPlanes::of(hull);
-        let fast = if planes.triangle_count() > 0 {
-            let inside = planes.deviation() <= BAND * 0.01;
-            let grid = DistanceGrid::new(&planes, GRID_CELL, GRID_MARGIN);
-            FastShape::Hull {
-                bounds: Arc::new(HullBounds { planes, grid }),
-                inside,
-            }
-        } else {
-            FastShape::Exact
-        };
-        self.shapes.push((shape.clone(), fast.clone()));
-        fast
-    }
-}
-
 /// A shape at the current joint state.
 #[derive(Debug, Clone)]
 struct PlacedShape {
@@ -268,11 +214,8 @@ struct PlacedShape {
 }
 
 impl PlacedShape {
-    fn new(
-        pose: parry3d::math::Pose,
-        shape: parry3d::shape::SharedShape,
-        hulls: &mut HullCache,
-    ) -> Self {
+    fn new(pose: parry3d::math::Pose, source: &CollisionShape) -> Self {
+        let shape = source.shape.clone();
         use parry3d::math::Vec3;
         let axis = |v: Vec3| {
             let a = pose.rotation * v;
@@ -294,8 +237,11 @@ impl PlacedShape {
                 b: c.segment.b.into(),
                 radius: c.radius,
             }
-        } else if shape.as_convex_polyhedron().is_some() {
-            hulls.bounds_of(&shape)
+        } else if let Some(bounds) = &source.hull {
+            FastShape::Hull {
+                inside: bounds.planes.deviation() <= BAND * 0.01,
+                bounds: bounds.clone(),
+            }
         } else {
             FastShape::Exact
         };
@@ -427,8 +373,6 @@ pub struct RobotFilter {
     links: Vec<LinkState>,
     boxes: Vec<WorldBox>,
     shapes: Vec<PlacedShape>,
-    /// Bounds of the hulls among `shapes` (and of earlier ones).
-    hulls: HullCache,
     robot: Aabb,
     grid: CandidateGrid,
     /// Constant padding (`padding_per_m2 == 0`) with a candidate grid: that padding, and per
@@ -607,7 +551,6 @@ impl RobotFilter {
             links: Vec::new(),
             boxes: Vec::new(),
             shapes: Vec::new(),
-            hulls: HullCache::default(),
             robot: Aabb::new_invalid(),
             grid: CandidateGrid::default(),
             fixed: FixedPadding::default(),
@@ -649,7 +592,6 @@ impl RobotFilter {
         self.links.clear();
         self.boxes.clear();
         self.shapes.clear();
-        self.hulls.trim();
         self.robot = Aabb::new_invalid();
         for (index, (link, pose)) in model.links().iter().zip(poses).enumerate() {
             let attached = self.attached.iter().filter(|a| a.link == index);
@@ -662,8 +604,7 @@ impl RobotFilter {
                 self.boxes.push(WorldBox::new(&obb.transformed(pose)));
             }
             for shape in link.shapes.iter().chain(attached.map(|a| &a.shape)) {
-                let placed =
-                    PlacedShape::new(shape.parry_pose(pose), shape.shape.clone(), &mut self.hulls);
+                let placed = PlacedShape::new(shape.parry_pose(pose), shape);
                 aabb.merge(&placed.shape.compute_aabb(&placed.pose));
                 self.shapes.push(placed);
             }
@@ -1145,8 +1086,7 @@ mod tests {
             let origin = pose_from_xyz_rpy([xyz[0], xyz[1], xyz[2]], [rpy[0], rpy[1], rpy[2]]);
             let link = pose_from_xyz_rpy([0.3, -0.2, 0.5], [0.2, 0.0, 1.0]);
             for shape in test_shapes(origin, seed) {
-                let mut hulls = HullCache::default();
-                let placed = PlacedShape::new(shape.parry_pose(&link), shape.shape.clone(), &mut hulls);
+                let placed = PlacedShape::new(shape.parry_pose(&link), &shape);
                 prop_assert!(!matches!(placed.fast, FastShape::Exact), "{:?}", shape.kind);
                 // Primitives: parry's padded containment. Hulls: an independent oracle (the
                 // hull as a parry triangle mesh, inside by f64 facet planes), compared away

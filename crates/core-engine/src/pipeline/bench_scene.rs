@@ -22,10 +22,61 @@ pub const ROBOT_LABEL: u16 = 200;
 
 /// The arm's joint state in the scene (reaching towards the bin).
 pub const ARM_JOINTS: [f64; 6] = [-0.5, 0.6, 0.3, 0.0, 0.6, 0.0];
+/// The UR5's joint state in the scene (reaching towards the bin, tool down).
+pub const UR5_JOINTS: [f64; 6] = [-0.79, -1.0, 1.5, -2.07, -std::f64::consts::FRAC_PI_2, 0.0];
+/// The Panda's joint state in the scene (reaching towards the bin; fingers half open).
+pub const PANDA_JOINTS: [f64; 8] = [-0.79, 0.3, 0.0, -2.3, 0.0, 2.6, 0.785, 0.02];
+
+/// A robot to measure: a name for tables, its model and its joint state in the scene.
+#[derive(Debug, Clone)]
+pub struct BenchRobot {
+    /// Short name (`arm`, `ur5`, `panda`, or the URDF's robot name).
+    pub name: String,
+    /// The model (meshes as convex hulls, their triangles for the camera).
+    pub model: RobotModel,
+    /// Its joint state in the scene.
+    pub joints: Vec<f64>,
+}
+
+impl BenchRobot {
+    /// The robots that ship: the project's arm, the UR5 and the Panda (real meshes), read
+    /// from `assets`, the repository's `assets/robots` folder.
+    pub fn shipped(assets: &std::path::Path) -> Result<Vec<BenchRobot>> {
+        let options = LoadOptions {
+            package_roots: crate::robot::PackageRoots::new([assets.to_path_buf()]),
+            ..Default::default()
+        };
+        let erd = assets.join("example-robot-data/robots");
+        let load = |relative: &str| RobotModel::from_urdf_file(&erd.join(relative), &options);
+        Ok(vec![
+            BenchRobot {
+                name: "arm".into(),
+                model: BinPickingScene::arm()?,
+                joints: ARM_JOINTS.to_vec(),
+            },
+            BenchRobot {
+                name: "ur5".into(),
+                model: load("ur_description/urdf/ur5_robot.urdf")?,
+                joints: UR5_JOINTS.to_vec(),
+            },
+            BenchRobot {
+                name: "panda".into(),
+                model: load("panda_description/urdf/panda.urdf")?,
+                joints: PANDA_JOINTS.to_vec(),
+            },
+        ])
+    }
+
+    /// The repository's `assets/robots`, found from the crate's source folder at build time
+    /// (benchmarks and the CLI run inside the repository).
+    pub fn assets_dir() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots")
+    }
+}
 
 /// The scene, its camera and the robot.
 pub struct BinPickingScene {
-    /// The project's 6-axis arm (assets/robots/reflex_arm6.urdf), base at the world origin.
+    /// The robot (the project's arm for [`BinPickingScene::new`]), base at the world origin.
     pub model: RobotModel,
     /// The camera.
     pub camera: RayCastCamera,
@@ -43,6 +94,12 @@ impl BinPickingScene {
     /// depth, no noise). `model` is the project's arm (assets/robots/reflex_arm6.urdf, see
     /// [`BinPickingScene::arm`]).
     pub fn new(model: RobotModel, width: u32, height: u32) -> Result<Self> {
+        Self::with_robot(model, &ARM_JOINTS, width, height)
+    }
+
+    /// The cell with any robot, placed at joint state `joints` (base at the world origin, on
+    /// the table top).
+    pub fn with_robot(model: RobotModel, joints: &[f64], width: u32, height: u32) -> Result<Self> {
         let camera_model = CameraModel::from_fov(
             width,
             height,
@@ -92,7 +149,7 @@ impl BinPickingScene {
             scene,
             intruder,
         };
-        this.place_robot(&ARM_JOINTS)?;
+        this.place_robot(joints)?;
         Ok(this)
     }
 
@@ -113,7 +170,7 @@ impl BinPickingScene {
         for (link, pose) in self.model.links().iter().zip(&poses) {
             for shape in &link.shapes {
                 self.scene
-                    .add_dynamic(label, shape.shape.clone(), pose * shape.pose)?;
+                    .add_dynamic(label, shape.visible_shape().clone(), pose * shape.pose)?;
                 label += 1;
             }
         }

@@ -9,6 +9,9 @@ use nalgebra::{
 };
 use parry3d::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, SharedShape};
 
+use std::sync::Arc;
+
+use crate::bounds::HullBounds;
 use crate::math::Pose;
 use crate::math::parry_seam::{from_parry_vec, to_parry_pose, to_parry_vec};
 
@@ -74,6 +77,9 @@ pub struct CollisionShape {
     /// as a triangle mesh (a depth camera sees the mesh's concavities, not its hull). `None`:
     /// the camera sees the query shape.
     pub surface: Option<SharedShape>,
+    /// A convex hull's planes, exact distance and distance grid, built once here (see
+    /// [`crate::bounds`]); `None` for other shapes.
+    pub hull: Option<Arc<HullBounds>>,
 }
 
 impl std::fmt::Debug for CollisionShape {
@@ -100,6 +106,7 @@ impl CollisionShape {
             shape: SharedShape::new(Cuboid::new(to_parry_vec(&half))),
             vertices: Vec::new(),
             surface: None,
+            hull: None,
         }
     }
 
@@ -111,6 +118,7 @@ impl CollisionShape {
             shape: SharedShape::new(Ball::new(radius as f32)),
             vertices: Vec::new(),
             surface: None,
+            hull: None,
         }
     }
 
@@ -126,6 +134,7 @@ impl CollisionShape {
             shape: SharedShape::new(Cylinder::new(half_length as f32, radius as f32)),
             vertices: Vec::new(),
             surface: None,
+            hull: None,
         }
     }
 
@@ -141,6 +150,7 @@ impl CollisionShape {
             shape: SharedShape::new(Capsule::new_z(half_length as f32, radius as f32)),
             vertices: Vec::new(),
             surface: None,
+            hull: None,
         }
     }
 
@@ -177,6 +187,7 @@ impl CollisionShape {
                 hull_vertices: hull_vertices.len(),
             },
             pose: origin,
+            hull: HullBounds::of(&hull),
             shape: SharedShape::new(hull),
             vertices: hull_vertices,
             surface: None,
@@ -205,6 +216,7 @@ impl CollisionShape {
             shape,
             vertices,
             surface: None,
+            hull: None,
         })
     }
 

@@ -1,4 +1,5 @@
 //! `reflex bench`: the perception pipeline on the synthetic bin-picking cell, stage by stage,
+//! for each robot (the project's arm and the real UR5 and Panda meshes, or `--robot URDF`),
 //! against the report's O(N x M) static filter measured in the same run.
 
 use std::io::Write;
@@ -6,8 +7,9 @@ use std::time::Instant;
 
 use reflex_core::Pose;
 use reflex_core::filtering::{StaticFilter, StaticFilterConfig, StaticMethod};
-use reflex_core::pipeline::bench_scene::{ARM_JOINTS, BinPickingScene};
+use reflex_core::pipeline::bench_scene::{BenchRobot, BinPickingScene};
 use reflex_core::pipeline::{Pipeline, PipelineConfig, StageTimes};
+use reflex_core::robot::{LoadOptions, PackageRoots, RobotModel};
 use reflex_core::sensing::PointCloud;
 use reflex_core::sensing::virtual_camera::DepthFrame;
 use serde_json::{Value, json};
@@ -16,8 +18,9 @@ use crate::cli::BenchArgs;
 use crate::commands::process::median_times;
 use crate::error::CliError;
 
-/// One measured row: a resolution and a static method.
+/// One measured row: a robot, a resolution and a static method.
 struct Row {
+    robot: String,
     width: u32,
     height: u32,
     method: StaticMethod,
@@ -50,43 +53,50 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     } else {
         &[(512, 424), (1280, 720)]
     };
+    let robots = robots(args)?;
     let mut rows = Vec::new();
     let mut references = Vec::new();
-    for &(width, height) in resolutions {
-        let mut cell = BinPickingScene::new(BinPickingScene::arm()?, width, height)?;
-        let mut empty = DepthFrame::new(cell.camera.projector().model());
-        cell.render(&mut empty)?;
-        cell.set_intruder(true);
-        let mut frame = DepthFrame::new(cell.camera.projector().model());
-        cell.render(&mut frame)?;
-        for method in [
-            StaticMethod::Pixel,
-            StaticMethod::Voxel,
-            StaticMethod::KdTree,
-        ] {
-            let config = PipelineConfig {
-                static_method: method,
-                ..Default::default()
-            };
-            let mut pipeline = Pipeline::new(cell.model.clone(), Pose::identity(), config)?;
-            pipeline.set_joint_positions(&ARM_JOINTS)?;
-            let id = pipeline.add_camera(*cell.camera.projector().model(), cell.camera_pose())?;
-            pipeline.capture_baseline(id, &[&empty.depth])?;
-            let first = pipeline.process(id, &frame.depth)?; // warm-up, buffers grow
-            let mut times = Vec::with_capacity(args.frames);
-            for _ in 0..args.frames {
-                times.push(pipeline.process(id, &frame.depth)?.times);
-            }
-            rows.push(Row {
-                width,
-                height,
-                method,
-                points: first.points_generated,
-                obstacle_points: first.obstacle_points,
-                times: median_times(&times),
-            });
-            if method == StaticMethod::Voxel {
-                references.push(reference(&pipeline, width, height)?);
+    for (r, robot) in robots.iter().enumerate() {
+        for &(width, height) in resolutions {
+            let mut cell =
+                BinPickingScene::with_robot(robot.model.clone(), &robot.joints, width, height)?;
+            let mut empty = DepthFrame::new(cell.camera.projector().model());
+            cell.render(&mut empty)?;
+            cell.set_intruder(true);
+            let mut frame = DepthFrame::new(cell.camera.projector().model());
+            cell.render(&mut frame)?;
+            for method in [
+                StaticMethod::Pixel,
+                StaticMethod::Voxel,
+                StaticMethod::KdTree,
+            ] {
+                let config = PipelineConfig {
+                    static_method: method,
+                    ..Default::default()
+                };
+                let mut pipeline = Pipeline::new(cell.model.clone(), Pose::identity(), config)?;
+                pipeline.set_joint_positions(&robot.joints)?;
+                let id =
+                    pipeline.add_camera(*cell.camera.projector().model(), cell.camera_pose())?;
+                pipeline.capture_baseline(id, &[&empty.depth])?;
+                let first = pipeline.process(id, &frame.depth)?; // warm-up, buffers grow
+                let mut times = Vec::with_capacity(args.frames);
+                for _ in 0..args.frames {
+                    times.push(pipeline.process(id, &frame.depth)?.times);
+                }
+                rows.push(Row {
+                    robot: robot.name.clone(),
+                    width,
+                    height,
+                    method,
+                    points: first.points_generated,
+                    obstacle_points: first.obstacle_points,
+                    times: median_times(&times),
+                });
+                // The static filter's baseline does not depend on the robot: once.
+                if method == StaticMethod::Voxel && r == 0 {
+                    references.push(reference(&pipeline, width, height)?);
+                }
             }
         }
     }
@@ -99,6 +109,50 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         print_table(&mut out, &rows, &references, args.frames)?;
     }
     Ok(())
+}
+
+/// The robots to measure: `--robot` (at `--joints`, else its home), or the shipped ones.
+fn robots(args: &BenchArgs) -> Result<Vec<BenchRobot>, CliError> {
+    let Some(urdf) = &args.robot else {
+        if !args.joints.is_empty() || !args.package_paths.is_empty() {
+            return Err(CliError::Input(
+                "--joints and --package-path go with --robot URDF".into(),
+            ));
+        }
+        let assets = BenchRobot::assets_dir();
+        return BenchRobot::shipped(&assets).map_err(|e| {
+            CliError::Input(format!(
+                "{e} (reflex bench reads the shipped robots from {}; give --robot URDF to measure another)",
+                assets.display()
+            ))
+        });
+    };
+    let options = LoadOptions {
+        package_roots: PackageRoots::with_environment(args.package_paths.iter().cloned()),
+        ..Default::default()
+    };
+    let model = RobotModel::from_urdf_file(urdf, &options)?;
+    let named = crate::commands::parse_joint_values(&args.joints)?;
+    let mut joints = model.home_positions();
+    for (name, value) in &named {
+        let (index, _) = model
+            .independent_joints()
+            .enumerate()
+            .find(|(_, j)| &j.name == name)
+            .ok_or_else(|| {
+                CliError::Input(format!(
+                    "--joints: '{name}' is not a movable joint of robot '{}' (see reflex inspect)",
+                    model.name()
+                ))
+            })?;
+        joints[index] = *value;
+    }
+    model.check_positions(&joints)?;
+    Ok(vec![BenchRobot {
+        name: model.name().to_string(),
+        model,
+        joints,
+    }])
 }
 
 /// Times the brute force on every k-th point after the robot filter, against the full
@@ -161,23 +215,24 @@ fn print_table(
 ) -> std::io::Result<()> {
     writeln!(
         out,
-        "reflex bench: synthetic bin-picking frame (arm + one 0.3 m intruding box), median of {frames} frames"
+        "reflex bench: synthetic bin-picking frame (the robot reaching to the bin + one 0.3 m intruding box), median of {frames} frames"
     )?;
     writeln!(out, "machine: {}", machine())?;
     writeln!(out)?;
     writeln!(
         out,
-        "| resolution | static method | points | obstacle pts | generate ms | robot filter ms | static filter ms | clusters ms | detect ms | total ms |"
+        "| robot | resolution | static method | points | obstacle pts | generate ms | robot filter ms | static filter ms | clusters ms | detect ms | total ms |"
     )?;
     writeln!(
         out,
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
     )?;
     for r in rows {
         let t = r.times;
         writeln!(
             out,
-            "| {}x{} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {} | {}x{} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            r.robot,
             r.width,
             r.height,
             r.method.name(),
@@ -200,7 +255,12 @@ fn print_table(
     for r in refs {
         let ratio = |m: StaticMethod| {
             rows.iter()
-                .find(|row| row.width == r.width && row.height == r.height && row.method == m)
+                .find(|row| {
+                    row.robot == rows[0].robot
+                        && row.width == r.width
+                        && row.height == r.height
+                        && row.method == m
+                })
                 .map(|row| {
                     format!(
                         "{:.0}x faster",
@@ -235,7 +295,7 @@ fn to_json(rows: &[Row], refs: &[Reference], frames: usize) -> Value {
         "machine": machine(),
         "frames": frames,
         "rows": rows.iter().map(|r| json!({
-            "width": r.width, "height": r.height, "method": r.method.name(),
+            "robot": r.robot, "width": r.width, "height": r.height, "method": r.method.name(),
             "points": r.points, "obstacle_points": r.obstacle_points,
             "median_ms": {
                 "generate": ms(r.times.generate), "robot_filter": ms(r.times.robot_filter),

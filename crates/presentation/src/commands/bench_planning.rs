@@ -1,10 +1,16 @@
-//! `reflex bench --planning`: the planner on problems built from the shipped scenarios.
+//! `reflex bench --planning`: the planner on problems built from the shipped scenarios, robot
+//! by robot (the project's arm, the UR5, the Panda).
 //!
 //! For each scenario with an intruder, the scene is taken at several times while the
 //! obstacle is in the cell (static shapes, the obstacle's shape, and the points the
 //! scenario's cameras see of it). Each pair of consecutive task waypoints is a problem, solved
 //! twice: around the obstacle as a shape, and around its camera points (the grid build from a
-//! new cloud included in the time). One core, a 50 ms budget per query.
+//! new cloud included in the time). One core, a 50 ms budget per query. Configuration checks
+//! per second are measured on random configurations against each scene's cloud.
+//!
+//! `--planning --robot URDF` measures any robot without a scenario: seeded random problems
+//! between valid configurations above a floor, around a 20,000-point cloud (the surface of a
+//! 0.3 m box in its workspace).
 
 use std::io::Write;
 use std::path::Path;
@@ -18,12 +24,17 @@ use crate::cli::BenchArgs;
 use crate::commands::plan::{collect_scene, resolve_joints};
 use crate::error::CliError;
 
-const SCENARIOS: [&str; 3] = ["bin_picking", "two_cameras", "drone_flyover"];
-const BUDGET: Duration = Duration::from_millis(50);
+/// The robots and the scenarios their problems come from.
+const GROUPS: [(&str, &[&str]); 3] = [
+    ("arm", &["bin_picking", "two_cameras", "drone_flyover"]),
+    ("ur5", &["ur5_bin_picking"]),
+    ("panda", &["panda_cell"]),
+];
+pub(crate) const BUDGET: Duration = Duration::from_millis(50);
 const CHECK_SAMPLES: usize = 2000;
 
 #[derive(Default)]
-struct Results {
+pub(crate) struct Results {
     /// Problems whose start or goal is itself in collision (no path can exist): not counted.
     infeasible: usize,
     attempts: usize,
@@ -37,7 +48,7 @@ struct Results {
 }
 
 impl Results {
-    fn record(
+    pub(crate) fn record(
         &mut self,
         outcome: reflex_core::Result<reflex_core::planning::PlannedPath>,
         seconds: f64,
@@ -61,7 +72,7 @@ impl Results {
     }
 }
 
-fn percentile(values: &[f64], p: f64) -> f64 {
+pub(crate) fn percentile(values: &[f64], p: f64) -> f64 {
     if values.is_empty() {
         return f64::NAN;
     }
@@ -77,112 +88,143 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             "reflex bench --planning reads scenarios/ from the current folder: run it from the repository root".into(),
         ));
     }
-    let mut shapes = Results::default();
-    let mut points = Results::default();
-    let mut checks_per_second = Vec::new();
-    let mut problems = 0;
-    for name in SCENARIOS {
-        let path = root.join(format!("{name}.ron"));
-        let mut sim = Simulation::open_with(&path, &SimOptions::default())?;
-        let waypoints: Vec<String> = sim
-            .scenario()
-            .task
-            .waypoints
-            .iter()
-            .map(|w| w.name.clone())
-            .collect();
-        let dt = sim.scenario().simulation.time_step;
-        let end = sim.world().total_steps() as f64 * dt;
-        let config = PlannerConfig {
-            checker: CheckerConfig {
-                base: *sim.world().robot_base(),
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let mut planner = Planner::new(sim.world().robot().clone(), config)?;
-        let mut next_snapshot = 0.0;
-        while !sim.is_finished() && sim.time() < end {
-            sim.step()?;
-            if sim.time() + 1e-9 < next_snapshot {
-                continue;
-            }
-            let (scene, obstacles, cloud) = collect_scene(&sim)?;
-            if obstacles.is_empty() || cloud.is_empty() {
-                next_snapshot = sim.time() + dt;
-                continue;
-            }
-            next_snapshot = sim.time() + 0.5;
-            let clearance = sim.scenario().safety.clearance as f32;
-            let queries: Vec<(Vec<f64>, Vec<f64>)> = waypoints
-                .windows(2)
-                .map(|w| {
-                    Ok((
-                        resolve_joints(&sim, &w[0], "from")?,
-                        resolve_joints(&sim, &w[1], "to")?,
-                    ))
-                })
-                .collect::<Result<_, CliError>>()?;
-            for (k, (from, to)) in queries.iter().enumerate() {
-                problems += 1;
-                let what = || {
-                    format!(
-                        "{name} at {:.1} s, {} -> {}",
-                        sim.time(),
-                        waypoints[k],
-                        waypoints[k + 1]
-                    )
-                };
-                // Around the obstacle's shape.
-                let mut with_shape = scene.clone();
-                with_shape.extend(obstacles.iter().cloned());
-                planner.set_scene(&with_shape);
-                planner.set_obstacle_points(&[], clearance)?;
-                let t = Instant::now();
-                let outcome = planner.plan(from, to, BUDGET);
-                let seconds = t.elapsed().as_secs_f64();
-                shapes.record(outcome, seconds, what);
-                // Around its camera points: a new cloud, so the grid build counts.
-                planner.set_scene(&scene);
-                let t = Instant::now();
-                planner.set_obstacle_points(&cloud, clearance)?;
-                let outcome = planner.plan(from, to, BUDGET);
-                let seconds = t.elapsed().as_secs_f64();
-                points.record(outcome, seconds, what);
-            }
-            // Configuration checks per second against this cloud, random configurations.
-            let (lower, upper): (Vec<f64>, Vec<f64>) = sim
-                .world()
-                .robot()
-                .independent_joints()
-                .map(|j| (j.limits.lower.max(-3.1), j.limits.upper.min(3.1)))
-                .unzip();
-            let mut state = 0x9e37_79b9_7f4a_7c15u64;
-            let mut next = || {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                (state >> 11) as f64 / (1u64 << 53) as f64
-            };
-            let configs: Vec<Vec<f64>> = (0..CHECK_SAMPLES)
-                .map(|_| {
-                    lower
-                        .iter()
-                        .zip(&upper)
-                        .map(|(lo, hi)| lo + (hi - lo) * next())
-                        .collect()
-                })
-                .collect();
-            let t = Instant::now();
-            for q in &configs {
-                let _ = planner.is_valid(q)?;
-            }
-            checks_per_second.push(CHECK_SAMPLES as f64 / t.elapsed().as_secs_f64());
-        }
+    if let Some(urdf) = &args.robot {
+        return crate::commands::bench_planning_any::run(args, urdf);
     }
+    let mut groups = Vec::new();
+    for (robot, scenarios) in GROUPS {
+        let mut shapes = Results::default();
+        let mut points = Results::default();
+        let mut checks_per_second = Vec::new();
+        let mut problems = 0;
+        for name in scenarios {
+            let path = root.join(format!("{name}.ron"));
+            let mut sim = Simulation::open_with(&path, &SimOptions::default())?;
+            let waypoints: Vec<String> = sim
+                .scenario()
+                .task
+                .waypoints
+                .iter()
+                .map(|w| w.name.clone())
+                .collect();
+            let dt = sim.scenario().simulation.time_step;
+            let end = sim.world().total_steps() as f64 * dt;
+            let config = PlannerConfig {
+                checker: CheckerConfig {
+                    base: *sim.world().robot_base(),
+                    ..Default::default()
+                },
+                disabled_pairs: sim.world().disabled_pairs().clone(),
+                ..Default::default()
+            };
+            let mut planner = Planner::new(sim.world().robot().clone(), config)?;
+            let mut next_snapshot = 0.0;
+            while !sim.is_finished() && sim.time() < end {
+                sim.step()?;
+                if sim.time() + 1e-9 < next_snapshot {
+                    continue;
+                }
+                let (scene, obstacles, cloud) = collect_scene(&sim)?;
+                if obstacles.is_empty() || cloud.is_empty() {
+                    next_snapshot = sim.time() + dt;
+                    continue;
+                }
+                next_snapshot = sim.time() + 0.5;
+                let clearance = sim.scenario().safety.clearance as f32;
+                let queries: Vec<(Vec<f64>, Vec<f64>)> = waypoints
+                    .windows(2)
+                    .map(|w| {
+                        Ok((
+                            resolve_joints(&sim, &w[0], "from")?,
+                            resolve_joints(&sim, &w[1], "to")?,
+                        ))
+                    })
+                    .collect::<Result<_, CliError>>()?;
+                for (k, (from, to)) in queries.iter().enumerate() {
+                    problems += 1;
+                    let what = || {
+                        format!(
+                            "{name} at {:.1} s, {} -> {}",
+                            sim.time(),
+                            waypoints[k],
+                            waypoints[k + 1]
+                        )
+                    };
+                    // Around the obstacle's shape.
+                    let mut with_shape = scene.clone();
+                    with_shape.extend(obstacles.iter().cloned());
+                    planner.set_scene(&with_shape);
+                    planner.set_obstacle_points(&[], clearance)?;
+                    let t = Instant::now();
+                    let outcome = planner.plan(from, to, BUDGET);
+                    let seconds = t.elapsed().as_secs_f64();
+                    shapes.record(outcome, seconds, what);
+                    // Around its camera points: a new cloud, so the grid build counts.
+                    planner.set_scene(&scene);
+                    let t = Instant::now();
+                    planner.set_obstacle_points(&cloud, clearance)?;
+                    let outcome = planner.plan(from, to, BUDGET);
+                    let seconds = t.elapsed().as_secs_f64();
+                    points.record(outcome, seconds, what);
+                }
+                // Configuration checks per second against this cloud, random configurations.
+                let (lower, upper): (Vec<f64>, Vec<f64>) = sim
+                    .world()
+                    .robot()
+                    .independent_joints()
+                    .map(|j| (j.limits.lower.max(-3.1), j.limits.upper.min(3.1)))
+                    .unzip();
+                let mut state = 0x9e37_79b9_7f4a_7c15u64;
+                let mut next = || {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    (state >> 11) as f64 / (1u64 << 53) as f64
+                };
+                let configs: Vec<Vec<f64>> = (0..CHECK_SAMPLES)
+                    .map(|_| {
+                        lower
+                            .iter()
+                            .zip(&upper)
+                            .map(|(lo, hi)| lo + (hi - lo) * next())
+                            .collect()
+                    })
+                    .collect();
+                let t = Instant::now();
+                for q in &configs {
+                    let _ = planner.is_valid(q)?;
+                }
+                checks_per_second.push(CHECK_SAMPLES as f64 / t.elapsed().as_secs_f64());
+            }
+        }
+        groups.push(Group {
+            robot: robot.to_string(),
+            scenarios: scenarios.iter().map(|s| s.to_string()).collect(),
+            problems,
+            shapes,
+            points,
+            cps: percentile(&checks_per_second, 0.5),
+        });
+    }
+    print(args, &groups)
+}
+
+/// One robot's results.
+pub(crate) struct Group {
+    pub robot: String,
+    pub scenarios: Vec<String>,
+    pub problems: usize,
+    pub shapes: Results,
+    pub points: Results,
+    /// Random configuration checks per second against the camera points (median).
+    pub cps: f64,
+}
+
+pub(crate) fn print(args: &BenchArgs, groups: &[Group]) -> Result<(), CliError> {
     let ms = |s: f64| s * 1e3;
-    let row = |name: &str, r: &Results| {
+    let row = |robot: &str, name: &str, r: &Results| {
         json!({
+            "robot": robot,
             "obstacles_as": name,
             "problems": r.attempts,
             "infeasible_skipped": r.infeasible,
@@ -194,54 +236,70 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             "failures": r.failures,
         })
     };
-    let cps = percentile(&checks_per_second, 0.5);
     let mut out = std::io::stdout().lock();
     if args.json {
         let doc = json!({
-            "scenarios": SCENARIOS,
             "budget_ms": ms(BUDGET.as_secs_f64()),
-            "rows": [row("shapes", &shapes), row("points", &points)],
-            "random_configuration_checks_per_second": cps,
+            "robots": groups.iter().map(|g| json!({
+                "robot": g.robot,
+                "scenarios": g.scenarios,
+                "problems": g.problems,
+                "rows": [row(&g.robot, "shapes", &g.shapes), row(&g.robot, "points", &g.points)],
+                "random_configuration_checks_per_second": g.cps,
+            })).collect::<Vec<_>>(),
         });
         writeln!(out, "{doc}")?;
         return Ok(());
     }
     writeln!(
         out,
-        "reflex bench --planning: {problems} problems from {} (consecutive task waypoints, scene every 0.5 s while the obstacle is in the cell), {} ms budget, one core",
-        SCENARIOS.join(", "),
+        "reflex bench --planning: consecutive task waypoints, scene every 0.5 s while the obstacle is in the cell; {} ms budget, one core",
         BUDGET.as_millis()
     )?;
     writeln!(out)?;
     writeln!(
         out,
-        "| obstacles as | success | infeasible (skipped) | median ms | p95 ms | median length rad | checks/s while planning |"
+        "| robot | problems from | obstacles as | success | infeasible (skipped) | median ms | p95 ms | median length rad | checks/s while planning | random checks/s vs the cloud |"
     )?;
-    writeln!(out, "| --- | ---: | ---: | ---: | ---: | ---: | ---: |")?;
-    for (name, r) in [
-        ("shapes", &shapes),
-        ("camera points (grid build included)", &points),
-    ] {
-        writeln!(
-            out,
-            "| {name} | {}/{} | {} | {:.2} | {:.2} | {:.3} | {:.0} |",
-            r.successes,
-            r.attempts,
-            r.infeasible,
-            ms(percentile(&r.times, 0.5)),
-            ms(percentile(&r.times, 0.95)),
-            percentile(&r.lengths, 0.5),
-            r.checks as f64 / r.check_time.max(1e-12)
-        )?;
+    writeln!(
+        out,
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+    )?;
+    for g in groups {
+        for (name, r) in [
+            ("shapes", &g.shapes),
+            ("camera points (grid build included)", &g.points),
+        ] {
+            if r.attempts + r.infeasible == 0 {
+                continue;
+            }
+            writeln!(
+                out,
+                "| {} | {} ({} problems) | {name} | {}/{} | {} | {:.2} | {:.2} | {:.3} | {:.0} | {:.0} |",
+                g.robot,
+                g.scenarios.join(", "),
+                g.problems,
+                r.successes,
+                r.attempts,
+                r.infeasible,
+                ms(percentile(&r.times, 0.5)),
+                ms(percentile(&r.times, 0.95)),
+                percentile(&r.lengths, 0.5),
+                r.checks as f64 / r.check_time.max(1e-12),
+                g.cps
+            )?;
+        }
     }
-    for (name, r) in [("shapes", &shapes), ("camera points", &points)] {
-        for f in &r.failures {
-            writeln!(out, "failed ({name}): {f}")?;
+    for g in groups {
+        for (name, r) in [("shapes", &g.shapes), ("camera points", &g.points)] {
+            for f in &r.failures {
+                writeln!(out, "failed ({}, {name}): {f}", g.robot)?;
+            }
         }
     }
     writeln!(
         out,
-        "\nInfeasible: the start or goal waypoint itself lies in the obstacle's clearance at that moment.\nrandom configuration checks against the camera points: {cps:.0} per second (median over scenes)"
+        "\nInfeasible: the start or goal waypoint itself lies in the obstacle's clearance at that moment."
     )?;
     Ok(())
 }

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_planning;
+pub mod bench_planning_any;
 pub mod depth_image;
 pub mod inspect;
 pub mod plan;
