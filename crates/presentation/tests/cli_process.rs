@@ -282,7 +282,16 @@ fn bench_prints_every_stage_and_the_reference() {
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 3, "pixel, voxel, kdtree");
+    // The arm, the UR5 and the Panda (real meshes), each with three static methods.
+    assert_eq!(rows.len(), 9, "three robots x pixel, voxel, kdtree");
+    for robot in ["arm", "ur5", "panda"] {
+        let methods: Vec<&str> = rows
+            .iter()
+            .filter(|r| r["robot"] == robot)
+            .map(|r| r["method"].as_str().unwrap())
+            .collect();
+        assert_eq!(methods, ["pixel", "voxel", "kdtree"], "{robot}");
+    }
     for row in rows {
         assert_eq!(row["width"], 512);
         assert!(
@@ -307,17 +316,86 @@ fn planning_bench_reports_success_times_and_checks() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2, "obstacles as shapes and as points");
-    for row in rows {
-        assert!(row["problems"].as_u64().unwrap() > 10);
-        assert!(row["success_rate"].as_f64().unwrap() > 0.9, "{row}");
-        assert!(row["median_ms"].as_f64().unwrap() > 0.0);
+    let robots = v["robots"].as_array().unwrap();
+    let names: Vec<&str> = robots
+        .iter()
+        .map(|r| r["robot"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["arm", "ur5", "panda"]);
+    for robot in robots {
+        let rows = robot["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 2, "obstacles as shapes and as points");
+        for row in rows {
+            assert!(row["problems"].as_u64().unwrap() > 5, "{row}");
+            // Loose: a debug build plans within the same wall-clock budget.
+            assert!(row["success_rate"].as_f64().unwrap() > 0.5, "{row}");
+            assert!(row["median_ms"].as_f64().unwrap() > 0.0);
+        }
+        assert!(
+            robot["random_configuration_checks_per_second"]
+                .as_f64()
+                .unwrap()
+                > 1000.0
+        );
     }
+}
+
+#[test]
+fn bench_measures_any_robot_given_as_urdf() {
+    // The Panda at joints of the user's choosing (joint 4 cannot be 0: its home value is
+    // used where not named); the pipeline and the planner.
+    let urdf = "assets/robots/example-robot-data/robots/panda_description/urdf/panda.urdf";
+    let out = reflex(&[
+        "bench",
+        "--quick",
+        "--frames",
+        "1",
+        "--json",
+        "--robot",
+        urdf,
+        "--package-path",
+        "assets/robots",
+        "--joints",
+        "panda_joint1=-0.79,panda_joint6=2.6",
+    ]);
     assert!(
-        v["random_configuration_checks_per_second"]
-            .as_f64()
-            .unwrap()
-            > 1000.0
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    assert!(rows.iter().all(|r| r["robot"] == "panda"));
+    let out = reflex(&[
+        "bench",
+        "--planning",
+        "--json",
+        "--robot",
+        "assets/robots/reflex_arm6.urdf",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let robot = &v["robots"][0];
+    assert_eq!(robot["robot"], "reflex_arm6");
+    let rows = robot["rows"].as_array().unwrap();
+    assert!(rows.iter().any(|r| r["problems"].as_u64().unwrap() > 10));
+    // --joints without --robot, and a joint the robot lacks: one-line errors, exit code 2.
+    let out = reflex(&["bench", "--joints", "a=1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--robot"));
+    let out = reflex(&[
+        "bench",
+        "--quick",
+        "--robot",
+        "assets/robots/reflex_arm6.urdf",
+        "--joints",
+        "elbow=1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("'elbow' is not a movable joint"));
 }

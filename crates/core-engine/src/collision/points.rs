@@ -651,8 +651,9 @@ mod tests {
         }
     }
 
-    /// The definition with parry, brute force: every point against every shape, ties to the
-    /// smallest point index, then the first shape, then the first link.
+    /// The definition, brute force: every point against every shape (hulls by their exact
+    /// triangle distance, other shapes by parry), ties to the smallest point index, then the
+    /// first shape, then the first link.
     fn exact_oracle(
         model: &RobotModel,
         poses: &[Pose],
@@ -666,18 +667,32 @@ mod tests {
             for (i, p) in points.iter().enumerate() {
                 let q = array_to_parry(*p);
                 for shape in &l.shapes {
-                    let projection = shape.shape.project_point(&shape.parry_pose(pose), q, true);
-                    let d = if projection.is_inside {
-                        0.0
-                    } else {
-                        (projection.point - q).length()
+                    let shape_pose = shape.parry_pose(pose);
+                    // Hulls by their exact triangle distance (the detector's definition; the
+                    // plain parry oracle below checks it within 1e-5), the rest by parry.
+                    let (d, on_link) = match &shape.hull {
+                        Some(hull) => {
+                            let local = shape_pose.inverse_transform_point(q);
+                            let (c, d) = hull.planes.closest([local.x, local.y, local.z]);
+                            let c = parry3d::math::Vec3::new(c[0], c[1], c[2]);
+                            (d, shape_pose.transform_point(c))
+                        }
+                        None => {
+                            let projection = shape.shape.project_point(&shape_pose, q, true);
+                            let d = if projection.is_inside {
+                                0.0
+                            } else {
+                                (projection.point - q).length()
+                            };
+                            (d, projection.point)
+                        }
                     };
                     if d <= horizon as f32 && best.is_none_or(|(b, _)| d < b) {
                         best = Some((
                             d,
                             ClosestPair {
                                 link,
-                                on_link: from_parry_point(projection.point),
+                                on_link: from_parry_point(on_link),
                                 obstacle: Point3::new(p[0] as f64, p[1] as f64, p[2] as f64),
                                 point_index: i,
                             },
