@@ -129,6 +129,30 @@ impl DistanceGrid {
         g - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
     }
 
+    /// An upper bound of the distance from `p` (hull frame) to the hull, `g + e`, where the
+    /// grid holds the exact distance at the cell's centre; `None` elsewhere.
+    #[inline]
+    pub fn upper_bound(&self, p: [f32; 3]) -> Option<f32> {
+        let x = (p[0] - self.min[0]) * self.inv_cell;
+        let y = (p[1] - self.min[1]) * self.inv_cell;
+        let z = (p[2] - self.min[2]) * self.inv_cell;
+        let [fx, fy, fz] = self.fdims;
+        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
+            return None;
+        }
+        let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
+        let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
+        if g > self.margin {
+            return None;
+        }
+        let d = [
+            (ix as f32 + 0.5 - x) * self.cell,
+            (iy as f32 + 0.5 - y) * self.cell,
+            (iz as f32 + 0.5 - z) * self.cell,
+        ];
+        Some(g + (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+    }
+
     /// Number of cells.
     pub fn cells(&self) -> usize {
         self.values.len()
@@ -170,6 +194,9 @@ mod tests {
                 prop_assert_eq!(answer, hull.distance(p) <= pad, "p {:?} pad {}", p, pad);
             }
             prop_assert!(grid.lower_bound(p) <= hull.distance(p) + 1e-6);
+            if let Some(upper) = grid.upper_bound(p) {
+                prop_assert!(upper >= hull.distance(p) - 1e-6);
+            }
         }
     }
 

@@ -13,6 +13,9 @@ pub struct HullPlanes {
     deviation: f32,
     /// Boundary triangles with their own plane (`[nx, ny, nz, d]`, outward).
     triangles: Vec<([[f32; 3]; 3], [f32; 4])>,
+    /// Per triangle, a bounding sphere `[x, y, z, r]`: `|p - c| - r` bounds the distance to
+    /// the triangle from below, which prunes the far side of the hull for distant points.
+    spheres: Vec<[f32; 4]>,
 }
 
 impl HullPlanes {
@@ -44,7 +47,7 @@ impl HullPlanes {
             .iter()
             .fold(parry3d::math::Vec3::ZERO, |a, &v| a + v)
             / vertices.len().max(1) as f32;
-        let triangles = indices
+        let triangles: Vec<([[f32; 3]; 3], [f32; 4])> = indices
             .iter()
             .filter_map(|t| {
                 let [a, b, c] = t.map(|i| vertices[i as usize]);
@@ -64,10 +67,27 @@ impl HullPlanes {
                 ))
             })
             .collect();
+        let spheres = triangles
+            .iter()
+            .map(|(tri, _)| {
+                let c: [f32; 3] =
+                    std::array::from_fn(|k| (tri[0][k] + tri[1][k] + tri[2][k]) / 3.0);
+                let r = tri
+                    .iter()
+                    .map(|v| {
+                        let d = [v[0] - c[0], v[1] - c[1], v[2] - c[2]];
+                        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+                    })
+                    .fold(0f32, f32::max);
+                // Past the rounding of the centre and the radius.
+                [c[0], c[1], c[2], r * (1.0 + 1e-5) + 1e-6]
+            })
+            .collect();
         Self {
             planes,
             deviation,
             triangles,
+            spheres,
         }
     }
 
@@ -81,6 +101,13 @@ impl HullPlanes {
     /// The closest point of the hull to `p` (hull frame; `p` itself inside) and the distance
     /// (0 inside), as [`distance`](Self::distance) finds it.
     pub fn closest(&self, p: [f32; 3]) -> ([f32; 3], f32) {
+        self.closest_within(p, f32::INFINITY)
+            .expect("every point is within an infinite limit")
+    }
+
+    /// [`closest`](Self::closest) where the hull may be within `limit` of `p`; `None` where
+    /// `p` lies higher than `limit` above a facet's plane (then the distance exceeds it).
+    pub fn closest_within(&self, p: [f32; 3], limit: f32) -> Option<([f32; 3], f32)> {
         // Inside: below every triangle's own plane (those are facets by construction, where
         // a face plane of a hull with a deviation might not be).
         let height = |n: &[f32; 4]| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - n[3];
@@ -92,22 +119,30 @@ impl HullPlanes {
             }
         }
         if highest <= 0.0 {
-            return (p, 0.0);
+            return Some((p, 0.0));
+        }
+        if highest > limit {
+            return None;
         }
         // The triangle p is highest above is usually the nearest; any other can only be
         // nearer if p lies above its plane by less than the best distance so far (the plane
         // distance bounds the triangle's from below).
         let mut best = closest_on_triangle(p, &self.triangles[top].0);
-        for (k, (tri, n)) in self.triangles.iter().enumerate() {
+        for (k, ((tri, n), s)) in self.triangles.iter().zip(&self.spheres).enumerate() {
             let h = height(n);
-            if k != top && h >= 0.0 && h < best.1 {
+            if k == top || h < 0.0 || h >= best.1 {
+                continue;
+            }
+            let d = [p[0] - s[0], p[1] - s[1], p[2] - s[2]];
+            let reach = best.1 + s[3];
+            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach * reach {
                 let candidate = closest_on_triangle(p, tri);
                 if candidate.1 < best.1 {
                     best = candidate;
                 }
             }
         }
-        best
+        Some(best)
     }
 
     /// The hull's axis-aligned box in its own frame, `(lo, hi)`.

@@ -364,13 +364,13 @@ impl PointDetector {
                 // (parry's GJK projection is inexact near a hull's surface).
                 let local = placed.pose.inverse_transform_point(q);
                 let local = [local.x, local.y, local.z];
-                if hull.grid.lower_bound(local) - BOUND_SLACK > limit
-                    || hull.planes.plane_bound(local) - BOUND_SLACK > limit
-                {
+                if hull.grid.lower_bound(local) - BOUND_SLACK > limit {
                     continue;
                 }
                 queries += 1;
-                let (c, d) = hull.planes.closest(local);
+                let Some((c, d)) = hull.planes.closest_within(local, limit + BOUND_SLACK) else {
+                    continue;
+                };
                 (
                     d,
                     placed

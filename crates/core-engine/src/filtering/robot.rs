@@ -191,11 +191,9 @@ enum FastShape {
         b: [f32; 3],
         radius: f32,
     },
-    /// A convex hull: its planes, exact distance and distance grid; `inside` when the face
-    /// planes bound the hull tightly enough to prove "inside" for whole grid cells.
+    /// A convex hull: its planes, exact distance and distance grid.
     Hull {
         bounds: Arc<HullBounds>,
-        inside: bool,
     },
     /// No analytic test (triangle meshes): parry only.
     Exact,
@@ -239,7 +237,6 @@ impl PlacedShape {
             }
         } else if let Some(bounds) = &source.hull {
             FastShape::Hull {
-                inside: bounds.planes.deviation() <= BAND * 0.01,
                 bounds: bounds.clone(),
             }
         } else {
@@ -291,9 +288,13 @@ impl PlacedShape {
     fn surely_within(&self, p: &[f32; 3], pad: f32, margin: f32) -> bool {
         let local = self.local(p);
         match &self.fast {
-            FastShape::Hull { bounds, inside } => {
-                *inside && bounds.planes.plane_bound(local) <= -self.band - margin
-            }
+            // The distance to a convex shape is convex, so an upper bound at every corner
+            // of a box bounds it inside the box too: the grid's `g + e` is one lookup, where
+            // the planes cost one product each.
+            FastShape::Hull { bounds, .. } => bounds
+                .grid
+                .upper_bound(local)
+                .is_some_and(|upper| upper <= pad - self.band - margin),
             FastShape::Exact => false,
             fast => analytic(fast, local) <= pad - self.band - margin,
         }
