@@ -744,6 +744,104 @@ mod tests {
         model.with_attached_shape(elbow, mesh).unwrap()
     }
 
+    /// The real meshes (UR5, Panda hulls): per link, the detector's minimum distance is the
+    /// one an independent oracle finds (each hull as a parry triangle mesh, inside by f64
+    /// facet planes), at random joint states against points that stress the cull.
+    #[test]
+    #[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+    fn real_meshes_give_the_oracle_distances() {
+        use crate::planning::test_support::shared_model;
+        for urdf in [
+            "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+            "example-robot-data/robots/panda_description/urdf/panda.urdf",
+        ] {
+            let model = shared_model(urdf);
+            let meshes: Vec<Vec<Option<(parry3d::shape::TriMesh, Vec<[f64; 4]>)>>> = model
+                .links()
+                .iter()
+                .map(|l| {
+                    l.shapes
+                        .iter()
+                        .map(|s| {
+                            let hull = s.shape.as_convex_polyhedron()?;
+                            let (v, i) = parry3d::transformation::convex_hull(hull.points());
+                            let f: Vec<[f64; 3]> = v
+                                .iter()
+                                .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+                                .collect();
+                            let centroid: [f64; 3] = std::array::from_fn(|k| {
+                                f.iter().map(|p| p[k]).sum::<f64>() / f.len() as f64
+                            });
+                            let planes = i
+                                .iter()
+                                .map(|t| {
+                                    let [a, b, c] =
+                                        t.map(|k| nalgebra::Vector3::from(f[k as usize]));
+                                    let mut n = (b - a).cross(&(c - a)).normalize();
+                                    if n.dot(&(a - nalgebra::Vector3::from(centroid))) < 0.0 {
+                                        n = -n;
+                                    }
+                                    [n.x, n.y, n.z, n.dot(&a)]
+                                })
+                                .collect();
+                            Some((parry3d::shape::TriMesh::new(v, i).unwrap(), planes))
+                        })
+                        .collect()
+                })
+                .collect();
+            for seed in 0..6u64 {
+                let mut q = model.home_positions();
+                for (k, (qk, j)) in q.iter_mut().zip(model.independent_joints()).enumerate() {
+                    let t = ((seed * 7 + k as u64 * 13) % 17) as f64 / 16.0;
+                    let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
+                    *qk = lo + t * (hi - lo);
+                }
+                let poses = poses(&model, &q);
+                let points = stress_points(&model, &poses, seed, 600);
+                let mut detector = PointDetector::new(DetectionParams::default()).unwrap();
+                detector.update(&model, &poses).unwrap();
+                let mut out = Detection::default();
+                detector.detect(&model, &points, &mut out);
+                for (l, (link, pose)) in model.links().iter().zip(&poses).enumerate() {
+                    let mut want = f64::INFINITY;
+                    for (shape, mesh) in link.shapes.iter().zip(&meshes[l]) {
+                        let sp = shape.parry_pose(pose);
+                        for p in &points {
+                            let q = array_to_parry(*p);
+                            let d = match mesh {
+                                Some((mesh, planes)) => {
+                                    let local = sp.inverse_transform_point(q);
+                                    let x = [local.x as f64, local.y as f64, local.z as f64];
+                                    let inside = planes
+                                        .iter()
+                                        .all(|n| n[0] * x[0] + n[1] * x[1] + n[2] * x[2] <= n[3]);
+                                    if inside {
+                                        0.0
+                                    } else {
+                                        parry3d::query::PointQuery::distance_to_local_point(
+                                            mesh, local, false,
+                                        ) as f64
+                                    }
+                                }
+                                None => shape.shape.distance_to_point(&sp, q, true) as f64,
+                            };
+                            want = want.min(d);
+                        }
+                    }
+                    if link.shapes.is_empty() || want > 1.0 {
+                        continue;
+                    }
+                    let got = out.per_link[l];
+                    assert!(
+                        (got - want).abs() < 1e-5,
+                        "{urdf} seed {seed} link {}: detector {got}, oracle {want}",
+                        link.name
+                    );
+                }
+            }
+        }
+    }
+
     /// Points that stress the cull: around every shape (inside, on and just off the
     /// surface), far ones, and exact duplicates (ties between point indices).
     fn stress_points(model: &RobotModel, poses: &[Pose], seed: u64, count: usize) -> Vec<[f32; 3]> {
