@@ -756,7 +756,9 @@ mod tests {
             "example-robot-data/robots/panda_description/urdf/panda.urdf",
         ] {
             let model = shared_model(urdf);
-            let meshes: Vec<Vec<Option<(parry3d::shape::TriMesh, Vec<[f64; 4]>)>>> = model
+            // Per link, per shape: the hull as a triangle mesh and its f64 facet planes.
+            type Oracle = Option<(parry3d::shape::TriMesh, Vec<[f64; 4]>)>;
+            let meshes: Vec<Vec<Oracle>> = model
                 .links()
                 .iter()
                 .map(|l| {
