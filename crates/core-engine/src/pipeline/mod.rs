@@ -121,7 +121,8 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// A pipeline for `model` mounted at `base` (world frame), joints at zero.
+    /// A pipeline for `model` mounted at `base` (world frame), joints at home
+    /// ([`RobotModel::home_positions`]: zero clamped into the limits).
     pub fn new(model: RobotModel, base: Pose, config: PipelineConfig) -> Result<Self> {
         // Build every stage once to check the parameters before anything else happens.
         StaticFilter::new(config.static_method, config.static_filter)?;
@@ -141,8 +142,8 @@ impl Pipeline {
             obstacles: PointCloud::default(),
             dynamic_pixels: Vec::new(),
         };
-        let zero = this.joints.clone();
-        this.set_joint_positions(&zero)?;
+        let home = this.joints.clone();
+        this.set_joint_positions(&home)?;
         Ok(this)
     }
 

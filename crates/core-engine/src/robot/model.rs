@@ -98,7 +98,8 @@ impl RobotModel {
         self.joints.iter().position(|j| j.name == name)
     }
 
-    /// The joint vector with every value at zero.
+    /// The joint vector with every value at zero (outside the limits of some robots: see
+    /// [`RobotModel::home_positions`] for a robot state).
     pub fn zero_positions(&self) -> Vec<f64> {
         vec![0.0; self.dof()]
     }
@@ -114,11 +115,12 @@ impl RobotModel {
             .collect()
     }
 
-    /// Builds a joint vector from named values; joints not named stay at zero. A named value
-    /// must be finite and within its joint's limits; naming a mimic joint is allowed only when
-    /// its value agrees with its leader's.
+    /// Builds a joint vector from named values; joints not named take their home value
+    /// ([`RobotModel::home_positions`]: zero clamped into the limits), so the result is valid
+    /// whatever the limits. A named value must be finite and within its joint's limits;
+    /// naming a mimic joint is allowed only when its value agrees with its leader's.
     pub fn positions_from_named(&self, named: &[(String, f64)]) -> Result<Vec<f64>> {
-        let mut q = self.zero_positions();
+        let mut q = self.home_positions();
         let mut mimics = Vec::new();
         for (name, value) in named {
             let index = self

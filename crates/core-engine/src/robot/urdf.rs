@@ -572,6 +572,29 @@ mod tests {
         assert!(model.forward_kinematics(&[0.0, 0.0], &mut short).is_err());
     }
 
+    #[test]
+    fn joints_not_named_take_their_home_value() {
+        // Limits that exclude zero on both sides, as the Panda's fourth joint has.
+        let model = load(&robot(
+            r#"<link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+               <joint name="up" type="revolute"><parent link="a"/><child link="b"/>
+                 <limit lower="0.5" upper="1" velocity="1" effort="1"/></joint>
+               <joint name="down" type="prismatic"><parent link="b"/><child link="c"/>
+                 <limit lower="-2" upper="-1" velocity="1" effort="1"/></joint>
+               <joint name="free" type="continuous"><parent link="c"/><child link="d"/></joint>"#,
+        ))
+        .unwrap();
+        assert_eq!(model.home_positions(), vec![0.5, -1.0, 0.0]);
+        let q = model.positions_from_named(&[]).unwrap();
+        assert_eq!(q, model.home_positions());
+        model.check_positions(&q).unwrap();
+        let q = model
+            .positions_from_named(&[("down".into(), -1.5)])
+            .unwrap();
+        assert_eq!(q, vec![0.5, -1.5, 0.0]);
+        assert!(model.check_positions(&model.zero_positions()).is_err());
+    }
+
     fn reflex_pose() -> crate::math::Pose {
         crate::math::Pose::identity()
     }
