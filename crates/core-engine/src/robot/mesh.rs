@@ -57,6 +57,20 @@ pub fn collada_up_axis(text: &str) -> std::result::Result<UpAxis, String> {
     }
 }
 
+/// Whether `bytes` is a binary STL (its size is exactly 84 bytes plus 50 per triangle of the
+/// count at bytes 80..84) whose 80-byte header nonetheless starts with `solid`, the ASCII
+/// keyword, as many exporters write it. An ASCII file's bytes 80..84 are text, which as a
+/// count would need a file of gigabytes.
+fn binary_stl_with_solid_header(bytes: &[u8]) -> bool {
+    let Some(count) = bytes.get(80..84) else {
+        return false;
+    };
+    let count = u32::from_le_bytes([count[0], count[1], count[2], count[3]]) as u64;
+    count > 0
+        && bytes.len() as u64 == 84 + 50 * count
+        && bytes[..80].trim_ascii_start().starts_with(b"solid")
+}
+
 /// Loads a mesh file and applies the URDF `scale`. `link` names the link, for error messages.
 pub fn load_mesh(path: &Path, scale: [f64; 3], link: &str) -> Result<TriangleMesh> {
     let bytes = std::fs::read(path).map_err(|source| CoreError::Io {
@@ -85,9 +99,19 @@ pub fn load_mesh(path: &Path, scale: [f64; 3], link: &str) -> Result<TriangleMes
             "unsupported mesh format '.{extension}' (supported: .stl, .obj, .dae)"
         )));
     }
+    let patched;
+    let bytes = if extension == "stl" && binary_stl_with_solid_header(&bytes) {
+        // mesh-loader takes a header starting with "solid" for ASCII, and fails where the
+        // triangle count's bytes read as a line break (Tiago Pro's gripper meshes): the size
+        // says binary, so blank the header, which a binary STL does not use.
+        patched = [&[0u8; 80][..], &bytes[80..]].concat();
+        &patched
+    } else {
+        &bytes
+    };
     let scene = mesh_loader::Loader::default()
         .merge_meshes(true)
-        .load_from_slice(&bytes, path)
+        .load_from_slice(bytes, path)
         .map_err(|e| mesh_error(e.to_string()))?;
 
     let mut mesh = TriangleMesh::default();
@@ -195,6 +219,64 @@ mod tests {
             (m[0] - 2.0).abs() < 1e-6 && m[1].abs() < 1e-6 && (m[2] - 1.0).abs() < 1e-6,
             "{m:?}"
         );
+    }
+
+    /// A binary STL of an octahedron (8 faces, and 2 again: 10 triangles) whose header starts
+    /// with "solid", as exporters write it. A count of 10 makes byte 80 a line feed, so an
+    /// ASCII reader sees "solid NAME" and then binary garbage.
+    fn binary_stl_with_solid_header_bytes() -> Vec<u8> {
+        let v = [
+            [1.0f32, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
+        let mut faces = Vec::new();
+        for &x in &[0usize, 1] {
+            for &y in &[2usize, 3] {
+                for &z in &[4usize, 5] {
+                    faces.push([x, y, z]);
+                }
+            }
+        }
+        faces.extend_from_slice(&[faces[0], faces[1]]);
+        let mut header = b"solid exported by a CAD tool".to_vec();
+        header.resize(80, b' ');
+        let mut bytes = header;
+        bytes.extend_from_slice(&(faces.len() as u32).to_le_bytes());
+        for f in &faces {
+            bytes.extend_from_slice(&[0u8; 12]); // normal, unused
+            for &i in f {
+                for c in v[i] {
+                    bytes.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            bytes.extend_from_slice(&[0u8; 2]);
+        }
+        bytes
+    }
+
+    #[test]
+    fn binary_stl_whose_header_starts_with_solid_loads() {
+        let bytes = binary_stl_with_solid_header_bytes();
+        assert_eq!(bytes[80], b'\n');
+        // mesh-loader alone fails on it: the reason for the check above.
+        assert!(mesh_loader::stl::from_slice(&bytes).is_err());
+        let dir = std::env::temp_dir().join(format!("reflex-mesh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("solid_header.stl");
+        std::fs::write(&path, &bytes).unwrap();
+        let mesh = load_mesh(&path, [0.5, 1.0, 2.0], "gripper").unwrap();
+        assert_eq!(mesh.triangles.len(), 10);
+        assert_eq!(max_abs(&mesh), [0.5, 1.0, 2.0]);
+        // An ASCII STL still reads as ASCII.
+        let ascii = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n\
+                     vertex 0 1 0\nendloop\nendfacet\nendsolid t\n";
+        let mesh = load_mesh(&write_temp("ascii.stl", ascii), [1.0; 3], "l").unwrap();
+        assert_eq!(mesh.triangles.len(), 1);
+        assert!(!binary_stl_with_solid_header(ascii.as_bytes()));
     }
 
     #[test]
