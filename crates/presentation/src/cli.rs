@@ -45,7 +45,8 @@ pub struct PlanArgs {
     /// The scenario file.
     pub scenario: PathBuf,
     /// Start: comma-separated joint values (radians or metres), `home` (the task's first
-    /// waypoint, else the start joints) or a task waypoint's name.
+    /// waypoint, else the start joints, else zero clamped into the joint limits) or a task
+    /// waypoint's name.
     #[arg(long, allow_hyphen_values = true)]
     pub from: String,
     /// Goal: joint values, `home` or a task waypoint's name.
@@ -81,7 +82,8 @@ pub struct InspectArgs {
     /// ROS_PACKAGE_PATH and AMENT_PREFIX_PATH).
     #[arg(long = "package-path", value_name = "DIR")]
     pub package_paths: Vec<PathBuf>,
-    /// Joint values, `NAME=VALUE,...` (radians or metres); joints not named are 0.
+    /// Joint values, `NAME=VALUE,...` (radians or metres); joints not named take their home
+    /// value (zero clamped into the joint's limits).
     #[arg(long, value_name = "NAME=VALUE,...")]
     pub joints: Vec<String>,
     /// The robot's SRDF: its `disable_collisions` pairs are the ones not checked for
@@ -122,7 +124,8 @@ pub struct ProcessArgs {
     /// A folder searched for `package://NAME/...` mesh URIs (repeatable).
     #[arg(long = "package-path", value_name = "DIR")]
     pub package_paths: Vec<PathBuf>,
-    /// Joint values, `NAME=VALUE,...`; joints not named are 0.
+    /// Joint values, `NAME=VALUE,...` (radians or metres); joints not named take their home
+    /// value (zero clamped into the joint's limits).
     #[arg(long, value_name = "NAME=VALUE,...")]
     pub joints: Vec<String>,
     /// The robot's SRDF, checked against the URDF and reported (the pipeline makes no

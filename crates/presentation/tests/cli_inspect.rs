@@ -441,3 +441,42 @@ fn ur5_and_panda_pairs_from_their_srdf_and_computed() {
         35,
     );
 }
+
+const PANDA: &str = "assets/robots/example-robot-data/robots/panda_description/urdf/panda.urdf";
+
+/// The value column of a joint's row in the table output.
+fn joint_value(text: &str, joint: &str) -> String {
+    let row = text
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(joint))
+        .unwrap_or_else(|| panic!("no row for {joint} in:\n{text}"));
+    row.split_whitespace().nth(5).unwrap().to_string()
+}
+
+#[test]
+fn panda_without_joints_starts_at_home_within_its_limits() {
+    // Its joint 4 lies in [-3.0718, -0.0698]: zero is outside, home is the upper limit.
+    let out = reflex(&["inspect", PANDA, "--package-path", "assets/robots"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("outside"), "{err}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(joint_value(&text, "panda_joint4"), "-0.0698", "{text}");
+    assert_eq!(joint_value(&text, "panda_joint1"), "0.0000", "{text}");
+    // Naming some joints leaves the others at home.
+    let out = reflex(&[
+        "inspect",
+        PANDA,
+        "--package-path",
+        "assets/robots",
+        "--joints",
+        "panda_joint1=0.5,panda_finger_joint1=0.03",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("outside"), "{err}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(joint_value(&text, "panda_joint1"), "0.5000");
+    assert_eq!(joint_value(&text, "panda_joint4"), "-0.0698");
+    assert_eq!(joint_value(&text, "panda_finger_joint2"), "0.0300");
+}

@@ -185,3 +185,27 @@ fn srdf_overrides_the_scenario_and_without_one_the_pairs_are_computed() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn plans_on_the_real_robot_cells() {
+    // The Panda's joint 4 cannot be 0 and its finger is in metres; the UR5's waypoints are
+    // degrees. Each path starts and ends at the waypoints named.
+    for (scenario, from, to) in [
+        ("scenarios/panda_cell.ron", "above_in", "place"),
+        ("scenarios/panda_cell.ron", "ready", "pick"),
+        ("scenarios/ur5_bin_picking.ron", "approach", "place"),
+        ("scenarios/ur5_bin_picking.ron", "return", "lift"),
+    ] {
+        let o = reflex(&["plan", scenario, "--from", from, "--to", to, "--json"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{scenario} {from} -> {to}: {err}");
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+        let w = v["waypoints"].as_array().unwrap();
+        let dof = if scenario.contains("panda") { 8 } else { 6 };
+        assert_eq!(v["from"].as_array().unwrap().len(), dof);
+        assert!(w.len() >= 2, "{scenario}");
+        assert_eq!(w[0], v["from"]);
+        assert_eq!(w[w.len() - 1], v["to"]);
+        assert!(v["length"].as_f64().unwrap() > 0.0, "{scenario}");
+    }
+}

@@ -187,6 +187,54 @@ fn frames_from_files_give_a_report_per_frame() {
 }
 
 #[test]
+fn the_panda_without_joints_is_processed_at_home() {
+    // Its joint 4 cannot be 0: without --joints the robot stands at home (zero clamped into
+    // the limits), so the run neither fails nor warns.
+    let dir = temp_dir("panda");
+    std::fs::write(dir.join("camera.ron"), CAMERA_RON).unwrap();
+    write_f32(&dir.join("empty.f32"), &floor());
+    let mut frame = floor();
+    add_patch(&mut frame, 0.0, 0.0, 0.25, 0.04); // inside the Panda's link 1
+    add_patch(&mut frame, -0.6, 0.6, 0.3, 0.10); // 0.8 m away from it
+    write_f32(&dir.join("frame.f32"), &frame);
+    let p = |name: &str| dir.join(name).to_string_lossy().to_string();
+    let out = reflex(&[
+        "process",
+        "--camera",
+        &p("camera.ron"),
+        "--robot",
+        "assets/robots/example-robot-data/robots/panda_description/urdf/panda.urdf",
+        "--package-path",
+        "assets/robots",
+        "--baseline",
+        &p("empty.f32"),
+        "--frame",
+        &p("frame.f32"),
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("outside"), "{err}");
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let frame = &v["frames"][0];
+    assert_eq!(frame["points_generated"], W * H);
+    // The patch inside the robot is its own; the far one is an obstacle, clear of it.
+    let seen = frame["obstacle_points"].as_u64().unwrap();
+    let far = {
+        let mut only_far = floor();
+        add_patch(&mut only_far, -0.6, 0.6, 0.3, 0.10);
+        only_far
+            .iter()
+            .filter(|d| (**d as f64) < HEIGHT - 1e-3)
+            .count() as u64
+    };
+    assert!(far > 20, "{far}");
+    assert_eq!(seen, far, "{frame}");
+    assert_eq!(frame["detection"]["state"], "clear");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
 fn bad_files_are_one_line_errors_with_exit_code_2() {
     let dir = temp_dir("bad");
     let p = |name: &str| dir.join(name).to_string_lossy().to_string();

@@ -19,12 +19,8 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     };
     let model = RobotModel::from_urdf_file(&args.urdf, &options)?;
     let named = parse_joint_values(&args.joints)?;
+    // Within the limits: named values are checked, the others take their home value.
     let q = model.positions_from_named(&named)?;
-    for joint in model.independent_joints().zip(&q) {
-        if !joint.0.limits.contains(*joint.1) {
-            tracing::warn!(joint = %joint.0.name, value = joint.1, "value outside the joint limits");
-        }
-    }
     let mut poses = model.pose_buffer();
     model.forward_kinematics(&q, &mut poses)?;
     let pairs = PairList::new(&model, args.srdf.as_deref())?;

@@ -143,20 +143,14 @@ pub fn resolve_joints(sim: &Simulation, text: &str, flag: &str) -> Result<Vec<f6
         })
     };
     let q = if text == "home" {
+        // The robot's start joints are the scenario's, else its home (zero clamped into the
+        // limits), as the simulator resolved them.
         scenario
             .task
             .waypoints
             .first()
             .and_then(waypoint)
-            .or_else(|| scenario.robot.start_joints.clone())
-            .or_else(|| {
-                scenario
-                    .robot
-                    .start_joints_deg
-                    .as_ref()
-                    .map(|d| d.iter().map(|v| v.to_radians()).collect())
-            })
-            .unwrap_or_else(|| vec![0.0; dof])
+            .unwrap_or_else(|| sim.world().start_joints().to_vec())
     } else if let Some(w) = scenario.task.waypoints.iter().find(|w| w.name == text) {
         waypoint(w)
             .ok_or_else(|| CliError::Input(format!("{flag}: waypoint '{text}' has no joints")))?
