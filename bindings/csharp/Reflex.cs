@@ -702,6 +702,15 @@ namespace Reflex
             return checked((int)id);
         }
 
+        /// <summary>The robot's joint state (Dof values); a new engine starts at home, zero
+        /// clamped into the limits.</summary>
+        public double[] JointPositions()
+        {
+            var q = new double[Dof];
+            Native.Check(Native.reflex_engine_joint_positions(Handle, q, Native.Len(q)));
+            return q;
+        }
+
         /// <summary>Sets the robot's joint state (Dof values).</summary>
         public void SetJointPositions(double[] positions)
         {
@@ -1272,6 +1281,7 @@ namespace Reflex
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_link_count(EngineHandle engine, out UIntPtr count);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_link_name(EngineHandle engine, UIntPtr index, [Out] byte[] buf, UIntPtr len);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_add_camera(EngineHandle engine, ref reflex_camera camera, out uint id);
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_joint_positions(EngineHandle engine, [Out] double[] q, UIntPtr len);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_set_joint_positions(EngineHandle engine, double[] positions, UIntPtr len);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_capture_baseline(EngineHandle engine, uint camera, float[] depth, UIntPtr len);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_process_frame(EngineHandle engine, uint camera, float[] depth, UIntPtr len, out reflex_report report);

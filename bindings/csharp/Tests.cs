@@ -326,6 +326,8 @@ namespace ReflexTests
                 Expect(Status.InvalidArgument, "joint_3", () => engine.SetJointPositions(new double[] { 0, 0, double.NaN, 0, 0, 0 }), "a NaN joint");
                 Expect(Status.InvalidArgument, null, () => engine.SetJointPositions(new double[] { 0, 0, 50, 0, 0, 0 }), "a joint beyond its limit");
                 Throws<ArgumentNullException>(() => engine.SetJointPositions(null), "null joints");
+                engine.SetJointPositions(new double[] { 0, 0, 0.2, 0, 0, 0 });
+                Check(engine.JointPositions()[2] == 0.2, "the joint state reads back");
                 engine.SetJointPositions(new double[6]);
 
                 int id = engine.AddCamera(DownCamera());

@@ -1055,6 +1055,20 @@ enum reflex_status reflex_engine_set_joint_positions(struct reflex_engine *engin
                                                      size_t len);
 
 /**
+ * Copies the robot's current joint state into `out` (`len` must equal `reflex_engine_dof`).
+ * A new engine starts at home: zero clamped into each joint's limits (the Panda's fourth
+ * joint, for one, cannot be at zero). Home is within the limits, not necessarily free of
+ * self-collision (the Panda's fingers touch its link 5 there): plan from the robot's
+ * measured joints.
+ *
+ * # Safety
+ * `engine` must be NULL or live; `out` NULL or `len` writable doubles.
+ */
+enum reflex_status reflex_engine_joint_positions(struct reflex_engine *engine,
+                                                 double *out,
+                                                 size_t len);
+
+/**
  * Captures the static baseline of a camera from one depth frame of the empty cell (metres,
  * row-major, `width * height` values), with the robot at its current joint state (its
  * pixels are masked out). Replaces any previous baseline. The frame is read in place.

@@ -260,6 +260,72 @@ static void test_planning(reflex_engine *engine) {
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, outside, 6, 1.0, &path));
 }
 
+/* The Panda of assets/robots (meshes behind package:// URIs, its SRDF): its joint 4 cannot be 0,
+ * so a new engine starts at home (zero clamped into the limits), processes a frame there, and
+ * plans. */
+static void test_panda_from_assets(void) {
+  char urdf[1024], srdf[1024], package_root[1024];
+  const char *panda = "assets/robots/example-robot-data/robots/panda_description";
+  snprintf(urdf, sizeof urdf, "%s/%s/urdf/panda.urdf", root_dir(), panda);
+  snprintf(srdf, sizeof srdf, "%s/%s/srdf/panda.srdf", root_dir(), panda);
+  snprintf(package_root, sizeof package_root, "%s/assets/robots", root_dir());
+  const char *roots[1] = {package_root};
+  reflex_engine_config config;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_config_default(&config));
+  config.urdf_path = urdf;
+  config.package_roots = roots;
+  config.package_root_count = 1;
+  config.srdf_path = srdf;
+  reflex_engine *engine = NULL;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_new(&config, &engine));
+  if (engine == NULL) return;
+  size_t dof = 0;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_dof(engine, &dof));
+  CHECK(dof == 8); /* seven revolute joints and a finger (the other finger mimics it) */
+  double home[8];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_joint_positions(engine, home, 8));
+  for (int i = 0; i < 8; i++) CHECK(home[i] == (i == 3 ? -0.0698 : 0.0));
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_joint_positions(engine, home, 7));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_joint_positions(engine, NULL, 8));
+  double zero[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_set_joint_positions(engine, zero, 8));
+  CHECK(last_error_contains("panda_joint4"));
+
+  /* One frame at the default joints: a patch inside link 1 is the robot's own, a patch 0.8 m
+   * away is an obstacle, clear of it. */
+  uint32_t id = 99;
+  reflex_camera c = down_camera();
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_add_camera(engine, &c, &id));
+  static float depth[CAM_W * CAM_H];
+  floor_frame(depth);
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_capture_baseline(engine, id, depth, CAM_W * CAM_H));
+  add_patch(depth, -0.6, 0.6, 0.3, 0.10);
+  size_t far = 0;
+  for (int i = 0; i < CAM_W * CAM_H; i++) far += depth[i] < CAM_HEIGHT - 1e-3;
+  CHECK(far > 20);
+  add_patch(depth, 0.0, 0.0, 0.25, 0.04);
+  reflex_report report;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_process_frame(engine, id, depth, CAM_W * CAM_H, &report));
+  CHECK(report.points_generated == CAM_W * CAM_H);
+  CHECK(report.obstacle_points == far);
+  CHECK(report.state == REFLEX_DETECTION_CLEAR);
+
+  /* Paths between the cell's poses (panda_cell.ron's ready and pick). Home is within the
+   * limits, not free of self-collision: the fingers touch link 5 there. */
+  double ready[8] = {0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02};
+  double pick[8] = {0.55, 0.30, 0.0, -2.30, 0.0, 2.60, 0.785, 0.02};
+  reflex_path *path = NULL;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, ready, pick, 8, 2.0, &path));
+  CHECK(reflex_path_len(path) >= 2);
+  double q[8];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(path, 0, q, 8));
+  CHECK(memcmp(q, ready, sizeof q) == 0);
+  reflex_path_free(path);
+  EXPECT_STATUS(REFLEX_STATUS_PLANNING_FAILED, reflex_engine_plan(engine, home, ready, 8, 2.0, &path));
+  CHECK(last_error_contains("start configuration") && last_error_contains("panda_link5"));
+  reflex_engine_free(engine);
+}
+
 static void test_sessions(void) {
   char path[1024];
   reflex_session *session = (reflex_session *)0x1;
@@ -322,6 +388,7 @@ int main(void) {
     test_planning(engine);
     reflex_engine_free(engine);
   }
+  test_panda_from_assets();
   test_sessions();
   test_panic_poisons_the_engine();
   if (failures) {

@@ -504,6 +504,14 @@ class Engine {
     return id;
   }
 
+  /// The robot's joint state (dof() values); a new engine starts at home, zero clamped into
+  /// the limits.
+  [[nodiscard]] std::vector<double> joint_positions() const {
+    std::vector<double> q(dof());
+    check(reflex_engine_joint_positions(handle_.get(), q.data(), q.size()));
+    return q;
+  }
+
   /// Sets the robot's joint state (dof() values, within the URDF limits).
   void set_joint_positions(std::span<const double> q) {
     check(reflex_engine_set_joint_positions(handle_.get(), q.data(), q.size()));

@@ -272,6 +272,10 @@ void test_engine() {
   EXPECT_ERROR(REFLEX_STATUS_UNKNOWN_CAMERA, "camera id 7", (void)engine.process_frame(7, floor));
   EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "", (void)engine.process_frame(id, std::vector<float>(5)));
   EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "", engine.set_joint_positions(std::vector<double>(2)));
+  CHECK(engine.joint_positions() == std::vector<double>(6, 0.0));  // home: zero is within the limits
+  engine.set_joint_positions(std::vector<double>{0.1, 0.0, 0.0, 0.0, 0.0, 0.0});
+  CHECK(engine.joint_positions().front() == 0.1);
+  engine.set_joint_positions(std::vector<double>(6, 0.0));
 
   const std::vector<double> from(6, 0.0);
   const std::vector<double> to{0.5, 0.3, -0.2, 0.0, 0.4, 0.0};

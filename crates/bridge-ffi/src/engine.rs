@@ -523,6 +523,40 @@ pub unsafe extern "C" fn reflex_engine_set_joint_positions(
     }
 }
 
+/// Copies the robot's current joint state into `out` (`len` must equal `reflex_engine_dof`).
+/// A new engine starts at home: zero clamped into each joint's limits (the Panda's fourth
+/// joint, for one, cannot be at zero). Home is within the limits, not necessarily free of
+/// self-collision (the Panda's fingers touch its link 5 there): plan from the robot's
+/// measured joints.
+///
+/// # Safety
+/// `engine` must be NULL or live; `out` NULL or `len` writable doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_engine_joint_positions(
+    engine: *mut reflex_engine,
+    out: *mut f64,
+    len: usize,
+) -> reflex_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_object(engine_object(engine), "engine", |e| {
+            let q = e.pipeline.joint_positions();
+            if out.is_null() {
+                return Err(FfiError::new(reflex_status::NullPointer, "out is NULL"));
+            }
+            if len != q.len() {
+                return Err(FfiError::new(
+                    reflex_status::WrongLength,
+                    format!("len is {len}, the robot has {} joints", q.len()),
+                ));
+            }
+            // SAFETY: non-NULL, `len` writable doubles per the contract.
+            std::slice::from_raw_parts_mut(out, len).copy_from_slice(q);
+            Ok(())
+        })
+    }
+}
+
 fn camera_index(e: &Engine, camera: u32) -> Result<usize, FfiError> {
     let count = e.pipeline.camera_count();
     if camera as usize >= count {

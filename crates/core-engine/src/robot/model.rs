@@ -105,7 +105,8 @@ impl RobotModel {
     }
 
     /// A valid joint vector to start from when none is given: zero clamped into each joint's
-    /// limits (the Panda's fourth joint, for one, cannot be at zero).
+    /// limits (the Panda's fourth joint, for one, cannot be at zero). Within the limits, not
+    /// necessarily free of self-collision (the Panda's fingers touch its link 5 there).
     pub fn home_positions(&self) -> Vec<f64> {
         self.independent_joints()
             .map(|j| {
