@@ -6,6 +6,8 @@
 
 use std::path::PathBuf;
 
+pub mod robot_fixtures;
+
 /// The reason string used by every test that needs `../shared`.
 pub const NEEDS_SHARED: &str =
     "needs ../shared (real robot models); .ci/run runs it with --ignored";
