@@ -195,6 +195,8 @@ fn plans_on_the_real_robot_cells() {
         ("scenarios/panda_cell.ron", "ready", "pick"),
         ("scenarios/ur5_bin_picking.ron", "approach", "place"),
         ("scenarios/ur5_bin_picking.ron", "return", "lift"),
+        // The UR5's upper arm is 2.9 cm above the table at pick.
+        ("scenarios/ur5_bin_picking.ron", "return", "pick"),
     ] {
         let o = reflex(&["plan", scenario, "--from", from, "--to", to, "--json"]);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -762,8 +762,8 @@ impl Checker {
     }
 
     /// The planning scene test: the first (link, scene index) whose padded spheres meet a
-    /// shape (boxes: spheres only; other shapes: exact parry distance within margin +
-    /// padding where a sphere meets the AABB).
+    /// shape and whose shapes are within margin + padding of it (boxes: the cheap bounds
+    /// first; then the exact parry distance).
     fn scene_spheres(&mut self) -> Option<(usize, usize)> {
         if self.static_contact.is_some() {
             return self.static_contact;
@@ -784,20 +784,19 @@ impl Checker {
     }
 
     /// The planning test of moving link `l` against scene shape `si`, once its bounding
-    /// sphere meets the shape: the fine spheres, then the cheap shape bounds (boxes) or
-    /// parry.
+    /// sphere meets the shape: the fine spheres, the cheap shape bounds (boxes), then parry.
     fn link_meets_scene(&mut self, l: usize, si: usize) -> Option<(usize, usize)> {
         self.ensure_link(l);
         let s = &self.scene[si];
         let near = self.link_range[l]
             .clone()
             .any(|i| s.sphere_meets(self.world(i), self.sphere_radius[i]));
+        // Boxes: the cheap bounds settle most links; what they leave goes to parry, as for
+        // other shapes (a mesh link's bounding box is loose: the UR5's upper arm 2.9 cm above
+        // its table had its box in it, and the pick pose was refused).
         let hit = near
-            && if s.cuboid.is_some() {
-                !self.link_apart_from_box(l, si, true)
-            } else {
-                self.link_scene_exact(l, si, true)
-            };
+            && !(s.cuboid.is_some() && self.link_apart_from_box(l, si, true))
+            && self.link_scene_exact(l, si, true);
         hit.then_some((l, si))
     }
 

@@ -895,3 +895,56 @@ fn the_planning_check_answers_as_its_plain_reading_whatever_the_order() {
         }
     }
 }
+
+/// A mesh link near a box it does not touch: the UR5 of assets/robots on its table at
+/// ur5_bin_picking's pick pose, its upper arm 2.9 cm above the table top. The box bounding
+/// that link's hull dips into the table there: the planning check must ask parry, not refuse
+/// the pose (it refused the pick, so no replan could reach it).
+#[test]
+fn a_mesh_link_near_a_box_is_judged_by_its_hull_not_its_bounding_box() {
+    use crate::robot::{LoadOptions, PackageRoots};
+    let assets = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots");
+    let ur = assets.join("example-robot-data/robots/ur_description");
+    let options = LoadOptions {
+        package_roots: PackageRoots::new([assets.clone()]),
+        ..Default::default()
+    };
+    let model = RobotModel::from_urdf_file(&ur.join("urdf/ur5_robot.urdf"), &options).unwrap();
+    let pairs = DisabledPairs::from_srdf_file(&ur.join("srdf/ur5.srdf"), &model).unwrap();
+    // ur5_bin_picking's table, in the robot's base frame (the base stands on its top).
+    let table = SceneShape {
+        name: "table".into(),
+        pose: Pose::translation(0.35, 0.0, -0.375),
+        shape: parry3d::shape::SharedShape::cuboid(0.7, 0.7, 0.375),
+    };
+    let deg = |d: [f64; 6]| d.map(f64::to_radians).to_vec();
+    let pick = deg([40.1, -45.8, 83.1, -127.3, -90.0, 0.0]);
+    // The upper arm pitched down into the table.
+    let through = deg([40.1, 20.0, 0.0, -90.0, -90.0, 0.0]);
+
+    // Independent: the exact distance of the moving links (past the shoulder joint) to it.
+    let collider = RobotCollider::new(&model, &pairs);
+    let moving_distance = |q: &[f64]| {
+        let mut poses = model.pose_buffer();
+        model.forward_kinematics(q, &mut poses).unwrap();
+        let shoulder = model.link_index("shoulder_link").unwrap();
+        for (l, pose) in poses.iter_mut().enumerate() {
+            if l < shoulder {
+                *pose = Pose::translation(0.0, 0.0, 100.0);
+            }
+        }
+        collider
+            .scene_distance(&model, &poses, std::slice::from_ref(&table))
+            .0
+    };
+    let clear = moving_distance(&pick);
+    assert!(clear > 0.02, "{clear}");
+    assert_eq!(moving_distance(&through), 0.0);
+
+    let mut checker = Checker::new(model.clone().into(), &pairs, CheckerConfig::default()).unwrap();
+    checker.set_scene(std::slice::from_ref(&table));
+    assert!(checker.valid(&pick), "{:?}", checker.explain(&pick, true));
+    assert!(checker.valid_exact(&pick));
+    assert!(!checker.valid(&through));
+    assert!(!checker.valid_exact(&through));
+}
