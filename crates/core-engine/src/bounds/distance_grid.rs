@@ -19,6 +19,10 @@ pub const GRID_CELL: f32 = 0.01;
 /// How far past the hull the grids reach, metres: paddings up to this (less half a cell's
 /// diagonal) are answered by the grid.
 pub const GRID_MARGIN: f32 = 0.06;
+/// Cells one grid holds at most: a large hull (a user's 8 m floor given as a mesh) gets
+/// coarser cells instead of hundreds of megabytes (answers stay exact; fewer come from the
+/// grid).
+pub const MAX_GRID_CELLS: usize = 1 << 20;
 
 /// The distance grid of one hull.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +41,16 @@ impl DistanceGrid {
     pub fn new(hull: &HullPlanes, cell: f32, margin: f32) -> Self {
         let (lo, hi) = hull.bounds();
         let min = lo.map(|v| v - margin);
+        let span: [f32; 3] = std::array::from_fn(|k| hi[k] - lo[k] + 2.0 * margin);
+        let cells_at = |cell: f32| {
+            span.iter()
+                .map(|s| ((s / cell).ceil() as usize).max(1))
+                .product::<usize>()
+        };
+        let mut cell = cell;
+        while cells_at(cell) > MAX_GRID_CELLS {
+            cell *= 1.25;
+        }
         let dims: [usize; 3] = std::array::from_fn(|k| {
             (((hi[k] - lo[k] + 2.0 * margin) / cell).ceil() as usize).max(1)
         });
@@ -197,6 +211,30 @@ mod tests {
             if let Some(upper) = grid.upper_bound(p) {
                 prop_assert!(upper >= hull.distance(p) - 1e-6);
             }
+        }
+    }
+
+    #[test]
+    fn a_huge_hull_gets_coarser_cells_and_stays_exact() {
+        // A 20 m x 20 m slab: at 1 cm it would take 80 M cells.
+        let mut pts = Vec::new();
+        for i in 0..8 {
+            let s = |k: u32, h: f32| if i & (1 << k) == 0 { -h } else { h };
+            pts.push(Vec3::new(s(0, 10.0), s(1, 10.0), s(2, 0.05)));
+        }
+        let hull = HullPlanes::of(&ConvexPolyhedron::from_convex_hull(&pts).unwrap());
+        let grid = DistanceGrid::new(&hull, GRID_CELL, GRID_MARGIN);
+        assert!(grid.cells() <= MAX_GRID_CELLS, "{} cells", grid.cells());
+        for p in [
+            [0.0, 0.0, 0.06],
+            [3.0, -2.0, 0.2],
+            [9.99, 9.99, 0.051],
+            [0.0, 0.0, 0.0],
+        ] {
+            if let Some(answer) = grid.within(p, 0.02, 1e-4) {
+                assert_eq!(answer, hull.distance(p) <= 0.02, "{p:?}");
+            }
+            assert!(grid.lower_bound(p) <= hull.distance(p) + 1e-6);
         }
     }
 
