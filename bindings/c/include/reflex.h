@@ -529,9 +529,12 @@ typedef struct reflex_engine_config {
   uint32_t static_method;
   /**
    * Path of the robot's SRDF (UTF-8, NUL-terminated): its `disable_collisions` pairs are
-   * not checked for self-collision by `reflex_engine_plan`. NULL (the default): the pairs
-   * are computed from the URDF at the first planning call, as MoveIt's setup assistant
-   * does (adjacent links, pairs touching at home, always or never over 10,000 samples).
+   * not checked for self-collision by `reflex_engine_plan`, and its named state (`home`,
+   * `ready`, `default` or its first `group_state`) is the engine's starting joint state.
+   * NULL (the default): the pairs are computed from the URDF at the first planning call,
+   * as MoveIt's setup assistant does (adjacent links, pairs touching at home, always or
+   * never over 10,000 samples), and the engine starts at home (zero clamped into the
+   * limits).
    */
   const char *srdf_path;
 } reflex_engine_config;

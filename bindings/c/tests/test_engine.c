@@ -260,9 +260,9 @@ static void test_planning(reflex_engine *engine) {
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, outside, 6, 1.0, &path));
 }
 
-/* The Panda of assets/robots (meshes behind package:// URIs, its SRDF): its joint 4 cannot be 0,
- * so a new engine starts at home (zero clamped into the limits), processes a frame there, and
- * plans. */
+/* The Panda of assets/robots (meshes behind package:// URIs, its SRDF): a new engine starts at
+ * the SRDF's named state "default" (without an SRDF: zero clamped into the limits, as joint 4
+ * cannot be 0), processes a frame there, and plans. */
 static void test_panda_from_assets(void) {
   char urdf[1024], srdf[1024], package_root[1024];
   const char *panda = "assets/robots/example-robot-data/robots/panda_description";
@@ -282,11 +282,20 @@ static void test_panda_from_assets(void) {
   size_t dof = 0;
   EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_dof(engine, &dof));
   CHECK(dof == 8); /* seven revolute joints and a finger (the other finger mimics it) */
-  double home[8];
-  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_joint_positions(engine, home, 8));
-  for (int i = 0; i < 8; i++) CHECK(home[i] == (i == 3 ? -0.0698 : 0.0));
-  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_joint_positions(engine, home, 7));
+  double start[8];
+  const double srdf_default[8] = {0, -0.785398, 0, -2.35619, 0, 1.5707, 0.785398, 0.001};
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_joint_positions(engine, start, 8));
+  for (int i = 0; i < 8; i++) CHECK(start[i] == srdf_default[i]);
+  EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_joint_positions(engine, start, 7));
   EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_joint_positions(engine, NULL, 8));
+  /* Without the SRDF: home. */
+  config.srdf_path = NULL;
+  reflex_engine *plain = NULL;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_new(&config, &plain));
+  double home[8];
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_joint_positions(plain, home, 8));
+  for (int i = 0; i < 8; i++) CHECK(home[i] == (i == 3 ? -0.0698 : 0.0));
+  reflex_engine_free(plain);
   double zero[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_set_joint_positions(engine, zero, 8));
   CHECK(last_error_contains("panda_joint4"));

@@ -3,7 +3,7 @@
 use std::ffi::c_char;
 use std::path::PathBuf;
 
-use reflex_core::collision::{DetectionParams, DisabledPairs, Verdict};
+use reflex_core::collision::{DetectionParams, DisabledPairs, NamedState, Verdict};
 use reflex_core::filtering::{RobotFilterParams, StaticFilterConfig, StaticMethod};
 use reflex_core::math::pose_from_row_major_4x4;
 use reflex_core::pipeline::{Pipeline, PipelineConfig};
@@ -53,9 +53,12 @@ pub struct reflex_engine_config {
     /// a wrong value from a host is an error, not undefined behaviour.
     pub static_method: u32,
     /// Path of the robot's SRDF (UTF-8, NUL-terminated): its `disable_collisions` pairs are
-    /// not checked for self-collision by `reflex_engine_plan`. NULL (the default): the pairs
-    /// are computed from the URDF at the first planning call, as MoveIt's setup assistant
-    /// does (adjacent links, pairs touching at home, always or never over 10,000 samples).
+    /// not checked for self-collision by `reflex_engine_plan`, and its named state (`home`,
+    /// `ready`, `default` or its first `group_state`) is the engine's starting joint state.
+    /// NULL (the default): the pairs are computed from the URDF at the first planning call,
+    /// as MoveIt's setup assistant does (adjacent links, pairs touching at home, always or
+    /// never over 10,000 samples), and the engine starts at home (zero clamped into the
+    /// limits).
     pub srdf_path: *const c_char,
 }
 
@@ -292,16 +295,28 @@ pub unsafe extern "C" fn reflex_engine_new(
             ..Default::default()
         };
         let model = RobotModel::from_urdf_file(std::path::Path::new(urdf), &options)?;
-        let disabled_pairs = if c.srdf_path.is_null() {
-            None
+        let (disabled_pairs, start) = if c.srdf_path.is_null() {
+            (None, None)
         } else {
             // SAFETY: non-NULL, a NUL-terminated string per the contract.
             let srdf = unsafe { str_arg(c.srdf_path, "config->srdf_path") }?;
-            let pairs =
-                DisabledPairs::from_srdf_file(std::path::Path::new(srdf), &model).map_err(|e| {
-                    FfiError::new(reflex_status::Model, format!("config->srdf_path: {e}"))
-                })?;
-            Some(pairs)
+            let model_error = |e: CoreError| {
+                FfiError::new(reflex_status::Model, format!("config->srdf_path: {e}"))
+            };
+            let path = std::path::Path::new(srdf);
+            let pairs = DisabledPairs::from_srdf_file(path, &model).map_err(model_error)?;
+            // The SRDF's named state (home, ready, default or its first) is the start.
+            let states = NamedState::from_srdf_file(path, &model).map_err(model_error)?;
+            let start = match NamedState::start_state(&states) {
+                Some(state) => Some(model.positions_from_named(&state.joints).map_err(|e| {
+                    FfiError::new(
+                        reflex_status::Model,
+                        format!("config->srdf_path: group_state '{}': {e}", state.name),
+                    )
+                })?),
+                None => None,
+            };
+            (Some(pairs), start)
         };
         let config = PipelineConfig {
             robot_filter: RobotFilterParams {
@@ -319,7 +334,10 @@ pub unsafe extern "C" fn reflex_engine_new(
             },
             ..Default::default()
         };
-        let pipeline = Pipeline::new(model, base, config)?;
+        let mut pipeline = Pipeline::new(model, base, config)?;
+        if let Some(q) = &start {
+            pipeline.set_joint_positions(q)?;
+        }
         let engine = Box::new(reflex_engine {
             object: Poisonable {
                 inner: Engine {

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use reflex_core::Pose;
-use reflex_core::collision::{DisabledPairs, PairReport, PairSampling};
+use reflex_core::collision::{DisabledPairs, NamedState, PairReport, PairSampling};
 use reflex_core::robot::{CollisionShape, LoadOptions, MeshMode, PackageRoots, RobotModel};
 use serde::{Deserialize, Serialize};
 
@@ -41,8 +41,9 @@ pub struct RobotSpec {
     #[serde(default)]
     pub base: PoseSpec,
     /// Joint vector at time 0, degrees (revolute joints; prismatic ones take millimetres'
-    /// worth of degrees, so use `start_joints` for them). Absent: zero, clamped into each
-    /// joint's limits.
+    /// worth of degrees, so use `start_joints` for them). Absent (and no `start_joints`): the
+    /// SRDF's named state (`home`, `ready`, `default` or its first `group_state`), else zero
+    /// clamped into each joint's limits.
     #[serde(default)]
     pub start_joints_deg: Option<Vec<f64>>,
     /// Joint vector at time 0 in radians or metres (instead of `start_joints_deg`).
@@ -145,13 +146,28 @@ impl RobotSpec {
         };
         let model = RobotModel::from_urdf_file(&urdf, &load)?;
         let base = pose_from_spec(&self.base).map_err(|m| source.invalid("robot.base", m))?;
-        let start = joint_vector(
+        let mut start = joint_vector(
             &model,
             &self.start_joints,
             &self.start_joints_deg,
             "robot.start_joints",
             source,
         )?;
+        // No start given: the SRDF's named state (home, ready, default or its first), which
+        // its authors chose free of collisions, rather than zero clamped into the limits (the
+        // Panda's is in self-collision).
+        if let (None, None, Some(srdf)) = (&self.start_joints, &self.start_joints_deg, &self.srdf) {
+            let path = source.resolve(srdf, "robot.srdf")?;
+            let states = NamedState::from_srdf_file(&path, &model)?;
+            if let Some(state) = NamedState::start_state(&states) {
+                start = model.positions_from_named(&state.joints).map_err(|e| {
+                    source.invalid(
+                        "robot.srdf",
+                        format!("group_state '{}' of {}: {e}", state.name, path.display()),
+                    )
+                })?;
+            }
+        }
         let tool = match &self.tool {
             Some(tool) => {
                 let at = format!("robot.tool '{}'", tool.name);
@@ -267,6 +283,54 @@ mod tests {
         let spec: RobotSpec = parse_ron(&text, "<test>").unwrap();
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         spec.load(&Source::text("<test>", Some(&root)))
+    }
+
+    #[test]
+    fn without_start_joints_the_srdf_named_state_is_the_start() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let panda = |extra: &str| -> Result<Robot> {
+            let text = format!(
+                r#"(urdf: "assets/robots/example-robot-data/robots/panda_description/urdf/panda.urdf",
+                    package_roots: ["assets/robots"], {extra})"#
+            );
+            let spec: RobotSpec = parse_ron(&text, "<test>").unwrap();
+            spec.load(&Source::text("<test>", Some(&root)))
+        };
+        let srdf =
+            r#"srdf: "assets/robots/example-robot-data/robots/panda_description/srdf/panda.srdf","#;
+        let robot = panda(srdf).unwrap();
+        let j4 = robot
+            .model
+            .independent_joints()
+            .position(|j| j.name == "panda_joint4")
+            .unwrap();
+        let finger = robot
+            .model
+            .independent_joints()
+            .position(|j| j.name == "panda_finger_joint1")
+            .unwrap();
+        // The SRDF's "default" state, not zero clamped into the limits.
+        assert_eq!(robot.start[j4], -2.35619);
+        assert_eq!(robot.start[finger], 0.001);
+        // Its start is free of self-collision.
+        let collider =
+            reflex_core::collision::RobotCollider::new(&robot.model, &robot.disabled_pairs);
+        let mut poses = robot.model.pose_buffer();
+        robot
+            .model
+            .forward_kinematics(&robot.start, &mut poses)
+            .unwrap();
+        assert_eq!(collider.self_collision(&robot.model, &poses), None);
+        // Given start joints win over the SRDF's state; without an SRDF: home.
+        let given = panda(&format!(
+            "{srdf} start_joints: [0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.02],"
+        ))
+        .unwrap();
+        assert_eq!(given.start[j4], -1.0);
+        assert_eq!(
+            panda("").unwrap().start,
+            panda("").unwrap().model.home_positions()
+        );
     }
 
     #[test]

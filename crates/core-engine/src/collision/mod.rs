@@ -28,4 +28,4 @@ pub use disabled_pairs::{
 };
 pub use points::{ClosestPair, Detection, DetectionParams, PointDetector, Verdict};
 pub use scene::{RobotCollider, SceneShape};
-pub use srdf::DisabledPairs;
+pub use srdf::{DisabledPairs, NamedState};
