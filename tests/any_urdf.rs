@@ -11,8 +11,6 @@ use reflex_core::collision::{DisabledPairs, PairSampling, SceneShape};
 use reflex_core::filtering::{RobotFilter, RobotFilterParams};
 use reflex_core::planning::{Planner, PlannerConfig};
 use reflex_core::robot::{JointKind, LoadOptions, RobotModel};
-use reflex_core::sensing::PointCloud;
-use reflex_sim::events::LabelKind;
 use reflex_sim::{LoadedScenario, Scenario, SimOptions, Simulation};
 use reflex_tests::robot_fixtures::{TEST_ROBOTS, TestRobot, temp_dir, test_robot};
 
@@ -130,54 +128,18 @@ fn scenario(robot: &TestRobot, test: &str, noise: bool) -> (std::path::PathBuf, 
     (path, loaded)
 }
 
-/// Steps the scenario without a controller and filters each frame's robot-labelled pixels
-/// (and only those) at the frame's joints: (robot pixels seen, robot pixels kept).
+/// Steps the scenario without a controller and scores the robot filter (the scenario's
+/// padding) on the robot's own pixels: (robot pixels seen, robot pixels kept).
 fn own_pixels_kept(loaded: LoadedScenario) -> (usize, usize) {
     let padding = loaded.scenario.safety.robot_padding;
     let mut sim = Simulation::from_scenario(loaded, &SimOptions::default()).unwrap();
-    let robot_labels: Vec<u16> = sim
-        .world()
-        .labels()
-        .iter()
-        .filter(|l| l.kind == LabelKind::Robot)
-        .map(|l| l.id)
-        .collect();
-    let model = sim.world().robot().clone();
     let mut filter = RobotFilter::new(RobotFilterParams {
         padding,
         ..Default::default()
     })
     .unwrap();
-    let (mut seen, mut kept) = (0, 0);
-    let (mut depth, mut cloud, mut out) =
-        (Vec::new(), PointCloud::default(), PointCloud::default());
-    while !sim.is_finished() {
-        sim.step().unwrap();
-        let world = sim.world();
-        if world.deliveries().is_empty() {
-            continue;
-        }
-        filter.update(&model, world.link_poses()).unwrap();
-        for camera in 0..world.camera_count() {
-            let Some((frame, _)) = world.camera_frame(camera) else {
-                continue;
-            };
-            depth.clear();
-            depth.extend(
-                frame
-                    .depth
-                    .iter()
-                    .zip(&frame.labels)
-                    .map(|(&d, l)| if robot_labels.contains(l) { d } else { 0.0 }),
-            );
-            let projector = world.camera_projector(camera).unwrap();
-            projector.project(&depth, &mut cloud).unwrap();
-            filter.filter(&cloud, projector.origin(), &mut out);
-            seen += cloud.len();
-            kept += out.len();
-        }
-    }
-    (seen, kept)
+    let score = sim.score_robot_filter(&mut filter).unwrap();
+    (score.seen, score.kept)
 }
 
 #[test]

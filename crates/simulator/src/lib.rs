@@ -30,5 +30,5 @@ pub mod world;
 pub use error::{Result, SimError};
 pub use events::{Event, Summary};
 pub use scenario::{LoadedScenario, Scenario};
-pub use simulation::{SimOptions, Simulation, StepReport, scenario_controller};
+pub use simulation::{OwnPixels, SimOptions, Simulation, StepReport, scenario_controller};
 pub use world::{World, WorldOptions};

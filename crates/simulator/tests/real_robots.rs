@@ -8,8 +8,6 @@ use std::path::{Path, PathBuf};
 use reflex_app::config::{Source, build_shape, pose_from_spec};
 use reflex_core::collision::{DisabledPairs, RobotCollider, SceneShape};
 use reflex_core::filtering::{RobotFilter, RobotFilterParams};
-use reflex_core::sensing::PointCloud;
-use reflex_sim::events::LabelKind;
 use reflex_sim::{SimOptions, Simulation};
 
 fn scenarios_dir() -> PathBuf {
@@ -187,9 +185,8 @@ fn quiet(name: &str, noise: bool) -> reflex_sim::LoadedScenario {
     loaded
 }
 
-/// Steps `loaded` without a controller and filters each delivered frame's robot-labelled
-/// pixels (and only those) with the scenario's padding at the frame's joints (the tool
-/// attached): returns (robot pixels seen, robot pixels kept).
+/// Steps `loaded` without a controller and scores the robot filter (the scenario's padding,
+/// the tool attached) on the robot's own pixels: (robot pixels seen, robot pixels kept).
 fn own_pixels_kept(loaded: reflex_sim::LoadedScenario) -> (usize, usize) {
     let options = SimOptions {
         react: false,
@@ -197,13 +194,6 @@ fn own_pixels_kept(loaded: reflex_sim::LoadedScenario) -> (usize, usize) {
     };
     let padding = loaded.scenario.safety.robot_padding;
     let mut sim = Simulation::from_scenario(loaded, &options).unwrap();
-    let robot_labels: Vec<u16> = sim
-        .world()
-        .labels()
-        .iter()
-        .filter(|l| l.kind == LabelKind::Robot)
-        .map(|l| l.id)
-        .collect();
     let model = sim.world().robot().clone();
     let mut filter = RobotFilter::new(RobotFilterParams {
         padding,
@@ -217,36 +207,8 @@ fn own_pixels_kept(loaded: reflex_sim::LoadedScenario) -> (usize, usize) {
         let shape = build_shape(&tool.shape, tool_pose, true, &source, "tool").unwrap();
         filter.attach(&model, link, shape).unwrap();
     }
-    let (mut seen, mut kept) = (0, 0);
-    let (mut depth, mut cloud, mut out) =
-        (Vec::new(), PointCloud::default(), PointCloud::default());
-    while !sim.is_finished() {
-        sim.step().unwrap();
-        let world = sim.world();
-        if world.deliveries().is_empty() {
-            continue;
-        }
-        filter.update(&model, world.link_poses()).unwrap();
-        for camera in 0..world.camera_count() {
-            let Some((frame, _)) = world.camera_frame(camera) else {
-                continue;
-            };
-            depth.clear();
-            depth.extend(
-                frame
-                    .depth
-                    .iter()
-                    .zip(&frame.labels)
-                    .map(|(&d, l)| if robot_labels.contains(l) { d } else { 0.0 }),
-            );
-            let projector = world.camera_projector(camera).unwrap();
-            projector.project(&depth, &mut cloud).unwrap();
-            filter.filter(&cloud, projector.origin(), &mut out);
-            seen += cloud.len();
-            kept += out.len();
-        }
-    }
-    (seen, kept)
+    let score = sim.score_robot_filter(&mut filter).unwrap();
+    (score.seen, score.kept)
 }
 
 /// The reactive controller at the scenario's own camera sizes and rates.

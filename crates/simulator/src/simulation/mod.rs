@@ -11,7 +11,10 @@
 //! and every random number are fixed, so a scenario and seed always give the same event log
 //! and summary, bit for bit.
 
+mod own_pixels;
 mod scoring;
+
+pub use own_pixels::OwnPixels;
 
 use std::path::Path;
 
