@@ -1,6 +1,7 @@
-//! Planning benchmarks on the project's arm (one core): configuration checks per second
-//! against a 20,000-point cloud, planning time over the problem set, and the time from a new
-//! point cloud to a validated, time-parameterized path (grid build included).
+//! Planning benchmarks (one core): configuration checks per second against a 20,000-point
+//! cloud for the project's arm, the UR5 and the Panda (real meshes, in the same scene and
+//! cloud), and on the arm planning time over the problem set and the time from a new point
+//! cloud to a validated, time-parameterized path (grid build included).
 //!
 //! Before criterion's own measurements, a summary table of the whole problem set is printed
 //! (success rate within the 50 ms budget, median and 95th-percentile planning time, path
@@ -223,6 +224,51 @@ fn benches(c: &mut Criterion) {
     group.bench_function("grid build, 20k points", |b| {
         b.iter(|| planner.set_obstacle_points(&set.cloud, set.inflation))
     });
+    // The real robots in the same scene and cloud, with their SRDFs' pairs.
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots");
+    let options = LoadOptions {
+        package_roots: reflex_core::robot::PackageRoots::new([assets.clone()]),
+        ..Default::default()
+    };
+    let erd = assets.join("example-robot-data/robots");
+    for (name, urdf, srdf) in [
+        (
+            "ur5",
+            "ur_description/urdf/ur5_robot.urdf",
+            "ur_description/srdf/ur5.srdf",
+        ),
+        (
+            "panda",
+            "panda_description/urdf/panda.urdf",
+            "panda_description/srdf/panda.srdf",
+        ),
+    ] {
+        let model = RobotModel::from_urdf_file(&erd.join(urdf), &options).expect("shipped robot");
+        let disabled =
+            reflex_core::collision::DisabledPairs::from_srdf_file(&erd.join(srdf), &model)
+                .expect("shipped SRDF");
+        let config = PlannerConfig {
+            disabled_pairs: disabled,
+            ..Default::default()
+        };
+        let mut planner = Planner::new(model.clone(), config).expect("default config is valid");
+        planner.set_scene(&set.scene);
+        planner
+            .set_obstacle_points(&set.cloud, set.inflation)
+            .expect("valid cloud");
+        let configs = random_configs(&model, 1000);
+        group.bench_function(
+            format!("1000 configuration checks, 20k points ({name})"),
+            |b| {
+                b.iter(|| {
+                    configs
+                        .iter()
+                        .filter(|q| planner.checker_mut().valid(q))
+                        .count()
+                })
+            },
+        );
+    }
     group.finish();
 }
 
