@@ -363,10 +363,12 @@ fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
     let spec = ControllerSpec::parse(&config, "panda.ron").unwrap();
     let source = Source::text("panda.ron", None);
     let mut c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
-    // No start given: zero clamped into the limits (the fourth joint's upper limit is -0.0698).
+    // No start given: the SRDF's named state "default" (not zero, which the fourth joint's
+    // upper limit of -0.0698 excludes).
     assert_eq!(c.dof(), 8, "seven arm joints and the independent finger");
-    assert!(
-        (c.setpoint()[3] + 0.0698).abs() < 1e-12,
+    assert_eq!(
+        c.setpoint(),
+        [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398, 0.001],
         "{:?}",
         c.setpoint()
     );
