@@ -366,12 +366,10 @@ fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
     // No start given: the SRDF's named state "default" (not zero, which the fourth joint's
     // upper limit of -0.0698 excludes).
     assert_eq!(c.dof(), 8, "seven arm joints and the independent finger");
-    assert_eq!(
-        c.setpoint(),
-        [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398, 0.001],
-        "{:?}",
-        c.setpoint()
-    );
+    // The SRDF's own digits, not approximations of pi to replace by constants.
+    #[allow(clippy::approx_constant)]
+    let srdf_default = [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398, 0.001];
+    assert_eq!(c.setpoint(), srdf_default, "{:?}", c.setpoint());
     let floor = vec![3.0f32; 1200];
     let start = c.setpoint().to_vec();
     c.set_baseline(0, &[&floor], &start).unwrap();
