@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use nalgebra::Vector3;
-use reflex_app::config::{ShapeSpec, Source, build_shape, pose_from_spec};
+use reflex_app::config::{ShapeSpec, Source, StaticSpec, build_shape};
 use reflex_core::collision::{DisabledPairs, PairSampling, SceneShape};
 use reflex_core::filtering::{RobotFilter, RobotFilterParams};
 use reflex_core::planning::{Planner, PlannerConfig};
@@ -171,20 +171,7 @@ fn the_planner_connects_the_waypoints_of_each_test_robot() {
         let model = load(robot);
         let (path, loaded) = scenario(robot, "any-urdf-plan", false);
         let source = Source::file(&path);
-        let scene: Vec<SceneShape> = loaded
-            .scenario
-            .scene
-            .iter()
-            .map(|s| {
-                let pose = pose_from_spec(&s.pose).unwrap();
-                let shape = build_shape(&s.shape, pose, false, &source, &s.name).unwrap();
-                SceneShape {
-                    name: s.name.clone(),
-                    pose: shape.pose,
-                    shape: shape.shape,
-                }
-            })
-            .collect();
+        let scene = StaticSpec::scene_shapes(&loaded.scenario.scene, &Source::file(&path)).unwrap();
         let (disabled_pairs, report) =
             DisabledPairs::compute(&model, &PairSampling::default()).unwrap();
         println!(

@@ -3,9 +3,9 @@
 //! (against the simulator's labels, over the whole task), and the real-robot cells run with
 //! the controller: no contact, no false stop.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use reflex_app::config::{Source, build_shape, pose_from_spec};
+use reflex_app::config::{Source, StaticSpec, build_shape, pose_from_spec};
 use reflex_core::collision::{DisabledPairs, RobotCollider, SceneShape};
 use reflex_core::filtering::{RobotFilter, RobotFilterParams};
 use reflex_sim::{SimOptions, Simulation};
@@ -28,25 +28,6 @@ fn shipped() -> Vec<PathBuf> {
     all.sort();
     assert!(all.len() >= 8, "{all:?}");
     all
-}
-
-/// The scenario's static scene as collision shapes (meshes as triangle meshes, as the
-/// controller's planner takes them).
-fn static_scene(path: &Path, sim: &Simulation) -> Vec<SceneShape> {
-    let source = Source::file(path);
-    sim.scenario()
-        .scene
-        .iter()
-        .map(|s| {
-            let pose = pose_from_spec(&s.pose).unwrap();
-            let shape = build_shape(&s.shape, pose, false, &source, &s.name).unwrap();
-            SceneShape {
-                name: s.name.clone(),
-                pose: shape.pose,
-                shape: shape.shape,
-            }
-        })
-        .collect()
 }
 
 /// Which links move with some joint: their pose differs between two joint vectors that
@@ -115,7 +96,7 @@ fn every_shipped_task_keeps_clear_of_its_static_scene_and_of_itself() {
             ..Default::default()
         };
         let mut sim = Simulation::open_with(&path, &options).unwrap();
-        let scene = static_scene(&path, &sim);
+        let scene = StaticSpec::scene_shapes(&sim.scenario().scene, &Source::file(&path)).unwrap();
         let model = sim.world().robot().clone();
         let disabled = match &sim.scenario().robot.srdf {
             Some(srdf) => {

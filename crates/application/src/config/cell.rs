@@ -44,6 +44,31 @@ pub struct StaticSpec {
     pub pose: PoseSpec,
 }
 
+impl StaticSpec {
+    /// The static scene as collision shapes, named as in the file (meshes as triangle
+    /// meshes: the planner's and the ground truth's view); paths resolve against `source`.
+    pub fn scene_shapes(
+        scene: &[StaticSpec],
+        source: &Source,
+    ) -> crate::error::Result<Vec<reflex_core::collision::SceneShape>> {
+        scene
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let at = format!("scene[{i}] '{}'", s.name);
+                let pose = super::pose::pose_from_spec(&s.pose)
+                    .map_err(|m| source.invalid(format!("{at}.pose"), m))?;
+                let shape = super::pose::build_shape(&s.shape, pose, false, source, &at)?;
+                Ok(reflex_core::collision::SceneShape {
+                    name: s.name.clone(),
+                    pose: shape.pose,
+                    shape: shape.shape,
+                })
+            })
+            .collect()
+    }
+}
+
 /// Everything a [`crate::Controller`] is built from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

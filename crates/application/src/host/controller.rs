@@ -19,11 +19,10 @@
 use std::collections::VecDeque;
 
 use reflex_core::Pose;
-use reflex_core::collision::SceneShape;
 use reflex_core::pipeline::FrameReport;
 use reflex_core::sensing::CameraModel;
 
-use crate::config::{ControllerSpec, Robot, Source, build_shape, pose_from_spec};
+use crate::config::{ControllerSpec, Robot, Source, StaticSpec};
 use crate::control::ssm::Separation;
 use crate::control::{
     Motion, PlanningReplanner, Reactor, ReactorConfig, Reason, ReplanConfig, ReplanStats, State,
@@ -177,18 +176,7 @@ impl Controller {
         let mut reactor = Reactor::new(model.clone(), base, tool_ref, cfg)?;
 
         // The planner behind Replanning: the static scene, the tool, the task's limits.
-        let mut statics = Vec::new();
-        for (i, s) in spec.scene.iter().enumerate() {
-            let at = format!("scene[{i}] '{}'", s.name);
-            let pose =
-                pose_from_spec(&s.pose).map_err(|m| source.invalid(format!("{at}.pose"), m))?;
-            let shape = build_shape(&s.shape, pose, false, source, &at)?;
-            statics.push(SceneShape {
-                name: "static".into(),
-                pose: shape.pose,
-                shape: shape.shape,
-            });
-        }
+        let statics = StaticSpec::scene_shapes(&spec.scene, source)?;
         let replan_config = ReplanConfig {
             seed: spec.seed,
             velocity_scale: task.velocity_scale.clamp(1e-3, 1.0),

@@ -87,20 +87,18 @@ impl DistanceGrid {
         }
     }
 
-    /// Whether `p` (hull frame) lies within `pad` of the hull: `Some(answer)` where the grid
-    /// proves it with `band` to spare on either side, `None` where only the exact distance
-    /// can tell.
+    /// The sample nearest `p` (hull frame): `Some((g, e))`, its stored value and the distance
+    /// from `p` to its centre, or `None` outside the grid (NaN included).
     #[inline]
-    pub fn within(&self, p: [f32; 3], pad: f32, band: f32) -> Option<bool> {
+    fn sample(&self, p: [f32; 3]) -> Option<(f32, f32)> {
         let x = (p[0] - self.min[0]) * self.inv_cell;
         let y = (p[1] - self.min[1]) * self.inv_cell;
         let z = (p[2] - self.min[2]) * self.inv_cell;
         let [fx, fy, fz] = self.fdims;
         if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
-            // Outside the grown box: farther than the margin (or NaN: unknown).
-            return (x.is_finite() && y.is_finite() && z.is_finite() && self.margin > pad + band)
-                .then_some(false);
+            return None;
         }
+        // In range (checked above), so `as i32` truncates as `as usize` would, cheaper.
         let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
         let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
         let d = [
@@ -108,7 +106,18 @@ impl DistanceGrid {
             (iy as f32 + 0.5 - y) * self.cell,
             (iz as f32 + 0.5 - z) * self.cell,
         ];
-        let e = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        Some((g, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()))
+    }
+
+    /// Whether `p` (hull frame) lies within `pad` of the hull: `Some(answer)` where the grid
+    /// proves it with `band` to spare on either side, `None` where only the exact distance
+    /// can tell.
+    #[inline]
+    pub fn within(&self, p: [f32; 3], pad: f32, band: f32) -> Option<bool> {
+        let Some((g, e)) = self.sample(p) else {
+            // Outside the grown box: farther than the margin (NaN: unknown).
+            return (p.iter().all(|c| c.is_finite()) && self.margin > pad + band).then_some(false);
+        };
         if g - e > pad + band {
             Some(false)
         } else if g <= self.margin && g + e <= pad - band {
@@ -122,49 +131,20 @@ impl DistanceGrid {
     /// margin outside the grid (0 for NaN).
     #[inline]
     pub fn lower_bound(&self, p: [f32; 3]) -> f32 {
-        let x = (p[0] - self.min[0]) * self.inv_cell;
-        let y = (p[1] - self.min[1]) * self.inv_cell;
-        let z = (p[2] - self.min[2]) * self.inv_cell;
-        let [fx, fy, fz] = self.fdims;
-        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
-            return if x.is_finite() && y.is_finite() && z.is_finite() {
-                self.margin
-            } else {
-                0.0
-            };
+        match self.sample(p) {
+            Some((g, e)) => g - e,
+            None if p.iter().all(|c| c.is_finite()) => self.margin,
+            None => 0.0,
         }
-        let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
-        let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
-        let d = [
-            (ix as f32 + 0.5 - x) * self.cell,
-            (iy as f32 + 0.5 - y) * self.cell,
-            (iz as f32 + 0.5 - z) * self.cell,
-        ];
-        g - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
     }
 
     /// An upper bound of the distance from `p` (hull frame) to the hull, `g + e`, where the
     /// grid holds the exact distance at the cell's centre; `None` elsewhere.
     #[inline]
     pub fn upper_bound(&self, p: [f32; 3]) -> Option<f32> {
-        let x = (p[0] - self.min[0]) * self.inv_cell;
-        let y = (p[1] - self.min[1]) * self.inv_cell;
-        let z = (p[2] - self.min[2]) * self.inv_cell;
-        let [fx, fy, fz] = self.fdims;
-        if !(x >= 0.0 && y >= 0.0 && z >= 0.0 && x < fx && y < fy && z < fz) {
-            return None;
-        }
-        let (ix, iy, iz) = (x as i32 as usize, y as i32 as usize, z as i32 as usize);
-        let g = self.values[(iz * self.dims[1] + iy) * self.dims[0] + ix];
-        if g > self.margin {
-            return None;
-        }
-        let d = [
-            (ix as f32 + 0.5 - x) * self.cell,
-            (iy as f32 + 0.5 - y) * self.cell,
-            (iz as f32 + 0.5 - z) * self.cell,
-        ];
-        Some(g + (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+        self.sample(p)
+            .filter(|&(g, _)| g <= self.margin)
+            .map(|(g, e)| g + e)
     }
 
     /// Number of cells.
