@@ -165,6 +165,11 @@ impl HullPlanes {
         self.triangles.len()
     }
 
+    /// The boundary triangles.
+    pub fn triangles(&self) -> impl Iterator<Item = &[[f32; 3]; 3]> {
+        self.triangles.iter().map(|(t, _)| t)
+    }
+
     /// The planes, `[nx, ny, nz, d]`.
     pub fn planes(&self) -> &[[f32; 4]] {
         &self.planes
@@ -173,6 +178,51 @@ impl HullPlanes {
     /// How far a vertex lies below its own face's plane at most (see [`HullPlanes::of`]).
     pub fn deviation(&self) -> f32 {
         self.deviation
+    }
+
+    /// How deep `p` (hull frame) lies inside the hull: its distance to the boundary where
+    /// inside (the least height below a facet's own plane; the facets' half-spaces meet in
+    /// the hull exactly), negative outside.
+    pub fn depth(&self, p: [f32; 3]) -> f32 {
+        self.triangles
+            .iter()
+            .map(|(_, n)| n[3] - (n[0] * p[0] + n[1] * p[1] + n[2] * p[2]))
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    /// A capsule inside the hull along the line `center + t axis`, `|t| <= half` (hull
+    /// frame, `axis` a unit vector): segment ends and radius, the one of largest volume
+    /// among 33 samples of the line for its ends. Depth is concave along a line in a convex
+    /// set, so the segment's least depth is at an end: the radius is the smaller end depth,
+    /// less `shrink`. `None` where no sample lies deeper than `shrink`.
+    pub fn inner_capsule(
+        &self,
+        center: [f32; 3],
+        axis: [f32; 3],
+        half: f32,
+        shrink: f32,
+    ) -> Option<([f32; 3], [f32; 3], f32)> {
+        const SAMPLES: usize = 33;
+        let at = |k: usize| {
+            let t = -half + 2.0 * half * k as f32 / (SAMPLES - 1) as f32;
+            std::array::from_fn::<f32, 3, _>(|i| center[i] + t * axis[i])
+        };
+        let depth: Vec<f32> = (0..SAMPLES).map(|k| self.depth(at(k)) - shrink).collect();
+        let step = 2.0 * half / (SAMPLES - 1) as f32;
+        let mut best: Option<(f32, usize, usize, f32)> = None;
+        for i in 0..SAMPLES {
+            for j in i..SAMPLES {
+                let r = depth[i].min(depth[j]);
+                if r <= 0.0 {
+                    continue;
+                }
+                let volume = r * r * ((j - i) as f32 * step + 4.0 / 3.0 * r);
+                if best.is_none_or(|b| volume > b.0) {
+                    best = Some((volume, i, j, r));
+                }
+            }
+        }
+        best.map(|(_, i, j, r)| (at(i), at(j), r))
     }
 
     /// The largest plane value `n . p - d`: a lower bound of the distance from `p` to the

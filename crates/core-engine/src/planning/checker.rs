@@ -41,6 +41,7 @@ use crate::math::parry_seam::{array_to_parry, from_parry_vec, to_parry_pose};
 use crate::robot::RobotModel;
 
 use super::fast_fk::{Affine32, FK_SLACK, FastFk};
+use super::hull_pairs::HullPairs;
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
 use super::pair_table::{Cell, PairTable, TableInputs};
 use super::self_proxy::{Inner, ShapeProxy, WorldProxy, apart, surely_within};
@@ -117,6 +118,10 @@ struct PlacedScene {
     cuboid: Option<(Affine32, [f32; 3])>,
     proxy: Option<WorldProxy>,
 }
+
+/// How far past the gap GJK reports closest points between two hulls, metres: their
+/// direction becomes the pair's separating axis for the next queries.
+const HULL_SEARCH: f32 = 0.5;
 
 /// Links per lane block of the scene's first test.
 const LINK_LANES: usize = 8;
@@ -242,6 +247,8 @@ pub struct Checker {
     /// settle most self-collision pairs before parry; `link_proxies[l]` is link `l`'s run.
     proxies: Vec<ShapeProxy>,
     link_proxies: Vec<std::ops::Range<usize>>,
+    /// Hull pairs' last certificates (mesh links; [`HullPairs`]).
+    hull_pairs: HullPairs,
     /// The proxies placed for the current configuration, per link on first use (as the
     /// spheres: `proxy_stamp[l] == stamp`).
     world_proxies: Vec<WorldProxy>,
@@ -464,6 +471,7 @@ impl Checker {
             link_stamp: vec![0; model.links().len()],
             proxy_stamp: vec![0; model.links().len()],
             world_proxies: vec![WorldProxy::default(); proxies.len()],
+            hull_pairs: HullPairs::new(&model, &proxies),
             proxies,
             link_proxies,
             model,
@@ -960,18 +968,50 @@ impl Checker {
     /// Exact parry test of a link pair: closer than `gap` (intersecting when `gap` is 0),
     /// only for the shape pairs set in `open` (bit `ia * shapes_of_b + ib`).
     fn pair_exact(&mut self, a: usize, b: usize, gap: f32, open: u64) -> bool {
-        self.ensure_poses();
-        let links = self.model.links();
+        let model = self.model.clone();
+        let links = model.links();
         let nb = links[b].shapes.len();
+        let (first_a, first_b) = (self.link_proxies[a].start, self.link_proxies[b].start);
         for (ia, sa) in links[a].shapes.iter().enumerate() {
-            let pa = sa.parry_pose(&self.poses[a]);
             for (ib, sb) in links[b].shapes.iter().enumerate() {
                 let bit = ia * nb + ib;
                 if bit < 64 && open & (1 << bit) == 0 {
                     continue;
                 }
-                let pb = sb.parry_pose(&self.poses[b]);
-                let hit = if gap > 0.0 {
+                let (i, j) = (first_a + ia, first_b + ib);
+                let (la, lb) = (self.pose32[a], self.pose32[b]);
+                // Two hulls: the certificates first (they need no `f64` poses).
+                let both = self.hull_pairs.both(i, j);
+                if both && let Some(answer) = self.hull_pairs.certify(i, j, &la, &lb, gap) {
+                    if answer {
+                        return true;
+                    }
+                    continue;
+                }
+                self.ensure_poses();
+                let (pa, pb) = (sa.parry_pose(&self.poses[a]), sb.parry_pose(&self.poses[b]));
+                let hit = if both {
+                    // GJK with its closest points (they renew the certificates).
+                    let found = query::closest_points(
+                        &pa,
+                        sa.shape.as_ref(),
+                        &pb,
+                        sb.shape.as_ref(),
+                        gap + HULL_SEARCH,
+                    );
+                    let hit = match &found {
+                        Ok(query::ClosestPoints::Intersecting) => true,
+                        Ok(query::ClosestPoints::WithinMargin(p1, p2)) => {
+                            (*p2 - *p1).length() <= gap
+                        }
+                        Ok(query::ClosestPoints::Disjoint) => false,
+                        Err(_) => true,
+                    };
+                    if let Ok(found) = &found {
+                        self.hull_pairs.learn((i, j), &la, &lb, found, hit, gap);
+                    }
+                    hit
+                } else if gap > 0.0 {
                     query::distance(&pa, sa.shape.as_ref(), &pb, sb.shape.as_ref())
                         .map(|d| d.distance <= gap)
                         .unwrap_or(true)

@@ -42,6 +42,7 @@
 
 pub mod checker;
 pub mod fast_fk;
+mod hull_pairs;
 pub mod ik;
 pub mod obstacles;
 pub mod pair_table;

@@ -22,6 +22,10 @@ use super::spheres::bounding_box;
 /// (see [`super::fast_fk::FK_SLACK`]) and the `f32` arithmetic of the tests, with a margin.
 pub const PROXY_SLACK: f32 = 2e-4;
 
+/// Taken off a hull's inner capsule, metres: the `f32` rounding of its placement, with a
+/// margin (the capsule stays inside the hull).
+const INNER_SHRINK: f32 = 2e-4;
+
 /// Ternary search steps of the capsule vs. box test (the bracket shrinks to (2/3)^n).
 const TERNARY_STEPS: usize = 24;
 
@@ -93,7 +97,7 @@ fn segment_on_axis(frame: &Affine32, a: [f32; 3], b: [f32; 3], grow: bool) -> Op
 /// A part of a shape known to lie inside it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Inner {
-    /// Nothing known (meshes).
+    /// Nothing known (triangle meshes).
     None,
     /// The proxy's box is the shape.
     Box,
@@ -200,6 +204,34 @@ impl ShapeProxy {
                         end(nalgebra::Vector3::new(0.0, h, 0.0)),
                         shrink(r as f32),
                     )
+                }
+                None => Inner::None,
+            },
+            // A hull holds a capsule along its box's longest axis (the deepest such; see
+            // [`crate::bounds::HullPlanes::inner_capsule`]), computed in the hull's frame.
+            ShapeKind::ConvexMesh { .. } => match &shape.hull {
+                Some(hull) => {
+                    let k = (0..3)
+                        .max_by(|&i, &j| half[i].total_cmp(&half[j]))
+                        .unwrap_or(0);
+                    let axis = shape.pose.rotation.inverse() * axes.matrix().column(k);
+                    let c = shape.pose.inverse() * nalgebra::Point3::from(center);
+                    match hull.planes.inner_capsule(
+                        v32(&c.coords),
+                        v32(&axis.into_owned()),
+                        half[k] as f32,
+                        INNER_SHRINK,
+                    ) {
+                        Some((a, b, r)) => {
+                            let link = |p: [f32; 3]| {
+                                let local =
+                                    nalgebra::Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                                end(local)
+                            };
+                            Inner::Capsule(link(a), link(b), shrink(r))
+                        }
+                        None => Inner::None,
+                    }
                 }
                 None => Inner::None,
             },
@@ -644,45 +676,9 @@ pub fn box_separation(a: &WorldProxy, b: &WorldProxy) -> f32 {
     best
 }
 
-/// Distance between segments `p0 p1` and `q0 q1` (closest points by clamped parameters,
-/// Ericson's Real-Time Collision Detection 5.1.9).
+/// Distance between segments `p0 p1` and `q0 q1`.
 pub fn segment_distance(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f32 {
-    let d1 = sub(p1, p0);
-    let d2 = sub(q1, q0);
-    let r = sub(p0, q0);
-    let a = dot(d1, d1);
-    let e = dot(d2, d2);
-    let f = dot(d2, r);
-    const EPS: f32 = 1e-12;
-    let (s, t) = if a <= EPS && e <= EPS {
-        (0.0, 0.0)
-    } else if a <= EPS {
-        (0.0, (f / e).clamp(0.0, 1.0))
-    } else {
-        let c = dot(d1, r);
-        if e <= EPS {
-            ((-c / a).clamp(0.0, 1.0), 0.0)
-        } else {
-            let b = dot(d1, d2);
-            let denom = a * e - b * b;
-            let mut s = if denom > EPS {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t = (b * s + f) / e;
-            if t < 0.0 {
-                t = 0.0;
-                s = (-c / a).clamp(0.0, 1.0);
-            } else if t > 1.0 {
-                t = 1.0;
-                s = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            (s, t)
-        }
-    };
-    let cp = [p0[0] + d1[0] * s, p0[1] + d1[1] * s, p0[2] + d1[2] * s];
-    let cq = [q0[0] + d2[0] * t, q0[1] + d2[1] * t, q0[2] + d2[2] * t];
+    let (cp, cq) = crate::bounds::segment::closest_points(p0, p1, q0, q1);
     let d = sub(cp, cq);
     dot(d, d).sqrt()
 }

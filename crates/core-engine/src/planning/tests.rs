@@ -948,3 +948,76 @@ fn a_mesh_link_near_a_box_is_judged_by_its_hull_not_its_bounding_box() {
     assert!(!checker.valid(&through));
     assert!(!checker.valid_exact(&through));
 }
+
+#[test]
+#[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
+fn mesh_self_pairs_answer_as_parry_along_edges_on_the_real_robots() {
+    // The planning self-pair test of mesh links answers from remembered certificates
+    // (separating axes, witness vertices) where it can. Walked along short random edges (so
+    // that certificates carry from one configuration to the next) and at random jumps, its
+    // answers must be parry's: agreement on nearly every query, and a disagreement only
+    // where parry's own distance is within GJK's tolerance of the gap.
+    const TOLERANCE: f32 = 0.01;
+    for urdf in [
+        "example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+        "example-robot-data/robots/panda_description/urdf/panda.urdf",
+    ] {
+        let model = shared_model(urdf);
+        let mut checker = default_checker(&model);
+        let pairs = checker.self_pairs().to_vec();
+        let gap = checker.config().edge_resolution as f32;
+        let mut poses = model.pose_buffer();
+        let mut rng = Rng::new(23);
+        let random = |rng: &mut Rng| -> Vec<f64> {
+            model
+                .independent_joints()
+                .map(|j| rng.uniform(j.limits.lower.max(-3.2), j.limits.upper.min(3.2)))
+                .collect()
+        };
+        let (mut queries, mut agree, mut hits) = (0usize, 0usize, 0usize);
+        for _ in 0..150 {
+            let a = random(&mut rng);
+            let b = random(&mut rng);
+            for step in 0..12 {
+                let t = step as f64 / 400.0;
+                let q: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * t).collect();
+                model.forward_kinematics(&q, &mut poses).unwrap();
+                for &(la, lb) in &pairs {
+                    let answer = checker.pair_closer_than(&q, la, lb, gap).unwrap();
+                    let mut distance = f32::INFINITY;
+                    for sa in &model.links()[la].shapes {
+                        for sb in &model.links()[lb].shapes {
+                            let d = parry3d::query::distance(
+                                &sa.parry_pose(&poses[la]),
+                                sa.shape.as_ref(),
+                                &sb.parry_pose(&poses[lb]),
+                                sb.shape.as_ref(),
+                            )
+                            .unwrap();
+                            distance = distance.min(d.distance);
+                        }
+                    }
+                    queries += 1;
+                    hits += answer as usize;
+                    if answer == (distance <= gap) {
+                        agree += 1;
+                    } else {
+                        assert!(
+                            (distance - gap).abs() <= TOLERANCE,
+                            "{urdf}: pair {la}-{lb} at {q:?}: answered {answer}, parry's distance {distance}"
+                        );
+                    }
+                }
+            }
+        }
+        eprintln!("{urdf}: {agree} of {queries} answers agree with parry, {hits} contacts");
+        assert!(
+            hits > 0 && hits < queries,
+            "{urdf}: both answers occur ({hits} of {queries})"
+        );
+        assert!(
+            agree as f64 >= 0.99 * queries as f64,
+            "{urdf}: {agree} of {queries} answers agree with parry"
+        );
+    }
+}
