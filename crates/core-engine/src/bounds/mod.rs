@@ -1,25 +1,40 @@
 //! Cheap, conservative bounds of collision shapes, built once per shape and shared by every
-//! query that needs them (the robot filter, the renderer, the point detector).
+//! query that needs them: the robot filter, the point detector, the planner's checks and the
+//! renderer. One file per pair kind, as parry does; every bound is placed by an [`Affine32`].
 //!
-//! - [`hull`]: a convex hull's face planes (`n . x <= d`), the exact ray clip against them,
-//!   the plane bound of a point's distance and its exact distance.
-//! - [`affine`]: the `f32` rigid transform the bounds are placed by.
-//! - [`hull_pair`]: hull against hull before GJK, a separating axis's gap (a lower bound of
-//!   the distance) and a vertex's reach (an upper bound).
-//! - [`segment`]: the closest points of two segments (capsules).
-//! - [`distance_grid`]: a hull's distance sampled in its own frame, answering most padded
-//!   point tests by one lookup and the Lipschitz bound, the rest left to the exact distance.
+//! | file | pair kind | used by |
+//! | --- | --- | --- |
+//! | [`point`] | point against primitive: one branch-free distance, exact for boxes, cylinders, capsules, balls | detector (cull), robot filter |
+//! | [`hull`] | point against hull: face planes, exact distance by boundary triangles, ray clip | robot filter, detector, renderer |
+//! | [`distance_grid`] | point against hull: the distance sampled in the hull's frame (one lookup, Lipschitz bound) | robot filter, detector, hull pairs |
+//! | [`hull_pair`] | hull against hull: a separating axis's gap, a vertex's reach | planner (self-collision of mesh links) |
+//! | [`proxy`] | shape against shape: a box and a capsule around each shape, an inner part inside it | planner (self-collision, scene boxes), pair tables |
+//! | [`box_box`] | box against box: the 15 separating axes | proxy |
+//! | [`segment_box`] | capsule against box | proxy |
+//! | [`segment_cylinder`] | capsule against cylinder | proxy |
+//! | [`segment`] | capsule against capsule: closest points; convex searches along a segment | all capsule tests |
+//! | [`fit`] | the oriented box around a shape that the others start from | proxy, planner spheres |
 //!
-//! Why not parry's generic queries for hulls: parry answers convex polyhedra by GJK, which is
-//! iterative and, near the surface, inexact. Its ray cast reports hits up to centimetres in
-//! front of a hull whose face the ray grazes (seen on the UR5's meshes), and its point
-//! distance calls some points millimetres outside "inside". The planes are exact.
+//! **Why not parry's generic queries for hulls** (the one place this is said): parry answers
+//! convex polyhedra by GJK, which is iterative and, near the surface, inexact. Its ray cast
+//! reports hits up to centimetres in front of a hull whose face the ray grazes (seen on the
+//! UR5's meshes), its point distance calls some points millimetres outside "inside", and
+//! its shape distance can come out long (seen up to 11 mm for a capsule against a cylinder,
+//! 8 mm between two random hulls, against a brute-force oracle). The bounds here are exact
+//! or conservative; where a query still needs parry (a pair the bounds cannot settle), the
+//! caller says how it uses parry's answer.
 
 pub mod affine;
+pub mod box_box;
 pub mod distance_grid;
+pub mod fit;
 pub mod hull;
 pub mod hull_pair;
+pub mod point;
+pub mod proxy;
 pub mod segment;
+pub mod segment_box;
+pub mod segment_cylinder;
 
 use std::sync::Arc;
 

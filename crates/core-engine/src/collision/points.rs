@@ -2,6 +2,7 @@
 
 use nalgebra::Point3;
 
+use crate::bounds::point::{POINT_SLACK, PointBound};
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::{array_to_parry, from_parry_point};
@@ -113,113 +114,11 @@ struct LinkShapes {
 
 /// One shape at the current joint state.
 #[derive(Debug, Clone, Copy)]
-struct PlacedShape {
+struct DistanceShape {
     link: usize,
     shape: usize,
     pose: parry3d::math::Pose,
-    bound: FastBound,
-}
-
-/// How far apart [`FastBound::distance`] and parry's distance may be, metres: both are `f32`
-/// over coordinates of a few metres (rounding near 1e-6); this is a hundred times that.
-const BOUND_SLACK: f32 = 1e-4;
-
-/// A cheap `f32` distance from a point to a shape, one branch-free formula for every kind,
-/// so that it vectorizes over points. In the bound's frame (`local = axes * (p - origin)`),
-/// with `q = max(|local| - half, 0)` per axis:
-/// `distance = max(hypot(q.x, q.z) - radial, 0) hypot q.y - round`.
-///
-/// - box: `half` = half extents, `radial = round = 0` (exact);
-/// - cylinder (parry's Y axis): `half = (0, h, 0)`, `radial = r` (exact);
-/// - capsule (segment on local Y) and ball: `half = (0, h, 0)`, `round = r` (exact outside,
-///   negative inside, where parry says 0);
-/// - anything else: the box of its local AABB, a lower bound only.
-///
-/// Exact kinds agree with parry within [`BOUND_SLACK`]; all kinds are at most parry's
-/// distance plus that: `distance - BOUND_SLACK` is a lower bound the detector culls with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct FastBound {
-    origin: [f32; 3],
-    /// Rows: the bound's axes in world coordinates.
-    axes: [[f32; 3]; 3],
-    half: [f32; 3],
-    radial: f32,
-    round: f32,
-}
-
-/// `max(x, 0)` as one `maxps` (the NaN-aware `f32::max` costs a compare and a blend).
-#[inline(always)]
-fn pos(x: f32) -> f32 {
-    if x > 0.0 { x } else { 0.0 }
-}
-
-impl FastBound {
-    fn new(shape: &dyn parry3d::shape::Shape, pose: &parry3d::math::Pose) -> Self {
-        use parry3d::math::Vec3;
-        let axes_of = |rotation: parry3d::math::Rot3| {
-            let rows = [Vec3::X, Vec3::Y, Vec3::Z].map(|e| rotation * e);
-            rows.map(|r| [r.x, r.y, r.z])
-        };
-        let world = |v: Vec3| [v.x, v.y, v.z];
-        let boxed = |centre: Vec3, half: Vec3| Self {
-            origin: world(pose.transform_point(centre)),
-            axes: axes_of(pose.rotation),
-            half: [half.x, half.y, half.z],
-            radial: 0.0,
-            round: 0.0,
-        };
-        if let Some(cuboid) = shape.as_cuboid() {
-            boxed(Vec3::ZERO, cuboid.half_extents)
-        } else if let Some(cylinder) = shape.as_cylinder() {
-            Self {
-                half: [0.0, cylinder.half_height, 0.0],
-                radial: cylinder.radius,
-                ..boxed(Vec3::ZERO, Vec3::ZERO)
-            }
-        } else if let Some(ball) = shape.as_ball() {
-            Self {
-                round: ball.radius,
-                ..boxed(Vec3::ZERO, Vec3::ZERO)
-            }
-        } else if let Some(capsule) = shape.as_capsule() {
-            // A frame whose Y axis runs along the segment, centred on it.
-            let (a, b) = (
-                pose.transform_point(capsule.segment.a),
-                pose.transform_point(capsule.segment.b),
-            );
-            let length = (b - a).length();
-            let y = if length > 0.0 {
-                (b - a) / length
-            } else {
-                Vec3::Y
-            };
-            let helper = if y.x.abs() < 0.9 { Vec3::X } else { Vec3::Z };
-            let x = helper.cross(y).normalize();
-            let z = x.cross(y);
-            Self {
-                origin: world((a + b) * 0.5),
-                axes: [world(x), world(y), world(z)],
-                half: [0.0, 0.5 * length, 0.0],
-                radial: 0.0,
-                round: capsule.radius,
-            }
-        } else {
-            let aabb = shape.compute_local_aabb();
-            boxed(aabb.center(), aabb.half_extents())
-        }
-    }
-
-    /// The distance of one point (see the type's documentation).
-    #[inline(always)]
-    fn distance(&self, x: f32, y: f32, z: f32) -> f32 {
-        let (dx, dy, dz) = (x - self.origin[0], y - self.origin[1], z - self.origin[2]);
-        let local = self.axes.map(|r| r[0] * dx + r[1] * dy + r[2] * dz);
-        let q0 = pos(local[0].abs() - self.half[0]);
-        let q1 = pos(local[1].abs() - self.half[1]);
-        let q2 = pos(local[2].abs() - self.half[2]);
-        let radial = pos((q0 * q0 + q2 * q2).sqrt() - self.radial);
-        (radial * radial + q1 * q1).sqrt() - self.round
-    }
+    bound: PointBound,
 }
 
 /// Per link, the best exact answer so far.
@@ -236,7 +135,7 @@ struct Best {
 ///
 /// Per link, blocks of consecutive points whose bounding sphere cannot come within the best
 /// exact distance so far (or the horizon) are skipped whole; in the others a vectorized pass
-/// gives every point a cheap lower bound on its distance ([`FastBound`]), and only points
+/// gives every point a cheap lower bound on its distance ([`PointBound`]), and only points
 /// whose bound does not exceed the best so far get the exact parry query. The nearest
 /// block's most promising point goes first, so the cut is tight from the start. Every point that could reach or tie the minimum is queried exactly,
 /// so the per-link distances are parry's, and ties go to the smallest point index.
@@ -245,7 +144,7 @@ pub struct PointDetector {
     params: DetectionParams,
     links: Vec<LinkShapes>,
     /// Every shape at the current state, link by link.
-    shapes: Vec<PlacedShape>,
+    shapes: Vec<DistanceShape>,
     link_count: usize,
     /// The points, coordinate by coordinate (vectorizes), and one lower bound per point.
     xs: Vec<f32>,
@@ -297,11 +196,11 @@ impl PointDetector {
             let start = self.shapes.len();
             for (shape_index, shape) in link.shapes.iter().enumerate() {
                 let parry_pose = shape.parry_pose(pose);
-                self.shapes.push(PlacedShape {
+                self.shapes.push(DistanceShape {
                     link: link_index,
                     shape: shape_index,
                     pose: parry_pose,
-                    bound: FastBound::new(shape.shape.as_ref(), &parry_pose),
+                    bound: PointBound::new(shape.shape.as_ref(), &parry_pose),
                 });
             }
             self.links.push(LinkShapes {
@@ -312,7 +211,7 @@ impl PointDetector {
         Ok(())
     }
 
-    /// Writes, for the points in `range`, the smallest [`FastBound::distance`] over `shapes`
+    /// Writes, for the points in `range`, the smallest [`PointBound::distance`] over `shapes`
     /// into `self.bounds`; returns the first of those points with the smallest bound.
     fn lower_bounds(
         &mut self,
@@ -355,7 +254,7 @@ impl PointDetector {
         for placed in &self.shapes[shapes] {
             let limit = best.map_or(horizon, |b| b.distance.min(horizon));
             // A second, per-shape cull (links of several shapes).
-            if placed.bound.distance(q.x, q.y, q.z) - BOUND_SLACK > limit {
+            if placed.bound.distance(q.x, q.y, q.z) - POINT_SLACK > limit {
                 continue;
             }
             let source = &model.links()[placed.link].shapes[placed.shape];
@@ -364,11 +263,11 @@ impl PointDetector {
                 // (parry's GJK projection is inexact near a hull's surface).
                 let local = placed.pose.inverse_transform_point(q);
                 let local = [local.x, local.y, local.z];
-                if hull.grid.lower_bound(local) - BOUND_SLACK > limit {
+                if hull.grid.lower_bound(local) - POINT_SLACK > limit {
                     continue;
                 }
                 queries += 1;
-                let Some((c, d)) = hull.planes.closest_within(local, limit + BOUND_SLACK) else {
+                let Some((c, d)) = hull.planes.closest_within(local, limit + POINT_SLACK) else {
                     continue;
                 };
                 (
@@ -467,7 +366,7 @@ impl PointDetector {
                     (least, nearest) = (d, b);
                 }
             }
-            if self.spheres.is_empty() || least - BOUND_SLACK > horizon {
+            if self.spheres.is_empty() || least - POINT_SLACK > horizon {
                 continue;
             }
             // The most promising point of the most promising block first: its exact
@@ -476,7 +375,7 @@ impl PointDetector {
             let mut best = None;
             out.candidates += self.exact(model, shapes.clone(), points, first, &mut best);
             for b in 0..self.spheres.len() {
-                if self.block_bounds[b] - BOUND_SLACK > limit_of(best) {
+                if self.block_bounds[b] - POINT_SLACK > limit_of(best) {
                     continue;
                 }
                 let range = block_range(b);
@@ -484,11 +383,11 @@ impl PointDetector {
                     self.lower_bounds(shapes.clone(), range.clone());
                 }
                 // Bounds at or under the cut may reach or tie the best: exact queries.
-                let mut cut = limit_of(best) + BOUND_SLACK;
+                let mut cut = limit_of(best) + POINT_SLACK;
                 for i in range {
                     if self.bounds[i] <= cut && i != first {
                         out.candidates += self.exact(model, shapes.clone(), points, i, &mut best);
-                        cut = limit_of(best) + BOUND_SLACK;
+                        cut = limit_of(best) + POINT_SLACK;
                     }
                 }
             }
@@ -939,7 +838,7 @@ mod tests {
             for (l, pose) in model.links().iter().zip(&poses) {
                 for shape in &l.shapes {
                     let parry_pose = shape.parry_pose(pose);
-                    let bound = FastBound::new(shape.shape.as_ref(), &parry_pose);
+                    let bound = PointBound::new(shape.shape.as_ref(), &parry_pose);
                     let exact_kind = shape.shape.as_cuboid().is_some()
                         || shape.shape.as_cylinder().is_some()
                         || shape.shape.as_ball().is_some()
@@ -948,9 +847,9 @@ mod tests {
                         let d = shape.shape.distance_to_point(&parry_pose, array_to_parry(*p), true);
                         let fast = bound.distance(p[0], p[1], p[2]);
                         // Inside a capsule or ball the bound is negative, parry says 0.
-                        prop_assert!(fast - BOUND_SLACK / 10.0 <= d, "{} > {}", fast, d);
+                        prop_assert!(fast - POINT_SLACK / 10.0 <= d, "{} > {}", fast, d);
                         if exact_kind && d > 0.0 {
-                            prop_assert!((fast - d).abs() <= BOUND_SLACK / 10.0, "{} vs {}", fast, d);
+                            prop_assert!((fast - d).abs() <= POINT_SLACK / 10.0, "{} vs {}", fast, d);
                         }
                     }
                 }

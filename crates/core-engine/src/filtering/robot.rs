@@ -23,14 +23,14 @@
 //! are the per-point path's, point for point (tested).
 //!
 //! The exact test is "distance to the shape <= padding". For primitives the distance is
-//! parry's `distance_to_point`; before it, each shape has an analytic `f32` test in its own
-//! frame (ball, box, cylinder, capsule), and where that test clears the padded surface by more
+//! parry's `distance_to_point`; before it, each primitive has the analytic `f32` distance of
+//! [`crate::bounds::point::PointBound`] (ball, box, cylinder, capsule), and where that test clears the padded surface by more
 //! than [`BAND`] (its own and parry's rounding are orders of magnitude smaller) it answers, so
 //! only points in that thin band go to parry. Convex hulls (the meshes of real robots) are
 //! answered by their distance grid (one lookup; [`crate::bounds::HullBounds`], built once
 //! with the shape), and where the grid cannot tell, by the hull's exact distance to its
-//! boundary triangles ([`crate::bounds::HullPlanes::distance`]), not by parry: parry's GJK calls some points
-//! millimetres outside a hull "inside". Triangle meshes keep parry's answer.
+//! boundary triangles ([`crate::bounds::HullPlanes::distance`]), not by parry's GJK (see
+//! [`crate::bounds`] for why). Triangle meshes keep parry's answer.
 
 use std::sync::Arc;
 
@@ -38,6 +38,7 @@ use nalgebra::{Point3, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 
 use crate::bounds::HullBounds;
+use crate::bounds::point::PointBound;
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::math::parry_seam::array_to_parry;
@@ -176,32 +177,20 @@ const BAND: f32 = 1e-4;
 /// Growth of [`BAND`] with the size of the coordinates (their `f32` rounding grows too).
 const BAND_PER_M: f32 = 1e-6;
 
-/// The analytic test of a shape, in its own frame.
+/// The test of a shape, by kind.
 #[derive(Debug, Clone)]
 enum FastShape {
-    Ball(f32),
-    Cuboid([f32; 3]),
-    /// Along Y, parry's axis.
-    Cylinder {
-        half_height: f32,
-        radius: f32,
-    },
-    Capsule {
-        a: [f32; 3],
-        b: [f32; 3],
-        radius: f32,
-    },
+    /// A box, cylinder, capsule or ball: the exact `f32` distance of [`PointBound`], placed.
+    Primitive(PointBound),
     /// A convex hull: its planes, exact distance and distance grid.
-    Hull {
-        bounds: Arc<HullBounds>,
-    },
+    Hull { bounds: Arc<HullBounds> },
     /// No analytic test (triangle meshes): parry only.
     Exact,
 }
 
 /// A shape at the current joint state.
 #[derive(Debug, Clone)]
-struct PlacedShape {
+struct ContainmentShape {
     pose: parry3d::math::Pose,
     shape: parry3d::shape::SharedShape,
     /// World to shape frame: `local[k] = axes[k] . (p - origin)`.
@@ -211,7 +200,7 @@ struct PlacedShape {
     band: f32,
 }
 
-impl PlacedShape {
+impl ContainmentShape {
     fn new(pose: parry3d::math::Pose, source: &CollisionShape) -> Self {
         let shape = source.shape.clone();
         use parry3d::math::Vec3;
@@ -220,21 +209,8 @@ impl PlacedShape {
             [a.x, a.y, a.z]
         };
         let t = pose.translation;
-        let fast = if let Some(b) = shape.as_ball() {
-            FastShape::Ball(b.radius)
-        } else if let Some(c) = shape.as_cuboid() {
-            FastShape::Cuboid(c.half_extents.into())
-        } else if let Some(c) = shape.as_cylinder() {
-            FastShape::Cylinder {
-                half_height: c.half_height,
-                radius: c.radius,
-            }
-        } else if let Some(c) = shape.as_capsule() {
-            FastShape::Capsule {
-                a: c.segment.a.into(),
-                b: c.segment.b.into(),
-                radius: c.radius,
-            }
+        let fast = if PointBound::is_exact_for(shape.as_ref()) {
+            FastShape::Primitive(PointBound::new(shape.as_ref(), &pose))
         } else if let Some(bounds) = &source.hull {
             FastShape::Hull {
                 bounds: bounds.clone(),
@@ -260,16 +236,16 @@ impl PlacedShape {
     #[inline]
     fn within(&self, p: &[f32; 3], pad: f32) -> bool {
         let band = self.band;
-        let local = self.local(p);
         let distance = match &self.fast {
             FastShape::Hull { bounds, .. } => {
+                let local = self.local(p);
                 return bounds
                     .grid
                     .within(local, pad, band)
                     .unwrap_or_else(|| bounds.planes.distance(local) <= pad);
             }
             FastShape::Exact => return self.exact(p, pad),
-            fast => analytic(fast, local),
+            FastShape::Primitive(bound) => bound.distance(p[0], p[1], p[2]),
         };
         if distance <= pad - band {
             true
@@ -286,17 +262,18 @@ impl PlacedShape {
     /// Distances to convex shapes and the hull plane bound are convex in `p`, so all corners
     /// of a box passing means the whole box does.
     fn surely_within(&self, p: &[f32; 3], pad: f32, margin: f32) -> bool {
-        let local = self.local(p);
         match &self.fast {
             // The distance to a convex shape is convex, so an upper bound at every corner
             // of a box bounds it inside the box too: the grid's `g + e` is one lookup, where
             // the planes cost one product each.
             FastShape::Hull { bounds, .. } => bounds
                 .grid
-                .upper_bound(local)
+                .upper_bound(self.local(p))
                 .is_some_and(|upper| upper <= pad - self.band - margin),
             FastShape::Exact => false,
-            fast => analytic(fast, local) <= pad - self.band - margin,
+            FastShape::Primitive(bound) => {
+                bound.distance(p[0], p[1], p[2]) <= pad - self.band - margin
+            }
         }
     }
 
@@ -320,43 +297,6 @@ impl PlacedShape {
     }
 }
 
-/// The analytic distance of a primitive from `local` (its own frame), 0 inside. Hulls and
-/// triangle meshes have none here (infinite).
-#[inline]
-fn analytic(fast: &FastShape, local: [f32; 3]) -> f32 {
-    let [x, y, z] = local;
-    match fast {
-        FastShape::Ball(r) => (x * x + y * y + z * z).sqrt() - r,
-        FastShape::Cuboid(h) => {
-            let ox = (x.abs() - h[0]).max(0.0);
-            let oy = (y.abs() - h[1]).max(0.0);
-            let oz = (z.abs() - h[2]).max(0.0);
-            (ox * ox + oy * oy + oz * oz).sqrt()
-        }
-        FastShape::Cylinder {
-            half_height,
-            radius,
-        } => {
-            let radial = ((x * x + z * z).sqrt() - radius).max(0.0);
-            let axial = (y.abs() - half_height).max(0.0);
-            (radial * radial + axial * axial).sqrt()
-        }
-        FastShape::Capsule { a, b, radius } => {
-            let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let aq = [x - a[0], y - a[1], z - a[2]];
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-            let t = if len2 > 0.0 {
-                ((aq[0] * ab[0] + aq[1] * ab[1] + aq[2] * ab[2]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let e = [aq[0] - t * ab[0], aq[1] - t * ab[1], aq[2] - t * ab[2]];
-            (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() - radius
-        }
-        FastShape::Hull { .. } | FastShape::Exact => f32::INFINITY,
-    }
-}
-
 /// Per link: its unpadded bounds and its boxes and shapes (attached objects included).
 #[derive(Debug, Clone)]
 struct LinkState {
@@ -373,7 +313,7 @@ pub struct RobotFilter {
     attached: Vec<AttachedObject>,
     links: Vec<LinkState>,
     boxes: Vec<WorldBox>,
-    shapes: Vec<PlacedShape>,
+    shapes: Vec<ContainmentShape>,
     robot: Aabb,
     grid: CandidateGrid,
     /// Constant padding (`padding_per_m2 == 0`) with a candidate grid: that padding, and per
@@ -605,7 +545,7 @@ impl RobotFilter {
                 self.boxes.push(WorldBox::new(&obb.transformed(pose)));
             }
             for shape in link.shapes.iter().chain(attached.map(|a| &a.shape)) {
-                let placed = PlacedShape::new(shape.parry_pose(pose), shape);
+                let placed = ContainmentShape::new(shape.parry_pose(pose), shape);
                 aabb.merge(&placed.shape.compute_aabb(&placed.pose));
                 self.shapes.push(placed);
             }
@@ -1087,7 +1027,7 @@ mod tests {
             let origin = pose_from_xyz_rpy([xyz[0], xyz[1], xyz[2]], [rpy[0], rpy[1], rpy[2]]);
             let link = pose_from_xyz_rpy([0.3, -0.2, 0.5], [0.2, 0.0, 1.0]);
             for shape in test_shapes(origin, seed) {
-                let placed = PlacedShape::new(shape.parry_pose(&link), &shape);
+                let placed = ContainmentShape::new(shape.parry_pose(&link), &shape);
                 prop_assert!(!matches!(placed.fast, FastShape::Exact), "{:?}", shape.kind);
                 // Primitives: parry's padded containment. Hulls: an independent oracle (the
                 // hull as a parry triangle mesh, inside by f64 facet planes), compared away

@@ -5,15 +5,14 @@
 //! Two levels:
 //! - [`Checker::valid`], the planning check: spheres grown by half the edge resolution
 //!   against the points grid; for the scene and self-collision pairs whose spheres come
-//!   close, the cheap `f32` shape bounds of [`super::self_proxy`] (boxes, capsules,
+//!   close, the cheap `f32` shape bounds of [`crate::bounds::proxy`] (boxes, capsules,
 //!   cylinders: "surely apart" or "surely in contact"), parry only where they cannot tell
 //!   (with the same padding). Self pairs proven apart in every configuration within the
 //!   joint limits are left out; pairs moved by at most two joints read a table of answers
 //!   proven once ([`super::pair_table`]). Conservative where the cheap bounds decide: it may
 //!   refuse a configuration that is free by less than the padding, never the other way
-//!   round. Where parry decides a padded test, its GJK distance is an upper bound that can
-//!   come out long on round and flat-capped shapes (seen up to 11 mm for a capsule against
-//!   a cylinder), so the padding can be short there; the final validation below uses
+//!   round. Where parry decides a padded test, its GJK distance can come out long (see
+//!   [`crate::bounds`]), so the padding can be short there; the final validation below uses
 //!   parry's intersection tests, whose "apart" is certified, and is what the path's safety
 //!   rests on.
 //! - [`Checker::valid_exact`], the validation check: the exact shapes (robot vs. points by
@@ -44,8 +43,8 @@ use super::fast_fk::{Affine32, FK_SLACK, FastFk};
 use super::hull_pairs::HullPairs;
 use super::obstacles::{ObstacleGrid, ObstacleGroup};
 use super::pair_table::{Cell, PairTable, TableInputs};
-use super::self_proxy::{Inner, ShapeProxy, WorldProxy, apart, surely_within};
 use super::spheres::SphereModel;
+use crate::bounds::proxy::{Inner, ShapeProxy, WorldProxy, apart, surely_within};
 
 /// Parameters of collision checking.
 #[derive(Debug, Clone, PartialEq)]
@@ -893,7 +892,7 @@ impl Checker {
     /// Spheres alone would be too coarse here: a box covered by spheres bulges by a few
     /// centimetres, and a folded elbow brings the wrist that close to the upper arm in
     /// common poses. So: bounding spheres first, then the cheap `f32` box and capsule bounds
-    /// ([`super::self_proxy`]) per shape pair, then the fine spheres, and parry only for the
+    /// ([`crate::bounds::proxy`]) per shape pair, then the fine spheres, and parry only for the
     /// shape pairs none of them settled.
     fn self_spheres(&mut self) -> Option<(usize, usize)> {
         let gap = 2.0 * self.pad;

@@ -15,7 +15,7 @@ use crate::bounds::segment;
 use crate::bounds::{Affine32, HullBounds};
 use crate::robot::RobotModel;
 
-use super::self_proxy::{Inner, PROXY_SLACK, ShapeProxy};
+use crate::bounds::proxy::{Inner, PROXY_SLACK, ShapeProxy};
 
 /// Hulls above which nothing is remembered (the tables grow with the square).
 const MAX_HULLS: usize = 128;

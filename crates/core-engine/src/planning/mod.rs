@@ -9,7 +9,6 @@
 //! | --- | --- |
 //! | [`spheres`] | the robot as conservative spheres per link (VAMP style), the Lipschitz radii of the edge resolution bound |
 //! | [`obstacles`] | obstacle points in a flat grid (SoA, counting sort, distance-transform lower bounds), per-group inflation for clearance and predicted motion |
-//! | [`self_proxy`] | cheap `f32` self-collision bounds (boxes, capsules, cylinders) that settle most pairs before parry |
 //! | [`pair_table`] | precomputed planning answers for link pairs moved by at most two joints (elbow, wrist) |
 //! | [`checker`] | configuration and edge validity: spheres vs. points, cheap shape bounds then parry vs. scene shapes and for self-collision (SRDF pairs; pairs that never meet within the limits left out of planning), exact validation |
 //! | [`rrt_connect`] | the seeded, deterministic bidirectional tree search |
@@ -50,7 +49,6 @@ pub mod planner;
 pub mod problems;
 pub mod rng;
 pub mod rrt_connect;
-pub mod self_proxy;
 pub mod shortcut;
 pub mod spheres;
 pub mod time_param;

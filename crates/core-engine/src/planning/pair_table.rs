@@ -14,7 +14,7 @@
 use std::sync::Arc;
 
 use super::fast_fk::{Affine32, FastFk};
-use super::self_proxy::{ShapeProxy, WorldProxy, apart, surely_within_moved};
+use crate::bounds::proxy::{ShapeProxy, WorldProxy, apart, surely_within_moved};
 
 /// Cells along each joint (a power of two keeps the quadtree's halves whole).
 const CELLS: usize = 256;

@@ -1,4 +1,4 @@
-//! Cheap `f32` self-collision tests: each collision shape of a link is bounded by an oriented
+//! Cheap `f32` shape bounds for shape-against-shape tests (self-collision, the scene's boxes): each collision shape of a link is bounded by an oriented
 //! box (exact for boxes) and, for spheres, capsules and cylinders, also by a capsule (exact for
 //! the first two, the cylinder's axis with its radius otherwise). Two shapes are proven apart
 //! when some bound of one is separated from some bound of the other by more than the gap;
@@ -15,8 +15,12 @@ use nalgebra::UnitQuaternion;
 
 use crate::robot::{CollisionShape, ShapeKind};
 
-use super::fast_fk::Affine32;
-use super::spheres::bounding_box;
+use super::affine::Affine32;
+use super::box_box::{box_separation, boxes_apart};
+use super::fit::bounding_box;
+use super::segment::{dot, segment_distance, sub};
+use super::segment_box::{segment_box_apart, segment_box_below};
+use super::segment_cylinder::{Cylinder, segment_cylinder_apart, segment_cylinder_below};
 
 /// Slack subtracted from every separation, metres: the `f32` FK rounding of both links
 /// (see [`super::fast_fk::FK_SLACK`]) and the `f32` arithmetic of the tests, with a margin.
@@ -25,9 +29,6 @@ pub const PROXY_SLACK: f32 = 2e-4;
 /// Taken off a hull's inner capsule, metres: the `f32` rounding of its placement, with a
 /// margin (the capsule stays inside the hull).
 const INNER_SHRINK: f32 = 2e-4;
-
-/// Ternary search steps of the capsule vs. box test (the bracket shrinks to (2/3)^n).
-const TERNARY_STEPS: usize = 24;
 
 /// The bounds of one collision shape, in its link's frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -318,16 +319,6 @@ impl ShapeProxy {
     }
 }
 
-#[inline(always)]
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline(always)]
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 /// Whether the two shapes are proven farther apart than `gap` (never true for shapes closer
 /// than `gap`).
 #[inline]
@@ -411,365 +402,10 @@ pub fn surely_within_moved(a: &WorldProxy, b: &WorldProxy, gap: f32, motion: f32
     }
 }
 
-/// A placed cylinder: axis middle `m`, unit axis `u`, half height `h`, radius `r`.
-#[derive(Debug, Clone, Copy)]
-pub struct Cylinder {
-    m: [f32; 3],
-    u: [f32; 3],
-    h: f32,
-    r: f32,
-}
-
-impl Cylinder {
-    /// The cylinder of a placed proxy (from its capsule's segment and radius), if it is one
-    /// with an axis of positive length.
-    #[inline]
-    pub fn of(p: &WorldProxy) -> Option<Self> {
-        if !p.cylinder {
-            return None;
-        }
-        let (p0, p1, r) = p.capsule?;
-        let d = sub(p1, p0);
-        let len = dot(d, d).sqrt();
-        if len.is_nan() || len <= 0.0 {
-            return None;
-        }
-        let inv = 1.0 / len;
-        Some(Self {
-            m: [
-                0.5 * (p0[0] + p1[0]),
-                0.5 * (p0[1] + p1[1]),
-                0.5 * (p0[2] + p1[2]),
-            ],
-            u: [d[0] * inv, d[1] * inv, d[2] * inv],
-            h: 0.5 * len,
-            r,
-        })
-    }
-
-    /// The distance from the point at parameter `t` of segment `p0 p1` to the cylinder,
-    /// and the segment's length. Worked in the cylinder's frame: the axial coordinate and
-    /// the radial vector are linear in `t`.
-    fn distance_along(&self, p0: [f32; 3], p1: [f32; 3]) -> (impl Fn(f32) -> f32, f32) {
-        let split = |p: [f32; 3]| {
-            let v = sub(p, self.m);
-            let y = dot(v, self.u);
-            (
-                y,
-                [
-                    v[0] - y * self.u[0],
-                    v[1] - y * self.u[1],
-                    v[2] - y * self.u[2],
-                ],
-            )
-        };
-        let ((ya, wa), (ye, we)) = (split(p0), split(p1));
-        let (dy, dw) = (ye - ya, sub(we, wa));
-        let (h, r) = (self.h, self.r);
-        let f = move |t: f32| {
-            let w = [wa[0] + dw[0] * t, wa[1] + dw[1] * t, wa[2] + dw[2] * t];
-            let radial = (dot(w, w).sqrt() - r).max(0.0);
-            let axial = ((ya + dy * t).abs() - h).max(0.0);
-            (radial * radial + axial * axial).sqrt()
-        };
-        let d = sub(p1, p0);
-        (f, dot(d, d).sqrt())
-    }
-}
-
-/// Whether segment `p0 p1` is farther than `need` from the cylinder (the search of
-/// [`segment_box_apart`] on the point-to-cylinder distance, which is convex along the
-/// segment too).
-pub fn segment_cylinder_apart(p0: [f32; 3], p1: [f32; 3], c: &Cylinder, need: f32) -> bool {
-    let (f, len) = c.distance_along(p0, p1);
-    convex_above(f, len, need)
-}
-
-/// Whether the smallest sampled distance from segment `p0 p1` to the cylinder, less `r`, is
-/// below `limit` (the search of [`segment_box_below`]).
-pub fn segment_cylinder_below(
-    p0: [f32; 3],
-    p1: [f32; 3],
-    c: &Cylinder,
-    r: f32,
-    limit: f32,
-) -> bool {
-    let (f, len) = c.distance_along(p0, p1);
-    convex_below(f, len, r, limit)
-}
-
-/// The distance from the point at parameter `t` of segment `p0 p1` to box `b` (worked in
-/// the box's frame), and the segment's length.
-fn box_distance_along(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> (impl Fn(f32) -> f32, f32) {
-    let local = |p: [f32; 3]| {
-        let d = sub(p, b.c);
-        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
-    };
-    let (a, e) = (local(p0), local(p1));
-    let d = sub(e, a);
-    let h = b.half;
-    let f = move |t: f32| {
-        let mut s = 0.0f32;
-        for k in 0..3 {
-            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
-            s += x * x;
-        }
-        s.sqrt()
-    };
-    (f, dot(d, d).sqrt())
-}
-
-/// Whether `segment_box_upper(p0, p1, b) - r < limit`, with early exits: `true` at the first
-/// sampled distance `d` with `d - r < limit` (the smallest sample then passes too, the
-/// subtraction being monotone), `false` once a Lipschitz lower bound of the distance in
-/// the bracket (every bracket point lies within 2/3 of its width of both samples; the
-/// segment's length bounds the slope), less a rounding margin, shows that no sample can get
-/// there. `false` is the "not known" answer, so the second exit is safe in any case.
-pub fn segment_box_below(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, r: f32, limit: f32) -> bool {
-    let (f, len) = box_distance_along(p0, p1, b);
-    convex_below(f, len, r, limit)
-}
-
-/// The search of [`segment_box_below`] for any convex distance `f` along a segment of
-/// length `len` (its slope bound).
-fn convex_below(f: impl Fn(f32) -> f32, len: f32, r: f32, limit: f32) -> bool {
-    let below = |x: f32| x - r < limit;
-    if below(f(0.0)) || below(f(1.0)) {
-        return true;
-    }
-    const ROUNDING: f32 = 1e-4;
-    let (mut lo, mut hi) = (0.0f32, 1.0f32);
-    for _ in 0..TERNARY_STEPS {
-        let m1 = lo + (hi - lo) / 3.0;
-        let m2 = hi - (hi - lo) / 3.0;
-        let (f1, f2) = (f(m1), f(m2));
-        if below(f1) || below(f2) {
-            return true;
-        }
-        let lower = f1.max(f2) - len * (2.0 / 3.0) * (hi - lo) - ROUNDING;
-        if lower - r >= limit {
-            return false;
-        }
-        if f1 < f2 {
-            hi = m2;
-        } else {
-            lo = m1;
-        }
-    }
-    false
-}
-
-/// An upper bound of the distance from segment `p0 p1` to box `b`: the smallest distance
-/// sampled by a ternary search for the minimum.
-pub fn segment_box_upper(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
-    let (f, _) = box_distance_along(p0, p1, b);
-    let (mut lo, mut hi) = (0.0f32, 1.0f32);
-    let mut best = f(0.0).min(f(1.0));
-    for _ in 0..TERNARY_STEPS {
-        let m1 = lo + (hi - lo) / 3.0;
-        let m2 = hi - (hi - lo) / 3.0;
-        let (f1, f2) = (f(m1), f(m2));
-        best = best.min(f1).min(f2);
-        if best <= 0.0 {
-            return 0.0;
-        }
-        if f1 < f2 {
-            hi = m2;
-        } else {
-            lo = m1;
-        }
-    }
-    best
-}
-
-/// The separating-axis frame of two boxes: `b`'s centre in `a`'s axes, the rotation from
-/// `b`'s axes to `a`'s, and its absolute values.
-type SatFrame = ([f32; 3], [[f32; 3]; 3], [[f32; 3]; 3]);
-
-fn sat_frame(a: &WorldProxy, b: &WorldProxy) -> SatFrame {
-    let t = sub(b.c, a.c);
-    let ta = [dot(t, a.axes[0]), dot(t, a.axes[1]), dot(t, a.axes[2])];
-    let mut rm = [[0.0f32; 3]; 3];
-    let mut ar = [[0.0f32; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            rm[i][j] = dot(a.axes[i], b.axes[j]);
-            ar[i][j] = rm[i][j].abs();
-        }
-    }
-    (ta, rm, ar)
-}
-
-/// `box_separation(a, b) > need`, stopping at the first axis that shows it (face axes
-/// first) and without the square roots: an edge axis' gap `(d - ra - rb) / sqrt(len2)`
-/// exceeds `need >= 0` exactly when `d - ra - rb > 0` and `(d - ra - rb)^2 > need^2 len2`.
-pub fn boxes_apart(a: &WorldProxy, b: &WorldProxy, need: f32) -> bool {
-    if need < 0.0 {
-        return box_separation(a, b) > need;
-    }
-    let (ta, rm, ar) = sat_frame(a, b);
-    let (ea, eb) = (a.half, b.half);
-    for i in 0..3 {
-        let rb = eb[0] * ar[i][0] + eb[1] * ar[i][1] + eb[2] * ar[i][2];
-        if ta[i].abs() - ea[i] - rb > need {
-            return true;
-        }
-    }
-    for j in 0..3 {
-        let ra = ea[0] * ar[0][j] + ea[1] * ar[1][j] + ea[2] * ar[2][j];
-        let d = ta[0] * rm[0][j] + ta[1] * rm[1][j] + ta[2] * rm[2][j];
-        if d.abs() - ra - eb[j] > need {
-            return true;
-        }
-    }
-    let need2 = need * need;
-    for i in 0..3 {
-        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
-        for j in 0..3 {
-            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
-            let len2 = 1.0 - rm[i][j] * rm[i][j];
-            if len2 < 1e-6 {
-                continue;
-            }
-            let ra = ea[i1] * ar[i2][j] + ea[i2] * ar[i1][j];
-            let rb = eb[j1] * ar[i][j2] + eb[j2] * ar[i][j1];
-            let d = (ta[i2] * rm[i1][j] - ta[i1] * rm[i2][j]).abs();
-            let g = d - ra - rb;
-            if g > 0.0 && g * g > need2 * len2 {
-                return true;
-            }
-        }
-    }
-    false
-}
-
-/// A lower bound of the distance between two boxes: the largest gap along the 15 axes of the
-/// separating axis theorem (negative when they overlap).
-pub fn box_separation(a: &WorldProxy, b: &WorldProxy) -> f32 {
-    let (ta, rm, ar) = sat_frame(a, b);
-    let (ea, eb) = (a.half, b.half);
-    let mut best = f32::NEG_INFINITY;
-    for i in 0..3 {
-        let rb = eb[0] * ar[i][0] + eb[1] * ar[i][1] + eb[2] * ar[i][2];
-        best = best.max(ta[i].abs() - ea[i] - rb);
-    }
-    for j in 0..3 {
-        let ra = ea[0] * ar[0][j] + ea[1] * ar[1][j] + ea[2] * ar[2][j];
-        let d = ta[0] * rm[0][j] + ta[1] * rm[1][j] + ta[2] * rm[2][j];
-        best = best.max(d.abs() - ra - eb[j]);
-    }
-    for i in 0..3 {
-        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
-        for j in 0..3 {
-            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
-            // |a_i x b_j| for unit axes; near-parallel axes give no usable direction.
-            let len2 = 1.0 - rm[i][j] * rm[i][j];
-            if len2 < 1e-6 {
-                continue;
-            }
-            let ra = ea[i1] * ar[i2][j] + ea[i2] * ar[i1][j];
-            let rb = eb[j1] * ar[i][j2] + eb[j2] * ar[i][j1];
-            let d = (ta[i2] * rm[i1][j] - ta[i1] * rm[i2][j]).abs();
-            best = best.max((d - ra - rb) / len2.sqrt());
-        }
-    }
-    best
-}
-
-/// Distance between segments `p0 p1` and `q0 q1`.
-pub fn segment_distance(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f32 {
-    let (cp, cq) = crate::bounds::segment::closest_points(p0, p1, q0, q1);
-    let d = sub(cp, cq);
-    dot(d, d).sqrt()
-}
-
-/// Whether segment `p0 p1` is farther than `need` from box `b`. The distance along the
-/// segment is convex, so a ternary search brackets its minimum; the value at the bracket's
-/// middle less the Lipschitz constant (the segment's length) times half the bracket is a
-/// lower bound. Stops as soon as that bound exceeds `need` (apart) or a sampled distance is
-/// within `need` (not apart).
-pub fn segment_box_apart(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy, need: f32) -> bool {
-    let local = |p: [f32; 3]| {
-        let d = sub(p, b.c);
-        [dot(d, b.axes[0]), dot(d, b.axes[1]), dot(d, b.axes[2])]
-    };
-    let (a, e) = (local(p0), local(p1));
-    let h = b.half;
-    // Face axes of the box first: the segment's extent along each against the box's.
-    let mut face = f32::NEG_INFINITY;
-    for k in 0..3 {
-        let (lo, hi) = (a[k].min(e[k]), a[k].max(e[k]));
-        face = face.max(lo - h[k]).max(-h[k] - hi);
-    }
-    if face > need {
-        return true;
-    }
-    let d = sub(e, a);
-    let f = |t: f32| {
-        let mut s = 0.0f32;
-        for k in 0..3 {
-            let x = ((a[k] + d[k] * t).abs() - h[k]).max(0.0);
-            s += x * x;
-        }
-        s.sqrt()
-    };
-    convex_above(f, dot(d, d).sqrt(), need)
-}
-
-/// Whether a convex `f` on `[0, 1]` with slope at most `len` stays above `need`: a ternary
-/// search brackets the minimum; the value at the bracket's middle less `len` times half the
-/// bracket is a lower bound there. Stops as soon as that bound exceeds `need` (true) or a
-/// sample is within `need` (false); false after the last step.
-fn convex_above(f: impl Fn(f32) -> f32, len: f32, need: f32) -> bool {
-    let (mut lo, mut hi) = (0.0f32, 1.0f32);
-    for _ in 0..TERNARY_STEPS {
-        let m = 0.5 * (lo + hi);
-        let fm = f(m);
-        if fm <= need {
-            return false;
-        }
-        if fm - len * 0.5 * (hi - lo) > need {
-            return true;
-        }
-        let m1 = lo + (hi - lo) / 3.0;
-        let m2 = hi - (hi - lo) / 3.0;
-        let (f1, f2) = (f(m1), f(m2));
-        if f1 <= need || f2 <= need {
-            return false;
-        }
-        if f1 < f2 {
-            hi = m2;
-        } else if f1 > f2 {
-            lo = m1;
-        } else {
-            lo = m1;
-            hi = m2;
-        }
-    }
-    false
-}
-
-/// A lower bound of the distance from segment `p0 p1` to box `b` within `1e-6` of the
-/// truth (bisection on [`segment_box_apart`]; for tests and diagnostics).
-pub fn segment_box_distance(p0: [f32; 3], p1: [f32; 3], b: &WorldProxy) -> f32 {
-    let (mut lo, mut hi) = (0.0f32, 10.0f32);
-    if !segment_box_apart(p0, p1, b, 0.0) {
-        return 0.0;
-    }
-    while hi - lo > 1e-6 {
-        let m = 0.5 * (lo + hi);
-        if segment_box_apart(p0, p1, b, m) {
-            lo = m;
-        } else {
-            hi = m;
-        }
-    }
-    lo
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bounds::segment_box::{segment_box_distance, segment_box_upper};
     use crate::math::Pose;
     use crate::planning::test_support::convex_min_f64;
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
