@@ -23,7 +23,7 @@ use super::segment_box::{segment_box_apart, segment_box_below};
 use super::segment_cylinder::{Cylinder, segment_cylinder_apart, segment_cylinder_below};
 
 /// Slack subtracted from every separation, metres: the `f32` FK rounding of both links
-/// (see [`super::fast_fk::FK_SLACK`]) and the `f32` arithmetic of the tests, with a margin.
+/// (see [`crate::planning::fast_fk::FK_SLACK`]) and the `f32` arithmetic of the tests, with a margin.
 pub const PROXY_SLACK: f32 = 2e-4;
 
 /// Taken off a hull's inner capsule, metres: the `f32` rounding of its placement, with a
@@ -391,7 +391,7 @@ pub fn surely_within(a: &WorldProxy, b: &WorldProxy, gap: f32) -> bool {
 }
 
 /// Whether the two shapes are certainly closer than `gap` even after their points move by
-/// up to `motion` in all (the proofs of [`super::pair_table`]): the tests of
+/// up to `motion` in all (the proofs of [`crate::planning::pair_table`]): the tests of
 /// [`surely_within`] on distances, which change by at most the motion, with `gap - motion`;
 /// two boxes by their overlap on every separating axis, which shrinks by at most the motion
 /// too.

@@ -71,7 +71,7 @@ impl Cylinder {
 }
 
 /// Whether segment `p0 p1` is farther than `need` from the cylinder (the search of
-/// [`segment_box_apart`] on the point-to-cylinder distance, which is convex along the
+/// [`segment_box_apart`](super::segment_box::segment_box_apart) on the point-to-cylinder distance, which is convex along the
 /// segment too).
 pub fn segment_cylinder_apart(p0: [f32; 3], p1: [f32; 3], c: &Cylinder, need: f32) -> bool {
     let (f, len) = c.distance_along(p0, p1);
@@ -79,7 +79,7 @@ pub fn segment_cylinder_apart(p0: [f32; 3], p1: [f32; 3], c: &Cylinder, need: f3
 }
 
 /// Whether the smallest sampled distance from segment `p0 p1` to the cylinder, less `r`, is
-/// below `limit` (the search of [`segment_box_below`]).
+/// below `limit` (the search of [`segment_box_below`](super::segment_box::segment_box_below)).
 pub fn segment_cylinder_below(
     p0: [f32; 3],
     p1: [f32; 3],

@@ -10,7 +10,7 @@
 //! | [`spheres`] | the robot as conservative spheres per link (VAMP style), the Lipschitz radii of the edge resolution bound |
 //! | [`obstacles`] | obstacle points in a flat grid (SoA, counting sort, distance-transform lower bounds), per-group inflation for clearance and predicted motion |
 //! | [`pair_table`] | precomputed planning answers for link pairs moved by at most two joints (elbow, wrist) |
-//! | [`checker`] | configuration and edge validity: spheres vs. points, cheap shape bounds then parry vs. scene shapes and for self-collision (SRDF pairs; pairs that never meet within the limits left out of planning), exact validation |
+//! | [`checker`] | configuration and edge validity (a folder, one file per test: self pairs, scene, points, exact validation, edges): spheres vs. points, the cheap shape bounds of [`crate::bounds`] then parry vs. scene shapes and for self-collision (SRDF pairs; pairs that never meet within the limits left out of planning) |
 //! | [`rrt_connect`] | the seeded, deterministic bidirectional tree search |
 //! | [`shortcut`] | pruning, random shortcuts, smoothing |
 //! | [`time_param`] | rest-to-rest synchronized trapezoids within velocity and acceleration limits |
@@ -41,7 +41,6 @@
 
 pub mod checker;
 pub mod fast_fk;
-mod hull_pairs;
 pub mod ik;
 pub mod obstacles;
 pub mod pair_table;

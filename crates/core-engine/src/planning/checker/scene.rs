@@ -1,0 +1,337 @@
+//! The robot against the static scene shapes: bounding spheres as lanes against each shape,
+//! then the fine spheres, the cheap bounds of the links against scene boxes, and parry.
+
+use crate::math::parry_seam::from_parry_vec;
+use parry3d::query;
+
+use crate::bounds::proxy::{Inner, WorldProxy, apart};
+use crate::collision::SceneShape;
+use crate::math::parry_seam::to_parry_pose;
+
+use super::Checker;
+use crate::planning::fast_fk::Affine32;
+
+/// A scene shape with its parry pose and world AABB (grown by the margin).
+#[derive(Clone)]
+pub(super) struct PlacedScene {
+    pub(super) shape: SceneShape,
+    pub(super) pose: parry3d::math::Pose,
+    pub(super) lo: [f32; 3],
+    pub(super) hi: [f32; 3],
+    /// For boxes: the world-to-box transform and half extents grown by the margin, in
+    /// `f32`, for an exact sphere-box test (boxes are most of a cell: floors, tables,
+    /// fences). Where a sphere meets a box, the link's cheap shape bounds against the box
+    /// (`proxy`, not grown) decide; other shapes get the exact parry test where a sphere
+    /// meets their AABB.
+    pub(super) cuboid: Option<(Affine32, [f32; 3])>,
+    pub(super) proxy: Option<WorldProxy>,
+}
+
+/// Links per lane block of the scene's first test.
+pub(super) const LINK_LANES: usize = 8;
+
+/// Where a lane holds no moving link: far from everything (and finite, so that its
+/// squares stay finite).
+pub(super) const FAR_LANE: f32 = 1e18;
+
+/// The bounding spheres of up to [`LINK_LANES`] links as lanes: x, y, z, radius.
+pub(super) type BoundLanes = [[f32; LINK_LANES]; 4];
+
+impl PlacedScene {
+    /// Which lanes' spheres may meet the shape, as bits: [`PlacedScene::sphere_meets`] for
+    /// a block of links at once, with the same operations in the same order (so the same
+    /// answers), written lane-wise for the compiler to vectorize.
+    #[inline]
+    pub(super) fn lanes_meet(&self, lanes: &BoundLanes) -> u32 {
+        let [x, y, z, r] = lanes;
+        let mut hit = [false; LINK_LANES];
+        match &self.cuboid {
+            Some((inverse, half)) => {
+                let (m, t) = (&inverse.r, &inverse.t);
+                for k in 0..LINK_LANES {
+                    let p = [
+                        m[0] * x[k] + m[1] * y[k] + m[2] * z[k] + t[0],
+                        m[3] * x[k] + m[4] * y[k] + m[5] * z[k] + t[1],
+                        m[6] * x[k] + m[7] * y[k] + m[8] * z[k] + t[2],
+                    ];
+                    let mut d2 = 0.0f32;
+                    for j in 0..3 {
+                        let e = (p[j].abs() - half[j]).max(0.0);
+                        d2 += e * e;
+                    }
+                    hit[k] = d2 <= r[k] * r[k];
+                }
+            }
+            None => {
+                for k in 0..LINK_LANES {
+                    let c = [x[k], y[k], z[k]];
+                    hit[k] = (0..3).all(|j| c[j] + r[k] >= self.lo[j] && c[j] - r[k] <= self.hi[j]);
+                }
+            }
+        }
+        hit.iter()
+            .enumerate()
+            .fold(0, |bits, (k, &h)| bits | ((h as u32) << k))
+    }
+
+    /// Whether a sphere (world centre `c`, radius `r`) may meet the shape: exact for boxes
+    /// (grown by the margin), AABB overlap otherwise.
+    #[inline]
+    pub(super) fn sphere_meets(&self, c: [f32; 3], r: f32) -> bool {
+        match &self.cuboid {
+            Some((inverse, half)) => {
+                let p = inverse.apply(c);
+                let mut d2 = 0.0f32;
+                for k in 0..3 {
+                    let e = (p[k].abs() - half[k]).max(0.0);
+                    d2 += e * e;
+                }
+                d2 <= r * r
+            }
+            None => (0..3).all(|k| c[k] + r >= self.lo[k] && c[k] - r <= self.hi[k]),
+        }
+    }
+}
+
+impl Checker {
+    /// Replaces the static scene shapes.
+    pub fn set_scene(&mut self, scene: &[SceneShape]) {
+        let grow = self.config.scene_margin as f32;
+        self.scene = scene
+            .iter()
+            .map(|s| {
+                let pose = to_parry_pose(&s.pose);
+                let aabb = s.shape.compute_aabb(&pose);
+                let cuboid = s.shape.as_cuboid().map(|c| {
+                    let h = from_parry_vec(c.half_extents);
+                    (
+                        Affine32::from_pose(&s.pose).inverse(),
+                        [h.x as f32 + grow, h.y as f32 + grow, h.z as f32 + grow],
+                    )
+                });
+                let proxy = s.shape.as_cuboid().map(|c| {
+                    let h = from_parry_vec(c.half_extents);
+                    let f = Affine32::from_pose(&s.pose);
+                    let r = &f.r;
+                    let half = [h.x as f32, h.y as f32, h.z as f32];
+                    WorldProxy {
+                        c: f.t,
+                        axes: [[r[0], r[3], r[6]], [r[1], r[4], r[7]], [r[2], r[5], r[8]]],
+                        half,
+                        capsule: None,
+                        radius: (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt(),
+                        inner: Inner::Box,
+                        cylinder: false,
+                    }
+                });
+                PlacedScene {
+                    shape: s.clone(),
+                    pose,
+                    lo: [aabb.mins.x - grow, aabb.mins.y - grow, aabb.mins.z - grow],
+                    hi: [aabb.maxs.x + grow, aabb.maxs.y + grow, aabb.maxs.z + grow],
+                    cuboid,
+                    proxy,
+                }
+            })
+            .collect();
+        // Links that never move (the base) are not tested against the scene: they meet it
+        // the same way in every configuration, usually because the robot stands on it, and
+        // no path can change that.
+        self.fixed.static_contact = None;
+    }
+
+    /// The planning scene test: the first (link, scene index) whose padded spheres meet a
+    /// shape and whose shapes are within margin + padding of it (boxes: the cheap bounds
+    /// first; then the exact parry distance).
+    pub(super) fn scene_spheres(&mut self) -> Option<(usize, usize)> {
+        if self.fixed.static_contact.is_some() {
+            return self.fixed.static_contact;
+        }
+        for si in 0..self.scene.len() {
+            for block in 0..self.at.bound_lanes.len() {
+                let mut bits = self.scene[si].lanes_meet(&self.at.bound_lanes[block]);
+                while bits != 0 {
+                    let l = block * LINK_LANES + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if let Some(hit) = self.link_meets_scene(l, si) {
+                        return Some(hit);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// The planning test of moving link `l` against scene shape `si`, once its bounding
+    /// sphere meets the shape: the fine spheres, the cheap shape bounds (boxes), then parry.
+    pub(super) fn link_meets_scene(&mut self, l: usize, si: usize) -> Option<(usize, usize)> {
+        self.ensure_link(l);
+        let s = &self.scene[si];
+        let near = self.fine.link_range[l]
+            .clone()
+            .any(|i| s.sphere_meets(self.world(i), self.fine.sphere_radius[i]));
+        // Boxes: the cheap bounds settle most links; what they leave goes to parry, as for
+        // other shapes (a mesh link's bounding box is loose: the UR5's upper arm 2.9 cm above
+        // its table had its box in it, and the pick pose was refused).
+        let hit = near
+            && !(s.cuboid.is_some() && self.link_apart_from_box(l, si, true))
+            && self.link_scene_exact(l, si, true);
+        hit.then_some((l, si))
+    }
+
+    /// Whether every shape of link `l` is proven, by its cheap bounds, farther than the margin
+    /// (`padded`: plus the padding) from scene box `si`.
+    pub(super) fn link_apart_from_box(&mut self, l: usize, si: usize, padded: bool) -> bool {
+        let Some(bx) = self.scene[si].proxy else {
+            return false;
+        };
+        self.ensure_proxies(l);
+        let gap = self.config.scene_margin as f32 + if padded { self.pad } else { 0.0 };
+        self.pairs.link_proxies[l]
+            .clone()
+            .all(|i| apart(&self.at.world_proxies[i], &bx, gap))
+    }
+
+    /// Exact parry test of link `l`'s shapes against scene shape `si` (`padded`: within the
+    /// margin plus the padding; else within the margin).
+    pub(super) fn link_scene_exact(&mut self, l: usize, si: usize, padded: bool) -> bool {
+        self.ensure_poses();
+        let margin = self.config.scene_margin + if padded { self.pad as f64 } else { 0.0 };
+        let s = &self.scene[si];
+        for shape in &self.model.links()[l].shapes {
+            let p = shape.parry_pose(&self.at.poses[l]);
+            let hit = if margin > 0.0 {
+                query::distance(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
+                    .map(|d| d.distance as f64 <= margin)
+                    .unwrap_or(true)
+            } else {
+                query::intersection_test(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
+                    .map(|r| r.intersecting)
+                    .unwrap_or(true)
+            };
+            if hit {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// The first (link, scene index) in contact among the moving links (`static_links`:
+    /// among the links that never move), exactly; `padded` grows the margin by the padding.
+    /// Spheres first (they cover the link); only a "maybe" gets the exact parry test.
+    pub(super) fn scene_contact(
+        &mut self,
+        padded: bool,
+        static_links: bool,
+    ) -> Option<(usize, usize)> {
+        for si in 0..self.scene.len() {
+            for l in 0..self.fine.link_range.len() {
+                if self.fixed.moves[l] == static_links {
+                    continue;
+                }
+                let Some((c, r)) = self.bounding_world(l) else {
+                    continue;
+                };
+                // The bounding radius carries the padding: loose for the exact test, still a
+                // bound.
+                if !self.scene[si].sphere_meets(c, r) {
+                    continue;
+                }
+                self.ensure_link(l);
+                let s = &self.scene[si];
+                let pad = if padded { self.pad } else { 0.0 };
+                let near = self.fine.link_range[l]
+                    .clone()
+                    .any(|i| s.sphere_meets(self.world(i), self.fine.exact_radius[i] + pad));
+                if near
+                    && !self.link_apart_from_box(l, si, padded)
+                    && self.link_scene_exact(l, si, padded)
+                {
+                    return Some((l, si));
+                }
+            }
+        }
+        None
+    }
+
+    /// The exact scene test (static links first).
+    pub(super) fn scene_exact(&mut self) -> Option<(usize, usize)> {
+        if self.fixed.static_contact.is_some() {
+            return self.fixed.static_contact;
+        }
+        self.scene_contact(false, false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collision::DisabledPairs;
+    use crate::planning::checker::CheckerConfig;
+
+    /// The scene's lane test answers as the one-sphere test, lane by lane: boxes turned and
+    /// not, a cylinder (its AABB), spheres across the boxes' faces and edges, empty lanes.
+    #[test]
+    pub(super) fn lanes_meet_as_sphere_meets() {
+        use crate::math::pose_from_xyz_rpy;
+        use parry3d::shape::{Cuboid, Cylinder, SharedShape};
+        let model = crate::planning::test_support::arm();
+        let config = CheckerConfig {
+            scene_margin: 0.01,
+            ..Default::default()
+        };
+        let mut checker = Checker::new(model.into(), &DisabledPairs::none(), config).unwrap();
+        let shape = |name: &str, xyz: [f64; 3], rpy: [f64; 3], s: SharedShape| SceneShape {
+            name: name.into(),
+            pose: pose_from_xyz_rpy(xyz, rpy),
+            shape: s,
+        };
+        let cuboid = || SharedShape::new(Cuboid::new(parry3d::math::Vec3::new(0.2, 0.1, 0.05)));
+        checker.set_scene(&[
+            shape("level", [0.3, 0.0, 0.2], [0.0; 3], cuboid()),
+            shape("turned", [0.0, 0.3, 0.4], [0.4, -0.3, 1.1], cuboid()),
+            shape(
+                "cylinder",
+                [-0.2, -0.2, 0.3],
+                [0.2, 0.0, 0.5],
+                SharedShape::new(Cylinder::new(0.1, 0.05)),
+            ),
+        ]);
+        let mut rng = crate::planning::Rng::new(4);
+        let mut hits = [0usize; 2];
+        for _ in 0..20_000 {
+            let mut lanes: BoundLanes = [
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [FAR_LANE; LINK_LANES],
+                [0.0; LINK_LANES],
+            ];
+            let filled = rng.below(LINK_LANES + 1);
+            let spheres: Vec<([f32; 3], f32)> = (0..filled)
+                .map(|_| {
+                    let c = [0, 1, 2].map(|_| rng.uniform(-0.6, 0.8) as f32);
+                    (c, rng.uniform(0.0, 0.3) as f32)
+                })
+                .collect();
+            for (k, &(c, r)) in spheres.iter().enumerate() {
+                (lanes[0][k], lanes[1][k], lanes[2][k], lanes[3][k]) = (c[0], c[1], c[2], r);
+            }
+            for scene in &checker.scene {
+                let bits = scene.lanes_meet(&lanes);
+                for k in 0..LINK_LANES {
+                    let want = spheres
+                        .get(k)
+                        .is_some_and(|&(c, r)| scene.sphere_meets(c, r));
+                    assert_eq!(
+                        bits >> k & 1 == 1,
+                        want,
+                        "lane {k} of {filled}, {}",
+                        scene.shape.name
+                    );
+                    hits[want as usize] += 1;
+                }
+            }
+        }
+        assert!(hits[1] > 10_000 && hits[0] > 10_000, "{hits:?}");
+    }
+}
