@@ -3,13 +3,11 @@
 //! pixel the camera sees of them, the planner finds paths between their waypoints, and the
 //! controller runs their tasks without a stop.
 
-use std::time::Duration;
-
 use nalgebra::Vector3;
 use reflex_app::config::{ShapeSpec, Source, StaticSpec, build_shape};
 use reflex_core::collision::{DisabledPairs, PairSampling, SceneShape};
 use reflex_core::filtering::{RobotFilter, RobotFilterParams};
-use reflex_core::planning::{Planner, PlannerConfig};
+use reflex_core::planning::{Budget, Planner, PlannerConfig};
 use reflex_core::robot::{JointKind, LoadOptions, RobotModel};
 use reflex_sim::{LoadedScenario, Scenario, SimOptions, Simulation};
 use reflex_tests::robot_fixtures::{TEST_ROBOTS, TestRobot, temp_dir, test_robot};
@@ -202,7 +200,7 @@ fn the_planner_connects_the_waypoints_of_each_test_robot() {
                 robot.file
             );
             let path = planner
-                .plan(&from, to, Duration::from_secs(5))
+                .plan(&from, to, Budget::Checks(5_000_000))
                 .unwrap_or_else(|e| panic!("{} to {name}: {e}", robot.file));
             println!(
                 "  to {name}: {} waypoints, {:.2} s, {} planning checks",
@@ -261,7 +259,7 @@ fn the_planner_connects_the_waypoints_of_each_test_robot() {
                 continue;
             }
             let path = planner
-                .plan(a, b, Duration::from_secs(10))
+                .plan(a, b, Budget::Checks(5_000_000))
                 .unwrap_or_else(|e| panic!("{} around the ball, {a:?} to {b:?}: {e}", robot.file));
             println!(
                 "  around a ball on {}'s way: {} waypoints, {} iterations",

@@ -747,6 +747,20 @@ namespace Reflex
             return new Path(p, from.Length);
         }
 
+        /// <summary>Plans within <paramref name="maxChecks"/> configuration checks instead of
+        /// seconds: the same query gives the same path on every machine.</summary>
+        public Path PlanChecks(double[] from, double[] to, ulong maxChecks)
+        {
+            Native.NotNull(from, "from");
+            Native.NotNull(to, "to");
+            if (from.Length != to.Length)
+                throw new ArgumentException("from has " + from.Length + " values, to has " + to.Length);
+            var h = Handle;
+            PathHandle p;
+            Native.Check(Native.reflex_engine_plan_checks(h, from, to, Native.Len(from), maxChecks, out p));
+            return new Path(p, from.Length);
+        }
+
         /// <summary>Panics inside the engine on purpose: for the tests of Panic and Poisoned,
         /// against the testing build of the library only (the production library has no such
         /// symbol), so it is not part of the public API.</summary>
@@ -1287,6 +1301,7 @@ namespace Reflex
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_process_frame(EngineHandle engine, uint camera, float[] depth, UIntPtr len, out reflex_report report);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_debug_panic(EngineHandle engine);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_plan(EngineHandle engine, double[] from, double[] to, UIntPtr n, double budget_s, out PathHandle path);
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_engine_plan_checks(EngineHandle engine, double[] from, double[] to, UIntPtr n, ulong max_checks, out PathHandle path);
 
         // Path
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern UIntPtr reflex_path_len(PathHandle path);

@@ -378,7 +378,8 @@ namespace ReflexTests
             var away = new double[] { 1.2, 0.3, 0, 0, 0, 0 };
             var other = new double[] { -1.2, 0.3, 0, 0, 0, 0 };
             var zero = new double[6];
-            Reflex.Path path = engine.Plan(away, other, 1.0);
+            // A budget of checks, not seconds: the same path however fast the machine.
+            Reflex.Path path = engine.PlanChecks(away, other, 2000000);
             using (path)
             {
                 int n = path.Count;
@@ -401,6 +402,12 @@ namespace ReflexTests
             Expect(Status.WrongLength, null, () => engine.Plan(away.Take(5).ToArray(), other.Take(5).ToArray(), 1.0), "5-value joint vectors");
             Throws<ArgumentException>(() => engine.Plan(away, other.Take(5).ToArray(), 1.0), "from and to of different lengths");
             Expect(Status.InvalidArgument, null, () => engine.Plan(away, other, double.NaN), "a NaN budget");
+            Expect(Status.InvalidArgument, "max_checks", () => engine.PlanChecks(away, other, 0), "a zero check budget");
+            using (var a = engine.PlanChecks(away, other, 2000000))
+            using (var b = engine.PlanChecks(away, other, 2000000))
+            {
+                Check(a.Count == b.Count && Enumerable.Range(0, a.Count).All(i => a.Waypoint(i).SequenceEqual(b.Waypoint(i))), "a check budget gives the same path twice");
+            }
             Expect(Status.InvalidArgument, null, () => engine.Plan(away, new double[] { 9, 0, 0, 0, 0, 0 }, 1.0), "a goal beyond the limits");
         }
 

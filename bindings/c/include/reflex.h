@@ -1101,9 +1101,11 @@ enum reflex_status reflex_engine_process_frame(struct reflex_engine *engine,
 /**
  * Plans a collision-free path from joint vector `from` to `to` (`n` values each, equal to
  * `reflex_engine_dof`) around the obstacle points of the last processed frame, inflated by
- * the clearance, within `budget_s` seconds. On success `*out` holds a new path (free it with
- * `reflex_path_free`); REFLEX_STATUS_PLANNING_FAILED when no path was found in time or the
- * start or goal is in collision; `*out` is NULL on any failure.
+ * the clearance, within `budget_s` seconds of wall-clock time. On success `*out` holds a new
+ * path (free it with `reflex_path_free`); REFLEX_STATUS_PLANNING_FAILED when no path was
+ * found in time or the start or goal is in collision; `*out` is NULL on any failure. A query
+ * that runs out of time can end differently on a faster or slower machine; for answers that
+ * are the same everywhere (tests, replays) use `reflex_engine_plan_checks`.
  *
  * # Safety
  * `engine` must be NULL or live; `from` and `to` NULL or `n` readable doubles; `out` NULL
@@ -1115,6 +1117,21 @@ enum reflex_status reflex_engine_plan(struct reflex_engine *engine,
                                       size_t n,
                                       double budget_s,
                                       struct reflex_path **out);
+
+/**
+ * As `reflex_engine_plan`, with a budget of `max_checks` configuration checks (planning and
+ * exact validation together) instead of time: the same query gives the same path, or the
+ * same failure, on every machine. `max_checks` must be in [1, 10^9].
+ *
+ * # Safety
+ * As `reflex_engine_plan`.
+ */
+enum reflex_status reflex_engine_plan_checks(struct reflex_engine *engine,
+                                             const double *from,
+                                             const double *to,
+                                             size_t n,
+                                             uint64_t max_checks,
+                                             struct reflex_path **out);
 
 /**
  * Number of waypoints of a path (0 for NULL). Waypoints include the start and the goal.

@@ -6,6 +6,9 @@
 #include "common.h"
 #include "test_hooks.h"
 
+/* The planning budget of the tests, in configuration checks (far above what a query needs). */
+#define PLAN_CHECKS 2000000u
+
 static void test_version_and_status(void) {
   CHECK(strlen(reflex_version()) > 0);
   CHECK(reflex_abi_version() == REFLEX_ABI_VERSION);
@@ -112,7 +115,7 @@ static void test_srdf_path(void) {
     double from[6] = {1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
     double to[6] = {-1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
     reflex_path *p = NULL;
-    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, from, to, 6, 1.0, &p));
+    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan_checks(engine, from, to, 6, PLAN_CHECKS, &p));
     CHECK(reflex_path_len(p) >= 2);
     reflex_path_free(p);
     reflex_engine_free(engine);
@@ -230,7 +233,8 @@ static void test_planning(reflex_engine *engine) {
   double other[6] = {-1.2, 0.3, 0.0, 0.0, 0.0, 0.0};
   double zero[6] = {0, 0, 0, 0, 0, 0};
   reflex_path *path = (reflex_path *)0x1;
-  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, away, other, 6, 1.0, &path));
+  /* A budget of checks, not seconds: the same answer however fast the machine (valgrind). */
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan_checks(engine, away, other, 6, PLAN_CHECKS, &path));
   size_t n = reflex_path_len(path);
   CHECK(n >= 2);
   double q[6];
@@ -254,6 +258,23 @@ static void test_planning(reflex_engine *engine) {
   CHECK(path == NULL);
   EXPECT_STATUS(REFLEX_STATUS_WRONG_LENGTH, reflex_engine_plan(engine, away, other, 5, 1.0, &path));
   EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, other, 6, NAN, &path));
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan(engine, away, other, 6, 0.0, &path));
+  EXPECT_STATUS(REFLEX_STATUS_INVALID_ARGUMENT, reflex_engine_plan_checks(engine, away, other, 6, 0, &path));
+  CHECK(last_error_contains("max_checks"));
+  EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_plan_checks(engine, away, other, 6, PLAN_CHECKS, NULL));
+  /* Two runs of the same query give the same path. */
+  reflex_path *a = NULL, *b = NULL;
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan_checks(engine, away, other, 6, PLAN_CHECKS, &a));
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan_checks(engine, away, other, 6, PLAN_CHECKS, &b));
+  CHECK(reflex_path_len(a) == reflex_path_len(b));
+  for (size_t i = 0; i < reflex_path_len(a); i++) {
+    double qa[6], qb[6];
+    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(a, i, qa, 6));
+    EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(b, i, qb, 6));
+    CHECK(memcmp(qa, qb, sizeof qa) == 0);
+  }
+  reflex_path_free(a);
+  reflex_path_free(b);
   EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_plan(engine, away, other, 6, 1.0, NULL));
   EXPECT_STATUS(REFLEX_STATUS_NULL_POINTER, reflex_engine_plan(engine, NULL, other, 6, 1.0, &path));
   double outside[6] = {9.0, 0, 0, 0, 0, 0};
@@ -324,13 +345,13 @@ static void test_panda_from_assets(void) {
   double ready[8] = {0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02};
   double pick[8] = {0.55, 0.30, 0.0, -2.30, 0.0, 2.60, 0.785, 0.02};
   reflex_path *path = NULL;
-  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan(engine, ready, pick, 8, 2.0, &path));
+  EXPECT_STATUS(REFLEX_STATUS_OK, reflex_engine_plan_checks(engine, ready, pick, 8, PLAN_CHECKS, &path));
   CHECK(reflex_path_len(path) >= 2);
   double q[8];
   EXPECT_STATUS(REFLEX_STATUS_OK, reflex_path_waypoint(path, 0, q, 8));
   CHECK(memcmp(q, ready, sizeof q) == 0);
   reflex_path_free(path);
-  EXPECT_STATUS(REFLEX_STATUS_PLANNING_FAILED, reflex_engine_plan(engine, home, ready, 8, 2.0, &path));
+  EXPECT_STATUS(REFLEX_STATUS_PLANNING_FAILED, reflex_engine_plan_checks(engine, home, ready, 8, PLAN_CHECKS, &path));
   CHECK(last_error_contains("start configuration") && last_error_contains("panda_link5"));
   reflex_engine_free(engine);
 }

@@ -556,6 +556,21 @@ class Engine {
     return Path(raw, from.size());
   }
 
+  /// As plan, within `max_checks` configuration checks instead of seconds: the same query
+  /// gives the same path (or the same failure) on every machine.
+  [[nodiscard]] Path plan_checks(std::span<const double> from, std::span<const double> to,
+                                 std::uint64_t max_checks) {
+    if (from.size() != to.size()) {
+      throw Error(REFLEX_STATUS_WRONG_LENGTH, "plan_checks: from has " +
+                                                  std::to_string(from.size()) + " values, to has " +
+                                                  std::to_string(to.size()));
+    }
+    reflex_path* raw = nullptr;
+    check(reflex_engine_plan_checks(handle_.get(), from.data(), to.data(), from.size(), max_checks,
+                                    &raw));
+    return Path(raw, from.size());
+  }
+
  private:
   detail::Handle<reflex_engine, reflex_engine_free> handle_;
 };

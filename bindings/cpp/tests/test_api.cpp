@@ -279,7 +279,9 @@ void test_engine() {
 
   const std::vector<double> from(6, 0.0);
   const std::vector<double> to{0.5, 0.3, -0.2, 0.0, 0.4, 0.0};
-  reflex::Path path = engine.plan(from, to, 2.0);
+  // A budget of checks, not seconds: the same path however fast the machine.
+  reflex::Path path = engine.plan_checks(from, to, 2000000);
+  CHECK(engine.plan_checks(from, to, 2000000).waypoints() == path.waypoints());
   CHECK(path);
   CHECK(path.size() >= 2);
   CHECK(path.duration() > 0.0);
@@ -291,6 +293,7 @@ void test_engine() {
   EXPECT_ERROR(REFLEX_STATUS_INVALID_ARGUMENT, "finite",
                (void)path.sample(std::numeric_limits<double>::quiet_NaN()));
   EXPECT_ERROR(REFLEX_STATUS_INVALID_ARGUMENT, "budget_s", (void)engine.plan(from, to, -1.0));
+  EXPECT_ERROR(REFLEX_STATUS_INVALID_ARGUMENT, "max_checks", (void)engine.plan_checks(from, to, 0));
   EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "", (void)engine.plan(from, std::vector<double>(5), 1.0));
   reflex::Path other(std::move(path));
   CHECK(!path && other && other.size() >= 2);

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use reflex_core::CoreError;
 use reflex_core::collision::{DisabledPairs, PairSampling};
-use reflex_core::planning::{PlannedPath, Planner, PlannerConfig};
+use reflex_core::planning::{Budget, PlannedPath, Planner, PlannerConfig};
 
 use crate::engine::{Engine, engine_object, reflex_engine};
 use crate::guard::{guard, out_arg, slice_arg, with_object};
@@ -39,9 +39,11 @@ fn planner(e: &mut Engine) -> Result<&mut Planner, FfiError> {
 
 /// Plans a collision-free path from joint vector `from` to `to` (`n` values each, equal to
 /// `reflex_engine_dof`) around the obstacle points of the last processed frame, inflated by
-/// the clearance, within `budget_s` seconds. On success `*out` holds a new path (free it with
-/// `reflex_path_free`); REFLEX_STATUS_PLANNING_FAILED when no path was found in time or the
-/// start or goal is in collision; `*out` is NULL on any failure.
+/// the clearance, within `budget_s` seconds of wall-clock time. On success `*out` holds a new
+/// path (free it with `reflex_path_free`); REFLEX_STATUS_PLANNING_FAILED when no path was
+/// found in time or the start or goal is in collision; `*out` is NULL on any failure. A query
+/// that runs out of time can end differently on a faster or slower machine; for answers that
+/// are the same everywhere (tests, replays) use `reflex_engine_plan_checks`.
 ///
 /// # Safety
 /// `engine` must be NULL or live; `from` and `to` NULL or `n` readable doubles; `out` NULL
@@ -55,6 +57,55 @@ pub unsafe extern "C" fn reflex_engine_plan(
     budget_s: f64,
     out: *mut *mut reflex_path,
 ) -> reflex_status {
+    let budget = if budget_s.is_finite() && budget_s > 0.0 && budget_s <= 60.0 {
+        Ok(Budget::Time(Duration::from_secs_f64(budget_s)))
+    } else {
+        Err(format!(
+            "budget_s = {budget_s}: must be a number of seconds in (0, 60]"
+        ))
+    };
+    // SAFETY: forwarded contract.
+    unsafe { plan_with(engine, from, to, n, budget, out) }
+}
+
+/// As `reflex_engine_plan`, with a budget of `max_checks` configuration checks (planning and
+/// exact validation together) instead of time: the same query gives the same path, or the
+/// same failure, on every machine. `max_checks` must be in [1, 10^9].
+///
+/// # Safety
+/// As `reflex_engine_plan`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_engine_plan_checks(
+    engine: *mut reflex_engine,
+    from: *const f64,
+    to: *const f64,
+    n: usize,
+    max_checks: u64,
+    out: *mut *mut reflex_path,
+) -> reflex_status {
+    let budget = if (1..=1_000_000_000).contains(&max_checks) {
+        Ok(Budget::Checks(max_checks))
+    } else {
+        Err(format!(
+            "max_checks = {max_checks}: must be in [1, 1000000000]"
+        ))
+    };
+    // SAFETY: forwarded contract.
+    unsafe { plan_with(engine, from, to, n, budget, out) }
+}
+
+/// The body of both plan calls; `budget` is the checked budget or the message for a bad one.
+///
+/// # Safety
+/// As `reflex_engine_plan`.
+unsafe fn plan_with(
+    engine: *mut reflex_engine,
+    from: *const f64,
+    to: *const f64,
+    n: usize,
+    budget: std::result::Result<Budget, String>,
+    out: *mut *mut reflex_path,
+) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
         with_object(engine_object(engine), "engine", |e| {
@@ -62,12 +113,7 @@ pub unsafe extern "C" fn reflex_engine_plan(
             *out = std::ptr::null_mut();
             let from = slice_arg(from, n, "from")?;
             let to = slice_arg(to, n, "to")?;
-            if !(budget_s.is_finite() && budget_s > 0.0 && budget_s <= 60.0) {
-                return Err(FfiError::new(
-                    reflex_status::InvalidArgument,
-                    format!("budget_s = {budget_s}: must be a number of seconds in (0, 60]"),
-                ));
-            }
+            let budget = budget.map_err(|m| FfiError::new(reflex_status::InvalidArgument, m))?;
             // The planner works in the robot's base frame; the cameras see the world.
             let base_inv = e.pipeline.base().inverse();
             let points: Vec<[f32; 3]> = e
@@ -84,14 +130,10 @@ pub unsafe extern "C" fn reflex_engine_plan(
             let dof = e.pipeline.model().dof();
             let planner = planner(e)?;
             planner.set_obstacle_points(&points, clearance)?;
-            let path = planner
-                .plan(from, to, Duration::from_secs_f64(budget_s))
-                .map_err(|err| match err {
-                    CoreError::WrongLength { .. } | CoreError::JointValue { .. } => {
-                        FfiError::from(err)
-                    }
-                    other => FfiError::new(reflex_status::PlanningFailed, other.to_string()),
-                })?;
+            let path = planner.plan(from, to, budget).map_err(|err| match err {
+                CoreError::WrongLength { .. } | CoreError::JointValue { .. } => FfiError::from(err),
+                other => FfiError::new(reflex_status::PlanningFailed, other.to_string()),
+            })?;
             *out = Box::into_raw(Box::new(reflex_path { path, dof }));
             Ok(())
         })

@@ -59,8 +59,16 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Time budget of the query, milliseconds.
-    #[arg(long = "budget-ms", default_value_t = 1000.0)]
+    #[arg(
+        long = "budget-ms",
+        default_value_t = 1000.0,
+        conflicts_with = "budget_checks"
+    )]
     pub budget_ms: f64,
+    /// Budget of the query in configuration checks instead of time: the same answer on
+    /// every machine (for scripts and tests).
+    #[arg(long = "budget-checks", value_name = "N")]
+    pub budget_checks: Option<u64>,
     /// Obstacles as shapes, as camera points, or both.
     #[arg(long, value_enum, default_value_t = PlanObstacles::Both)]
     pub obstacles: PlanObstacles,

@@ -74,7 +74,17 @@ fn plan_and_run_a_scenario_of_every_test_robot() {
         let (first, _) = robot.waypoints[0];
         let (second, _) = robot.waypoints[1];
         let plan: Value = serde_json::from_str(&success(
-            &reflex(&["plan", &scenario, "--from", first, "--to", second, "--json"]),
+            &reflex(&[
+                "plan",
+                &scenario,
+                "--from",
+                first,
+                "--to",
+                second,
+                "--json",
+                "--budget-checks",
+                "2000000",
+            ]),
             robot.file,
         ))
         .expect("one JSON object");

@@ -22,6 +22,8 @@ fn plan_prints_a_path_and_json_is_one_object() {
         "place",
         "--time",
         "1",
+        "--budget-checks",
+        "2000000",
     ]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -39,6 +41,8 @@ fn plan_prints_a_path_and_json_is_one_object() {
         "--json",
         "--seed",
         "3",
+        "--budget-checks",
+        "2000000",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
@@ -59,6 +63,8 @@ fn plan_prints_a_path_and_json_is_one_object() {
         "--json",
         "--seed",
         "3",
+        "--budget-checks",
+        "2000000",
     ]);
     let u: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(u["waypoints"], v["waypoints"]);
@@ -109,6 +115,16 @@ fn bad_input_is_one_line_and_exit_code_2() {
             "--time=-1",
         ],
         vec!["plan", "no_such.ron", "--from", "home", "--to", "home"],
+        vec![
+            "plan",
+            "scenarios/bin_picking.ron",
+            "--from",
+            "home",
+            "--to",
+            "place",
+            "--budget-checks",
+            "0",
+        ],
     ] {
         let o = reflex(&args);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -129,6 +145,8 @@ fn srdf_overrides_the_scenario_and_without_one_the_pairs_are_computed() {
             "--to",
             "place",
             "--json",
+            "--budget-checks",
+            "2000000",
         ];
         args.extend_from_slice(extra);
         reflex(&args)

@@ -18,15 +18,15 @@
 //! | [`problems`] | the benchmark's problem set on the project's arm |
 //! | [`planner`] | [`Planner`], the API the controller and the C ABI call |
 //! | [`rng`] | xoshiro256** (no `rand`), so a seed gives the same path bit for bit |
+//! | [`budget`] | a query's [`Budget`]: wall-clock time (production) or configuration checks (the same answer on every machine) |
 //!
 //! Guarantees: edges are checked at a resolution such that no point of the robot moves more
 //! than [`CheckerConfig::edge_resolution`] between checks, and the planning check pads every
 //! sphere and exact test by half of it, so planned edges are free along their whole length
 //! (see [`checker`]). The final path is also checked with the exact parry shapes every
-//! [`CheckerConfig::validation_resolution`] of link motion. Determinism: the budget uses
-//! `Instant`, so only a query that ends before the budget (on the iteration cap or a success)
-//! is reproducible bit for bit; the iteration cap makes the search end the same way on every
-//! machine.
+//! [`CheckerConfig::validation_resolution`] of link motion. Determinism: a [`Budget::Checks`] query and its seed give the same answer on every
+//! machine; a [`Budget::Time`] query is reproducible bit for bit only when it ends before the
+//! budget (on the iteration cap or a success).
 //!
 //! ```no_run
 //! use std::time::Duration;
@@ -39,6 +39,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod budget;
 pub mod checker;
 pub mod fast_fk;
 pub mod ik;
@@ -57,6 +58,7 @@ pub(crate) mod test_support;
 #[cfg(test)]
 mod tests;
 
+pub use budget::Budget;
 pub use checker::{Checker, CheckerConfig};
 pub use ik::{IkConfig, IkSolution, solve_ik, solve_ik_with};
 pub use obstacles::{ObstacleGrid, ObstacleGroup};

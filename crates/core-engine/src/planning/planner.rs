@@ -2,13 +2,14 @@
 //! "a collision-free, timed path from here to there" queries.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use crate::collision::{DisabledPairs, SceneShape};
 use crate::error::{CoreError, Result};
 use crate::math::Pose;
 use crate::robot::RobotModel;
 
+use super::budget::{Budget, Deadline};
 use super::checker::{Checker, CheckerConfig};
 use super::ik::{IkConfig, IkSolution, sampling_bounds, solve_ik_with};
 use super::obstacles::ObstacleGroup;
@@ -246,11 +247,17 @@ impl Planner {
     /// closer than before ([`PlanStats::escape_waypoints`] counts them). The rest of the path
     /// is planned, shortened and validated with the full inflation. A start in exact collision, or one refused for the scene or
     /// self-collision, is an error as before.
-    pub fn plan(&mut self, from: &[f64], to: &[f64], budget: Duration) -> Result<PlannedPath> {
+    pub fn plan(
+        &mut self,
+        from: &[f64],
+        to: &[f64],
+        budget: impl Into<Budget>,
+    ) -> Result<PlannedPath> {
         let t0 = Instant::now();
+        let budget = budget.into();
         self.check_input("start", from)?;
         self.check_input("goal", to)?;
-        let deadline = t0 + budget;
+        let deadline = Deadline::new(budget, t0);
         self.checker.checks = 0;
         self.checker.set_point_relief(0.0);
         let mut relief = 0.0f32;
@@ -294,9 +301,9 @@ impl Planner {
         // the first configuration outside the clearance, and the relief of each edge), then
         // plan from its end.
         let escape = if relief > 0.0 {
-            let found = match self.escape(from, to, relief, &mut rng, deadline) {
+            let found = match self.escape(from, to, relief, &mut rng, &deadline) {
                 Some(q) => Some((vec![from.to_vec(), q], vec![relief])),
-                None => self.escape_descent(from, to, relief, &mut rng, deadline),
+                None => self.escape_descent(from, to, relief, &mut rng, &deadline),
             };
             match found {
                 Some(e) => Some(e),
@@ -342,7 +349,7 @@ impl Planner {
                 &lower,
                 &upper,
                 &self.config.rrt,
-                deadline,
+                &deadline,
             );
             stats.iterations = search.iterations;
             stats.tree_nodes = search.nodes;
@@ -351,9 +358,7 @@ impl Planner {
                 None => {
                     return Err(CoreError::NoPathFound {
                         reason: match end {
-                            SearchEnd::Deadline => {
-                                format!("time budget of {:.1} ms spent", budget.as_secs_f64() * 1e3)
-                            }
+                            SearchEnd::Deadline => format!("{budget} spent"),
                             _ => format!(
                                 "iteration cap of {} reached",
                                 self.config.rrt.max_iterations
@@ -377,14 +382,14 @@ impl Planner {
             &mut rng,
             &mut path,
             self.config.shortcut_iterations,
-            deadline,
+            &deadline,
         );
         prune(&mut self.checker, &mut path);
         smooth(
             &mut self.checker,
             &mut path,
             self.config.smoothing_passes,
-            deadline,
+            &deadline,
         );
         stats.smoothing_time = t1.elapsed().as_secs_f64();
         stats.planning_checks = self.checker.checks;
@@ -393,12 +398,10 @@ impl Planner {
         // fails only at the validation's finer resolution, in which case the unsmoothed path
         // is the fallback.
         let t2 = Instant::now();
-        self.checker.checks = 0;
+        // The checks count on through the validation: a check budget covers both.
+        let checks_before_validation = self.checker.checks;
         let spent = |t0: Instant| CoreError::NoPathFound {
-            reason: format!(
-                "time budget of {:.1} ms spent during the exact validation",
-                budget.as_secs_f64() * 1e3
-            ),
+            reason: format!("{budget} spent during the exact validation"),
             iterations: stats.iterations,
             elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
         };
@@ -422,10 +425,10 @@ impl Planner {
                 });
             }
         }
-        match self.checker.path_valid_exact_until(&path, Some(deadline)) {
+        match self.checker.path_valid_exact_until(&path, Some(&deadline)) {
             Some(true) => {}
             None => return Err(spent(t0)),
-            Some(false) => match self.checker.path_valid_exact_until(&raw, Some(deadline)) {
+            Some(false) => match self.checker.path_valid_exact_until(&raw, Some(&deadline)) {
                 Some(true) => path = raw,
                 None => return Err(spent(t0)),
                 Some(false) => {
@@ -445,7 +448,7 @@ impl Planner {
             full.extend(path);
             path = full;
         }
-        stats.validation_checks = self.checker.checks;
+        stats.validation_checks = self.checker.checks - checks_before_validation;
         stats.validation_time = t2.elapsed().as_secs_f64();
         stats.length = path_length(&path);
         let trajectory = parameterize(&path, &self.velocity, &self.acceleration);
@@ -467,7 +470,7 @@ impl Planner {
         to: &[f64],
         relief: f32,
         rng: &mut Rng,
-        deadline: Instant,
+        deadline: &Deadline,
     ) -> Option<Vec<f64>> {
         const TRIES: usize = 64;
         const MAX_TRAVEL: f64 = 0.5;
@@ -475,7 +478,7 @@ impl Planner {
         let mut target = to.to_vec();
         for attempt in 0..TRIES {
             if attempt > 0 {
-                if Instant::now() >= deadline {
+                if deadline.passed(self.checker.checks) {
                     return None;
                 }
                 for (k, t) in target.iter_mut().enumerate() {
@@ -525,7 +528,7 @@ impl Planner {
         to: &[f64],
         relief: f32,
         rng: &mut Rng,
-        deadline: Instant,
+        deadline: &Deadline,
     ) -> Option<(Vec<Vec<f64>>, Vec<f32>)> {
         const ROUNDS: usize = 64;
         const CANDIDATES: usize = 12;
@@ -540,7 +543,7 @@ impl Planner {
         let mut best_q = vec![0.0; from.len()];
         let mut q = vec![0.0; from.len()];
         for _ in 0..ROUNDS {
-            if Instant::now() >= deadline {
+            if deadline.passed(self.checker.checks) {
                 return None;
             }
             let cur = waypoints.last().expect("the start").clone();
@@ -606,17 +609,21 @@ impl Planner {
     }
 
     /// A path from `from` to a configuration that puts `link` at `target` (IK, then
-    /// [`Planner::plan`]); the IK time counts against `budget`.
+    /// [`Planner::plan`]); the IK time counts against a time budget (a check budget is the
+    /// planning query's alone).
     pub fn plan_to_pose(
         &mut self,
         from: &[f64],
         link: &str,
         target: &Pose,
-        budget: Duration,
+        budget: impl Into<Budget>,
     ) -> Result<PlannedPath> {
         let t0 = Instant::now();
         let goal = self.solve_ik(from, link, target)?;
-        let left = budget.saturating_sub(t0.elapsed());
+        let left = match budget.into() {
+            Budget::Time(d) => Budget::Time(d.saturating_sub(t0.elapsed())),
+            checks => checks,
+        };
         let mut path = self.plan(from, &goal.q, left)?;
         path.stats.total_time = t0.elapsed().as_secs_f64();
         Ok(path)

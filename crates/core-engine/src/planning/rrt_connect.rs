@@ -7,8 +7,7 @@
 //! bound (a floor of 5% of the largest keeps light joints from being free), so the step size
 //! reads as metres of link motion.
 
-use std::time::Instant;
-
+use super::budget::Deadline;
 use super::checker::Checker;
 use super::rng::Rng;
 
@@ -172,7 +171,7 @@ pub fn rrt_connect(
     lower: &[f64],
     upper: &[f64],
     config: &RrtConfig,
-    deadline: Instant,
+    deadline: &Deadline,
 ) -> (Option<Vec<Vec<f64>>>, SearchEnd, SearchStats) {
     let radii = checker.motion_radii().to_vec();
     let floor = 0.05 * radii.iter().copied().fold(0.0, f64::max);
@@ -191,7 +190,7 @@ pub fn rrt_connect(
     let mut stats = SearchStats::default();
     let mut end = SearchEnd::IterationCap;
     while stats.iterations < config.max_iterations {
-        if Instant::now() >= deadline {
+        if deadline.passed(search.checker.checks) {
             end = SearchEnd::Deadline;
             break;
         }

@@ -11,7 +11,7 @@
 //! Joint limits hold throughout: every new point is a convex combination of points within the
 //! limits.
 
-use std::time::Instant;
+use super::budget::Deadline;
 
 use super::checker::Checker;
 use super::rng::Rng;
@@ -79,11 +79,11 @@ pub fn shortcut(
     rng: &mut Rng,
     path: &mut Vec<Vec<f64>>,
     iterations: usize,
-    deadline: Instant,
+    deadline: &Deadline,
 ) {
     let mut misses = 0;
     for _ in 0..iterations {
-        if path.len() < 3 || misses >= MAX_MISSES || Instant::now() >= deadline {
+        if path.len() < 3 || misses >= MAX_MISSES || deadline.passed(checker.checks) {
             return;
         }
         let mut cumulative = vec![0.0];
@@ -120,11 +120,11 @@ pub fn shortcut(
 }
 
 /// `passes` Laplacian smoothing passes (stops early at `deadline`).
-pub fn smooth(checker: &mut Checker, path: &mut [Vec<f64>], passes: usize, deadline: Instant) {
+pub fn smooth(checker: &mut Checker, path: &mut [Vec<f64>], passes: usize, deadline: &Deadline) {
     for _ in 0..passes {
         let mut changed = false;
         for i in 1..path.len().saturating_sub(1) {
-            if Instant::now() >= deadline {
+            if deadline.passed(checker.checks) {
                 return;
             }
             let candidate: Vec<f64> = path[i]

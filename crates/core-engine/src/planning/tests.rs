@@ -2,7 +2,7 @@
 //! interpolation against `RobotCollider` and the brute-force point distances of
 //! `collision::reference`).
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::Vector3;
 
@@ -14,7 +14,9 @@ use crate::error::CoreError;
 use crate::math::{Pose, pose_from_xyz_rpy};
 use crate::robot::RobotModel;
 
-const GENEROUS: Duration = Duration::from_secs(30);
+/// The budget of queries expected to succeed: a count of checks, so that no answer depends
+/// on the machine's speed (far more than any of them needs).
+const GENEROUS: Budget = Budget::Checks(5_000_000);
 
 fn planner_for(model: RobotModel, set: &ProblemSet, config: PlannerConfig) -> Planner {
     let mut planner = Planner::new(model, config).unwrap();
@@ -301,16 +303,14 @@ fn a_wall_of_points_that_blocks_everything_fails_fast_and_clearly() {
     let mut planner = Planner::new(model, config).unwrap();
     planner.set_obstacle_points(&cloud, 0.04).unwrap();
     assert!(planner.is_valid(&start).unwrap() && planner.is_valid(&goal).unwrap());
-    let t = Instant::now();
     let err = planner.plan(&start, &goal, GENEROUS).unwrap_err();
-    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
     match &err {
         CoreError::NoPathFound { iterations, .. } => assert_eq!(*iterations, 3000),
         other => panic!("expected NoPathFound, got {other:?}"),
     }
     assert!(err.to_string().contains("iteration cap"), "{err}");
-    // And the time budget is honoured too: with no iteration cap to reach first (on a fast
-    // machine 3000 iterations take less than 20 ms), only the clock can end the search.
+    // With no iteration cap, a check budget ends the search, after the same work on every
+    // machine: the same iterations twice.
     let uncapped = PlannerConfig {
         rrt: RrtConfig {
             max_iterations: usize::MAX,
@@ -320,13 +320,32 @@ fn a_wall_of_points_that_blocks_everything_fails_fast_and_clearly() {
     };
     let mut planner = Planner::new(arm(), uncapped).unwrap();
     planner.set_obstacle_points(&cloud, 0.04).unwrap();
-    let t = Instant::now();
+    let spent = |planner: &mut Planner| match planner.plan(&start, &goal, Budget::Checks(20_000)) {
+        Err(CoreError::NoPathFound {
+            iterations, reason, ..
+        }) => (iterations, reason),
+        other => panic!("expected NoPathFound, got {other:?}"),
+    };
+    let (iterations, reason) = spent(&mut planner);
+    assert!(iterations > 0, "{reason}");
+    assert!(
+        reason.contains("budget of 20000 configuration checks spent"),
+        "{reason}"
+    );
+    assert_eq!(
+        spent(&mut planner).0,
+        iterations,
+        "the same work on every run"
+    );
+    // And the clock ends it too: uncapped, unbudgeted otherwise, this query returns only
+    // because its 20 ms run out (a deadline ignored would hang the test).
     let err = planner
         .plan(&start, &goal, Duration::from_millis(20))
         .unwrap_err();
-    // A bound that catches a search that ignores its deadline, far above any machine's 20 ms.
-    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
-    assert!(err.to_string().contains("time budget"), "{err}");
+    assert!(
+        err.to_string().contains("time budget of 20.0 ms spent"),
+        "{err}"
+    );
 }
 
 #[test]

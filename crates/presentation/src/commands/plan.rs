@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use reflex_app::config::PairSource;
 use reflex_core::collision::SceneShape;
-use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
+use reflex_core::planning::{Budget, CheckerConfig, Planner, PlannerConfig};
 use reflex_core::sensing::PointCloud;
 use reflex_sim::events::LabelKind;
 use reflex_sim::{Scenario, SimOptions, Simulation};
@@ -190,6 +190,11 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
             args.budget_ms
         )));
     }
+    if args.budget_checks == Some(0) {
+        return Err(CliError::Input(
+            "--budget-checks must be at least 1 configuration check".into(),
+        ));
+    }
     let scene = scene_at(&args.scenario, args.srdf.as_deref(), args.time, None)?;
     let from = resolve_joints(&scene.sim, &args.from, "--from")?;
     let to = resolve_joints(&scene.sim, &args.to, "--to")?;
@@ -217,7 +222,11 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
     planner.set_scene(&shapes);
     let points: &[[f32; 3]] = if use_points { &scene.points } else { &[] };
     planner.set_obstacle_points(points, scene.clearance as f32)?;
-    let path = planner.plan(&from, &to, Duration::from_secs_f64(args.budget_ms * 1e-3))?;
+    let budget = match args.budget_checks {
+        Some(n) => Budget::Checks(n),
+        None => Budget::Time(Duration::from_secs_f64(args.budget_ms * 1e-3)),
+    };
+    let path = planner.plan(&from, &to, budget)?;
     let st = &path.stats;
     let mut out = std::io::stdout().lock();
     if args.json {

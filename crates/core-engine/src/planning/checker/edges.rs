@@ -1,6 +1,6 @@
 //! Edges and paths: the steps by the motion radii, visited in bisection order.
 
-use std::time::Instant;
+use crate::planning::budget::Deadline;
 
 use super::Checker;
 
@@ -62,12 +62,12 @@ impl Checker {
         self.path_valid_exact_until(path, None) == Some(true)
     }
 
-    /// [`Checker::path_valid_exact`] that gives up (`None`) once `deadline` has passed,
+    /// [`Checker::path_valid_exact`] that gives up (`None`) once `deadline` is spent,
     /// checked between edges.
     pub fn path_valid_exact_until(
         &mut self,
         path: &[Vec<f64>],
-        deadline: Option<Instant>,
+        deadline: Option<&Deadline>,
     ) -> Option<bool> {
         let Some(first) = path.first() else {
             return Some(false);
@@ -76,7 +76,7 @@ impl Checker {
             return Some(false);
         }
         for w in path.windows(2) {
-            if deadline.is_some_and(|d| Instant::now() >= d) {
+            if deadline.is_some_and(|d| d.passed(self.checks)) {
                 return None;
             }
             if !self.edge_valid(&w[0], &w[1], true) {
