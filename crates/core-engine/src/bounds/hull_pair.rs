@@ -1,15 +1,16 @@
-//! Hull against hull, before GJK: a certified separation along a given axis, and a vertex
-//! that certifies closeness. Both cost one pass over the vertices (or one grid read), where
-//! parry's GJK on two hulls of a few hundred vertices runs a dozen such passes; a caller that
-//! keeps the axis (and the vertex) of the last answer per pair settles most of the next
-//! queries of a planner's edge, whose configurations differ by millimetres, with them.
+//! Hull against hull: a certified separation along a given axis, and a boolean GJK whose
+//! answers are proofs. Both read the hulls' vertices as structure of arrays, eight lanes at
+//! a time, with the `f32` poses the planner already has: a separation is one pass over each
+//! hull, a GJK step two. A caller that keeps the last separating axis per pair settles most
+//! of the next queries of a planner's edge, whose configurations differ by millimetres, with
+//! one pass; the rest get GJK, started from a point inside each hull.
 //!
-//! Both answers are exact up to `f32` rounding (callers subtract a slack): the gap between
-//! the two hulls' projections on any unit axis is at most their distance, and the distance
-//! from one vertex of a hull to the other hull is at least theirs.
+//! Every answer is exact up to `f32` rounding (callers give a slack): the gap between the
+//! two hulls' projections on any unit axis is at most their distance; a tetrahedron of
+//! support points around the origin (its sub-volumes' signs checked) puts the origin in the
+//! difference set.
 
 use super::affine::Affine32;
-use super::distance_grid::DistanceGrid;
 
 /// A hull's vertices in its own frame, as structure of arrays padded to whole lanes.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +57,37 @@ impl HullCloud {
         [self.x[k], self.y[k], self.z[k]]
     }
 
+    /// The vertex of largest `d . v` (in the hull's frame), first of equals.
+    #[inline]
+    pub fn support_vertex(&self, d: [f32; 3]) -> [f32; 3] {
+        // Branch-free lanes of `f32` values and `u32` indices (one width, so that the
+        // compares and selects vectorize).
+        let mut best = [f32::NEG_INFINITY; LANES];
+        let mut at = [0u32; LANES];
+        let mut base = 0u32;
+        for ((x, y), z) in self
+            .x
+            .chunks_exact(LANES)
+            .zip(self.y.chunks_exact(LANES))
+            .zip(self.z.chunks_exact(LANES))
+        {
+            for k in 0..LANES {
+                let v = d[0] * x[k] + d[1] * y[k] + d[2] * z[k];
+                let higher = v > best[k];
+                best[k] = if higher { v } else { best[k] };
+                at[k] = if higher { base + k as u32 } else { at[k] };
+            }
+            base += LANES as u32;
+        }
+        let mut k = 0;
+        for lane in 1..LANES {
+            if best[lane] > best[k] || (best[lane] == best[k] && at[lane] < at[k]) {
+                k = lane;
+            }
+        }
+        self.vertex(at[k] as usize)
+    }
+
     /// The support value `max_v d . v` (in the hull's frame).
     #[inline]
     pub fn support(&self, d: [f32; 3]) -> f32 {
@@ -95,30 +127,202 @@ pub fn separation(
     bottom_of_b - top_of_a
 }
 
-/// An upper bound of the distance between hull `a` (its distance grid, placed by `pa`) and
-/// vertex `k` of hull `b` placed by `pb`, so of the hulls' distance; `None` where the vertex
-/// lies beyond `a`'s grid.
-#[inline]
-pub fn vertex_reach(
-    a: &DistanceGrid,
-    pa: &Affine32,
-    b: &HullCloud,
-    pb: &Affine32,
-    k: usize,
-) -> Option<f32> {
-    a.upper_bound(pa.apply_inverse(pb.apply(b.vertex(k))))
+/// What [`gjk_within`] proved of two hulls and a gap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Proof {
+    /// Farther apart than the gap (by the slack).
+    Apart,
+    /// Closer than the gap (by the slack).
+    Close,
+    /// Neither within the iterations.
+    Open,
 }
 
-/// The vertex of `b` with the least [`vertex_reach`] to `a`, with that bound.
-pub fn nearest_vertex(
-    a: &DistanceGrid,
-    pa: &Affine32,
-    b: &HullCloud,
-    pb: &Affine32,
-) -> Option<(usize, f32)> {
-    (0..b.len())
-        .filter_map(|k| vertex_reach(a, pa, b, pb, k).map(|r| (k, r)))
-        .min_by(|x, y| x.1.total_cmp(&y.1))
+/// The boolean GJK (Gilbert, Johnson and Keerthi's simplex search; the case analysis of
+/// Muratori's formulation) on the Minkowski difference `B - A` grown by a ball of radius
+/// `grow`: whether the origin lies in it, which is whether the hulls are within `grow` of
+/// each other. Hull `a` placed by `pa`, `b` by `pb`; `start` is a point of `B - A` (world
+/// frame). Returns:
+/// - `(Proof::Close, _)` when a tetrahedron of support points encloses the origin (checked
+///   by the signs of its four sub-volumes, not only by the search's face tests): the hulls
+///   are within `grow`;
+/// - `(Proof::Apart, n)` when a support plane leaves the origin out by more than `slack`:
+///   the hulls are farther apart than `grow + slack` along the unit `n` (from `a` towards
+///   `b`, world frame);
+/// - `(Proof::Open, _)` otherwise (a degenerate simplex, or the step cap): ask the exact
+///   query.
+pub fn gjk_within(
+    (a, pa): (&HullCloud, &Affine32),
+    (b, pb): (&HullCloud, &Affine32),
+    start: [f32; 3],
+    grow: f32,
+    slack: f32,
+) -> (Proof, [f32; 3]) {
+    const STEPS: usize = 32;
+    let support = |d: [f32; 3]| -> [f32; 3] {
+        let len = dot(d, d).sqrt();
+        let low_a = pa.apply(a.support_vertex(pa.rotate_back(neg(d))));
+        let top_b = pb.apply(b.support_vertex(pb.rotate_back(d)));
+        let g = if len > 0.0 { grow / len } else { 0.0 };
+        [
+            top_b[0] - low_a[0] + g * d[0],
+            top_b[1] - low_a[1] + g * d[1],
+            top_b[2] - low_a[2] + g * d[2],
+        ]
+    };
+    // Separated: the support along `d` is below the origin by more than the slack.
+    let apart = |w: [f32; 3], d: [f32; 3]| {
+        let len = dot(d, d).sqrt();
+        (len > 0.0 && dot(w, d) < -slack * len).then(|| neg(d).map(|c| c / len))
+    };
+    let mut d = if dot(start, start) > 0.0 {
+        neg(start)
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    // The simplex, newest first: `s[..n]`.
+    let mut s = [[0.0f32; 3]; 4];
+    let c = support(neg(d));
+    // `c` is the support against `-d`, i.e. along `start`; search from it towards the origin.
+    s[0] = c;
+    let mut n = 1;
+    d = neg(c);
+    for _ in 0..STEPS {
+        if dot(d, d) <= 1e-20 {
+            return (Proof::Open, [0.0; 3]);
+        }
+        let w = support(d);
+        if let Some(axis) = apart(w, d) {
+            return (Proof::Apart, axis);
+        }
+        if dot(w, d) < 0.0 {
+            // Separated, but within the slack of touching.
+            return (Proof::Open, [0.0; 3]);
+        }
+        // Push `w` as the newest point.
+        s.copy_within(0..3, 1);
+        s[0] = w;
+        n += 1;
+        match n {
+            2 => {
+                let (a0, b0) = (s[0], s[1]);
+                let ab = sub(b0, a0);
+                let ao = neg(a0);
+                if dot(ab, ao) > 0.0 {
+                    d = cross(cross(ab, ao), ab);
+                } else {
+                    n = 1;
+                    d = ao;
+                }
+            }
+            3 => {
+                (n, d) = triangle(&mut s);
+            }
+            _ => {
+                let (a0, b0, c0, d0) = (s[0], s[1], s[2], s[3]);
+                let (ab, ac, ad) = (sub(b0, a0), sub(c0, a0), sub(d0, a0));
+                let ao = neg(a0);
+                let abc = cross(ab, ac);
+                let acd = cross(ac, ad);
+                let adb = cross(ad, ab);
+                if dot(abc, ao) > 0.0 {
+                    s = [a0, b0, c0, [0.0; 3]];
+                } else if dot(acd, ao) > 0.0 {
+                    s = [a0, c0, d0, [0.0; 3]];
+                } else if dot(adb, ao) > 0.0 {
+                    s = [a0, d0, b0, [0.0; 3]];
+                } else {
+                    return if encloses_origin(a0, b0, c0, d0) {
+                        (Proof::Close, [0.0; 3])
+                    } else {
+                        (Proof::Open, [0.0; 3])
+                    };
+                }
+                (n, d) = triangle(&mut s);
+            }
+        }
+    }
+    (Proof::Open, [0.0; 3])
+}
+
+/// The triangle case of [`gjk_within`]: `s[0]` newest. Keeps the feature nearest the origin
+/// (an edge, or the triangle wound so that the next point lies on its normal's side) and
+/// returns its size and the next search direction.
+fn triangle(s: &mut [[f32; 3]; 4]) -> (usize, [f32; 3]) {
+    let (a, b, c) = (s[0], s[1], s[2]);
+    let (ab, ac, ao) = (sub(b, a), sub(c, a), neg(a));
+    let abc = cross(ab, ac);
+    let edge = |s: &mut [[f32; 3]; 4], other: [f32; 3]| {
+        let e = sub(other, a);
+        if dot(e, ao) > 0.0 {
+            s[1] = other;
+            (2, cross(cross(e, ao), e))
+        } else {
+            (1, ao)
+        }
+    };
+    if dot(cross(abc, ac), ao) > 0.0 {
+        if dot(ac, ao) > 0.0 {
+            s[1] = c;
+            return (2, cross(cross(ac, ao), ac));
+        }
+        return edge(s, b);
+    }
+    if dot(cross(ab, abc), ao) > 0.0 {
+        return edge(s, b);
+    }
+    if dot(abc, ao) > 0.0 {
+        (3, abc)
+    } else {
+        s[1] = c;
+        s[2] = b;
+        (3, neg(abc))
+    }
+}
+
+/// Whether the origin lies strictly inside the tetrahedron `a b c d`: the four sub-volumes
+/// with the origin in place of one vertex all have the whole's sign.
+fn encloses_origin(a: [f32; 3], b: [f32; 3], c: [f32; 3], d: [f32; 3]) -> bool {
+    let vol = |p: [f32; 3], q: [f32; 3], r: [f32; 3], s: [f32; 3]| {
+        dot(sub(q, p), cross(sub(r, p), sub(s, p)))
+    };
+    let o = [0.0; 3];
+    let whole = vol(a, b, c, d);
+    if whole.abs() <= 1e-18 {
+        return false;
+    }
+    [
+        vol(o, b, c, d),
+        vol(a, o, c, d),
+        vol(a, b, o, d),
+        vol(a, b, c, o),
+    ]
+    .iter()
+    .all(|&v| v * whole > 0.0)
+}
+
+#[inline(always)]
+fn dot(u: [f32; 3], v: [f32; 3]) -> f32 {
+    u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+}
+
+#[inline(always)]
+fn sub(u: [f32; 3], v: [f32; 3]) -> [f32; 3] {
+    [u[0] - v[0], u[1] - v[1], u[2] - v[2]]
+}
+
+#[inline(always)]
+fn neg(u: [f32; 3]) -> [f32; 3] {
+    [-u[0], -u[1], -u[2]]
+}
+
+#[inline(always)]
+fn cross(u: [f32; 3], v: [f32; 3]) -> [f32; 3] {
+    [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ]
 }
 
 #[cfg(test)]
@@ -182,6 +386,21 @@ mod tests {
                 .map(|(u, v)| (p.apply(u), p.apply(v)))
                 .collect()
         };
+        // Crossing: an edge of one through a facet of the other (the vertex and edge
+        // distances above miss a rod through a plate).
+        let facets = |h: &HullBounds, p: &Affine32| -> Vec<[[f32; 3]; 3]> {
+            h.planes
+                .triangles()
+                .map(|t| t.map(|v| p.apply(v)))
+                .collect()
+        };
+        for (edges, facets) in [(edges(a, pa), facets(b, pb)), (edges(b, pb), facets(a, pa))] {
+            for &(p0, p1) in &edges {
+                if facets.iter().any(|t| segment_crosses_triangle(p0, p1, t)) {
+                    return 0.0;
+                }
+            }
+        }
         for (p0, p1) in edges(a, pa) {
             for &(q0, q1) in &edges(b, pb) {
                 let (cp, cq) = crate::bounds::segment::closest_points(p0, p1, q0, q1);
@@ -192,14 +411,32 @@ mod tests {
         best
     }
 
+    /// Whether segment `p0 p1` meets triangle `t` (Moller-Trumbore, in `f64`).
+    fn segment_crosses_triangle(p0: [f32; 3], p1: [f32; 3], t: &[[f32; 3]; 3]) -> bool {
+        let v = |p: [f32; 3]| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        let (o, dir) = (v(p0), v(p1) - v(p0));
+        let (e1, e2) = (v(t[1]) - v(t[0]), v(t[2]) - v(t[0]));
+        let h = dir.cross(&e2);
+        let det = e1.dot(&h);
+        if det.abs() < 1e-15 {
+            return false;
+        }
+        let s = o - v(t[0]);
+        let u = s.dot(&h) / det;
+        let q = s.cross(&e1);
+        let w = dir.dot(&q) / det;
+        let along = e2.dot(&q) / det;
+        (0.0..=1.0).contains(&u) && w >= 0.0 && u + w <= 1.0 && (0.0..=1.0).contains(&along)
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(120))]
 
         /// On random hulls, poses and axes, the separation never exceeds the distance (by
-        /// brute force), and along the axis of parry's closest points it comes near it; a
-        /// vertex's reach is never below it.
+        /// brute force), and along the axis of parry's closest points it comes near it;
+        /// GJK proves only what is true.
         #[test]
-        fn separation_and_reach_bound_the_distance(
+        fn separation_and_gjk_bound_the_distance(
             seed in 0u64..1_000_000,
             t in prop::array::uniform3(-0.4f64..0.4),
             axis in prop::array::uniform3(-1.0f64..1.0),
@@ -230,10 +467,62 @@ mod tests {
                     prop_assert!(sep >= 0.5 * truth, "sep {sep} truth {truth}");
                 }
             }
-            if let Some((_, reach)) = nearest_vertex(&ba.grid, &pa, &b, &pb) {
-                prop_assert!(reach >= truth - 1e-5, "reach {reach} truth {truth}");
+            // GJK's proofs, from the difference of the hulls' first vertices.
+            let start = {
+                let (u, w) = (pa.apply(a.vertex(0)), pb.apply(b.vertex(0)));
+                [w[0] - u[0], w[1] - u[1], w[2] - u[2]]
+            };
+            for gap in [0.0f32, 0.01, 0.05] {
+                let (proof, axis) = gjk_within((&a, &pa), (&b, &pb), start, gap, 1e-5);
+                match proof {
+                    Proof::Apart => {
+                        prop_assert!(truth > gap, "gjk apart at {gap}: {truth}");
+                        let sep = separation(&a, &pa, &b, &pb, pa.rotate_back(axis));
+                        prop_assert!(sep > gap, "its axis separates: {sep} at {gap}");
+                    }
+                    Proof::Close => prop_assert!(truth <= gap + 1e-5, "gjk close at {gap}: {truth}"),
+                    Proof::Open => {}
+                }
             }
         }
+    }
+
+    /// GJK decides nearly every pair of random hulls at random poses, near and far, and
+    /// every decision is the brute force's.
+    #[test]
+    fn gjk_decides_nearly_everything_and_rightly() {
+        let mut rng = crate::planning::Rng::new(11);
+        let (mut decided, mut total) = (0usize, 0usize);
+        for case in 0..300u64 {
+            let (ha, va) = hull(case, 40, [0.15, 0.08, 0.05]);
+            let (hb, vb) = hull(case + 1000, 30, [0.06, 0.12, 0.07]);
+            let (a, b) = (HullCloud::new(&va).unwrap(), HullCloud::new(&vb).unwrap());
+            let (ba, bb) = (HullBounds::of(&ha).unwrap(), HullBounds::of(&hb).unwrap());
+            let t = [0, 1, 2].map(|_| rng.uniform(-0.3, 0.3));
+            let axis = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0));
+            let fb = pose(t, axis, rng.uniform(-3.0, 3.0));
+            let (pa, pb) = (Affine32::IDENTITY, Affine32::from_pose(&fb));
+            let truth = brute_distance(&ba, &pa, &bb, &pb);
+            let start = {
+                let (u, w) = (pa.apply(a.vertex(0)), pb.apply(b.vertex(0)));
+                [w[0] - u[0], w[1] - u[1], w[2] - u[2]]
+            };
+            for gap in [0.0f32, 0.01] {
+                total += 1;
+                match gjk_within((&a, &pa), (&b, &pb), start, gap, 1e-5).0 {
+                    Proof::Apart => {
+                        assert!(truth > gap, "case {case}: apart at {gap}, {truth}");
+                        decided += 1;
+                    }
+                    Proof::Close => {
+                        assert!(truth <= gap + 1e-5, "case {case}: close at {gap}, {truth}");
+                        decided += 1;
+                    }
+                    Proof::Open => {}
+                }
+            }
+        }
+        assert!(decided * 100 >= total * 95, "{decided} of {total} decided");
     }
 
     #[test]

@@ -32,7 +32,7 @@ impl Checker {
         let fk = FastFk::new(&model, &config.base);
         let pairs = SelfPairSet::new(&model, disabled, &spheres, &fine, &fk, pad);
         let fixed = FixedLinks::new(&model, &fine, &fk);
-        let at = Placement::new(&model, &fine, pairs.proxies.len());
+        let at = Placement::new(&model, &fine, pairs.proxies.len(), pairs.plan_pairs.len());
         Ok(Self {
             fk,
             pairs,
@@ -201,7 +201,7 @@ impl FixedLinks {
 
 impl Placement {
     /// Buffers for `model` (nothing placed yet).
-    fn new(model: &RobotModel, fine: &FineSpheres, shapes: usize) -> Self {
+    fn new(model: &RobotModel, fine: &FineSpheres, shapes: usize, plan_pairs: usize) -> Self {
         let links = model.links().len();
         let n = fine.sphere_link.len();
         Self {
@@ -227,6 +227,8 @@ impl Placement {
             poses_fresh: false,
             q_cur: vec![0.0; model.dof()],
             q_tmp: vec![0.0; model.dof()],
+            open_pairs: Vec::with_capacity(plan_pairs),
+            last_failed_pair: usize::MAX,
         }
     }
 }

@@ -1,16 +1,16 @@
-//! What the planner's self-collision test remembers of hull pairs (mesh links): per pair of
-//! hulls, the axis that separated them last and the vertex that proved them close last
-//! ([`crate::bounds::hull_pair`]). The configurations of an edge differ by millimetres, so
-//! the last answer's certificate usually settles the next query in one pass over the
-//! vertices, where GJK takes a dozen. Certificates are exact; a query they do not settle
-//! goes to parry, whose answer renews them. The answers never depend on what is
+//! What the planner's self-collision test does with hull pairs (mesh links) before parry:
+//! the separating axis that settled the pair last ([`separation`], one pass over each
+//! hull's vertices), then the boolean GJK from a point inside each hull ([`gjk_within`],
+//! proofs either way). The configurations of an edge differ by millimetres, so the last
+//! axis usually settles the next query; GJK settles nearly all others. Proofs are exact (up to the `f32` slack); a pair neither settles
+//! goes to parry, whose closest points renew the axis. The answers never depend on what is
 //! remembered, only their cost does (up to GJK's own tolerance where parry decides).
 
 use std::sync::Arc;
 
 use parry3d::query::ClosestPoints;
 
-use crate::bounds::hull_pair::{nearest_vertex, separation, vertex_reach};
+use crate::bounds::hull_pair::{Proof, gjk_within, separation};
 use crate::bounds::segment;
 use crate::bounds::{Affine32, HullBounds};
 use crate::robot::RobotModel;
@@ -19,11 +19,6 @@ use crate::bounds::proxy::{Inner, PROXY_SLACK, ShapeProxy};
 
 /// Hulls above which nothing is remembered (the tables grow with the square).
 const MAX_HULLS: usize = 128;
-
-/// No witness.
-const NONE: u32 = u32::MAX;
-/// Witness flag: the vertex belongs to the first hull (tested against the second's grid).
-const FIRST: u32 = 1 << 31;
 
 /// See the module docs.
 #[derive(Debug, Clone)]
@@ -36,9 +31,8 @@ pub struct HullPairs {
     /// another's give a first candidate axis when none is remembered.
     spine: Vec<Option<([f32; 3], [f32; 3])>>,
     /// Per ordered hull pair (`first * hulls + second`): the last separating axis in the
-    /// first hull's frame (zero: none) and the last witness vertex.
+    /// first hull's frame (zero: none).
     axis: Vec<[f32; 3]>,
-    witness: Vec<u32>,
 }
 
 impl HullPairs {
@@ -69,7 +63,6 @@ impl HullPairs {
             hulls,
             spine,
             axis: vec![[0.0; 3]; n],
-            witness: vec![NONE; n],
         }
     }
 
@@ -94,62 +87,61 @@ impl HullPairs {
     }
 
     /// Whether hull shapes `i` (of the link placed by `la`) and `j` (by `lb`) are closer
-    /// than `gap`, by the remembered certificates: `Some(false)` proven apart, `Some(true)`
-    /// proven close (only for `gap > 0`), `None` not settled.
+    /// than `gap`: `Some(false)` proven apart, `Some(true)` proven close, `None` not settled
+    /// (then ask parry and [`learn`](Self::learn) from its answer).
     #[inline]
     pub fn certify(
-        &self,
-        i: usize,
-        j: usize,
+        &mut self,
+        (i, j): (usize, usize),
         la: &Affine32,
         lb: &Affine32,
         gap: f32,
     ) -> Option<bool> {
         let p = self.placed(i, j, la, lb)?;
-        let key = p.key?;
         let (a, b) = (&self.hulls[p.hi].0, &self.hulls[p.hj].0);
-        let apart =
-            |axis: [f32; 3]| separation(&a.cloud, &p.pa, &b.cloud, &p.pb, axis) > gap + PROXY_SLACK;
-        let axis = self.axis[key];
-        if axis != [0.0; 3] && apart(axis) {
-            return Some(false);
-        }
-        // The direction between the spines' closest points: nearly the separating one for
-        // two elongated links side by side, whatever the configuration.
-        if let (Some((a0, a1)), Some((b0, b1))) = (self.spine[p.hi], self.spine[p.hj]) {
-            let (cp, cq) =
-                segment::closest_points(la.apply(a0), la.apply(a1), lb.apply(b0), lb.apply(b1));
-            let d = [cq[0] - cp[0], cq[1] - cp[1], cq[2] - cp[2]];
-            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if len > 1e-6 && apart(p.pa.rotate_back(d.map(|c| c / len))) {
+        if let Some(key) = p.key {
+            let axis = self.axis[key];
+            if axis != [0.0; 3]
+                && separation(&a.cloud, &p.pa, &b.cloud, &p.pb, axis) > gap + PROXY_SLACK
+            {
                 return Some(false);
             }
         }
-        let w = self.witness[key];
-        if gap > 0.0 && w != NONE {
-            let k = (w & !FIRST) as usize;
-            let reach = if w & FIRST != 0 {
-                vertex_reach(&b.grid, &p.pb, &a.cloud, &p.pa, k)
-            } else {
-                vertex_reach(&a.grid, &p.pa, &b.cloud, &p.pb, k)
-            };
-            if reach.is_some_and(|r| r + PROXY_SLACK <= gap) {
-                return Some(true);
+        // From a point inside each: the spines' closest points (nearly the separating
+        // direction for two elongated links side by side), else a vertex of each.
+        let (from, to) = match (self.spine[p.hi], self.spine[p.hj]) {
+            (Some((a0, a1)), Some((b0, b1))) => {
+                segment::closest_points(la.apply(a0), la.apply(a1), lb.apply(b0), lb.apply(b1))
             }
+            _ => (p.pa.apply(a.cloud.vertex(0)), p.pb.apply(b.cloud.vertex(0))),
+        };
+        let start = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
+        let (proof, dir) = gjk_within(
+            (&a.cloud, &p.pa),
+            (&b.cloud, &p.pb),
+            start,
+            gap,
+            PROXY_SLACK,
+        );
+        if let Some(key) = p.key
+            && proof == Proof::Apart
+        {
+            self.axis[key] = p.pa.rotate_back(dir);
         }
-        None
+        match proof {
+            Proof::Apart => Some(false),
+            Proof::Close => Some(true),
+            Proof::Open => None,
+        }
     }
 
-    /// Renews the pair's certificates from parry's answer `found` (closest points in the
-    /// world) and whether it was a contact at `gap`.
+    /// Renews the pair's axis from parry's answer `found` (closest points in the world).
     pub fn learn(
         &mut self,
         (i, j): (usize, usize),
         la: &Affine32,
         lb: &Affine32,
         found: &ClosestPoints,
-        hit: bool,
-        gap: f32,
     ) {
         let Some(p) = self.placed(i, j, la, lb) else {
             return;
@@ -164,18 +156,6 @@ impl HullPairs {
                 self.axis[key] = p.pa.rotate_back([d.x / len, d.y / len, d.z / len]);
             }
         }
-        if !(hit && gap > 0.0) {
-            return;
-        }
-        let (a, b) = (&self.hulls[p.hi].0, &self.hulls[p.hj].0);
-        let close = |r: f32| r + PROXY_SLACK <= gap;
-        self.witness[key] = match nearest_vertex(&a.grid, &p.pa, &b.cloud, &p.pb) {
-            Some((k, r)) if close(r) => k as u32,
-            _ => match nearest_vertex(&b.grid, &p.pb, &a.cloud, &p.pa) {
-                Some((k, r)) if close(r) => k as u32 | FIRST,
-                _ => NONE,
-            },
-        };
     }
 }
 

@@ -194,6 +194,10 @@ struct Placement {
     poses_fresh: bool,
     q_cur: Vec<f64>,
     q_tmp: Vec<f64>,
+    /// The self pairs the cheap tests left open in this check (planning pair index, shape
+    /// pairs), and the planning pair whose exact test failed last.
+    open_pairs: Vec<(usize, u64)>,
+    last_failed_pair: usize,
 }
 
 impl std::fmt::Debug for Checker {

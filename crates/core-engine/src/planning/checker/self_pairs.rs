@@ -12,6 +12,16 @@ use crate::planning::pair_table::Cell;
 /// direction becomes the pair's separating axis for the next queries.
 pub(super) const HULL_SEARCH: f32 = 0.5;
 
+/// What the cheap tests say of a link pair.
+enum Cheap {
+    /// Proven apart.
+    Apart,
+    /// Proven in contact.
+    Hit,
+    /// Not settled: the shape pairs left to the exact test (bit `ia * shapes_of_b + ib`).
+    Open(u64),
+}
+
 /// Whether two sphere runs (SoA, world frame) overlap somewhere.
 #[inline]
 #[allow(clippy::too_many_arguments)]
@@ -52,6 +62,11 @@ impl Checker {
     /// shape pairs none of them settled.
     pub(super) fn self_spheres(&mut self) -> Option<(usize, usize)> {
         let gap = 2.0 * self.pad;
+        // Two passes, the same answer: the cheap tests of every pair first (a contact they
+        // prove ends the check before any exact test), then the exact tests of the pairs
+        // they left open, the pair that failed last first (random configurations fail on
+        // the same few pairs).
+        self.at.open_pairs.clear();
         for k in 0..self.pairs.plan_pairs.len() {
             let (a, b) = self.pairs.plan_pairs[k];
             match self.pairs.plan_tables[k]
@@ -62,7 +77,25 @@ impl Checker {
                 Some(Cell::Hit) => return Some((a, b)),
                 _ => {}
             }
-            if self.pair_collides(a, b, gap, true) {
+            match self.pair_cheap(a, b, gap, true) {
+                Cheap::Apart => {}
+                Cheap::Hit => return Some((a, b)),
+                Cheap::Open(mask) => self.at.open_pairs.push((k, mask)),
+            }
+        }
+        if let Some(first) = self
+            .at
+            .open_pairs
+            .iter()
+            .position(|&(k, _)| k == self.at.last_failed_pair)
+        {
+            self.at.open_pairs.swap(0, first);
+        }
+        for n in 0..self.at.open_pairs.len() {
+            let (k, mask) = self.at.open_pairs[n];
+            let (a, b) = self.pairs.plan_pairs[k];
+            if self.pair_exact(a, b, gap, mask) {
+                self.at.last_failed_pair = k;
                 return Some((a, b));
             }
         }
@@ -72,14 +105,24 @@ impl Checker {
     /// Whether links `a` and `b` are closer than `gap` (`padded`: the planning test, spheres
     /// grown by the padding; else the exact test, `gap` 0, touching counts).
     pub(super) fn pair_collides(&mut self, a: usize, b: usize, gap: f32, padded: bool) -> bool {
+        match self.pair_cheap(a, b, gap, padded) {
+            Cheap::Apart => false,
+            Cheap::Hit => true,
+            Cheap::Open(mask) => self.pair_exact(a, b, gap, mask),
+        }
+    }
+
+    /// The cheap tests of links `a` and `b` at `gap` (as [`Checker::pair_collides`]):
+    /// bounding spheres, the shapes' cheap bounds, the fine spheres.
+    fn pair_cheap(&mut self, a: usize, b: usize, gap: f32, padded: bool) -> Cheap {
         let (Some((ca, ra)), Some((cb, rb))) = (self.bounding_world(a), self.bounding_world(b))
         else {
-            return false;
+            return Cheap::Apart;
         };
         // The bounding radii carry the padding; for the exact test they are merely loose.
         let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
         if d2 > (ra + rb) * (ra + rb) {
-            return false;
+            return Cheap::Apart;
         }
         // Cheap bounds per shape pair; `open` counts the pairs they could not separate.
         self.ensure_proxies(a);
@@ -95,7 +138,7 @@ impl Checker {
                 if !apart(wa, wb, gap) {
                     // Parts inside both shapes that are already this close: a contact.
                     if surely_within(wa, wb, gap) {
-                        return true;
+                        return Cheap::Hit;
                     }
                     // At most 64 shape pairs are tracked; beyond, every pair goes to parry.
                     let bit = ia * pb.len() + ib;
@@ -104,7 +147,7 @@ impl Checker {
             }
         }
         if open == 0 {
-            return false;
+            return Cheap::Apart;
         }
         self.ensure_link(a);
         self.ensure_link(b);
@@ -121,9 +164,9 @@ impl Checker {
             self.fine.link_range[a].clone(),
             self.fine.link_range[b].clone(),
         ) {
-            return false;
+            return Cheap::Apart;
         }
-        self.pair_exact(a, b, gap, open)
+        Cheap::Open(open)
     }
 
     /// Exact parry test of a link pair: closer than `gap` (intersecting when `gap` is 0),
@@ -146,7 +189,7 @@ impl Checker {
                 let (la, lb) = (self.at.pose32[a], self.at.pose32[b]);
                 // Two hulls: the certificates first (they need no `f64` poses).
                 let both = self.pairs.hull_pairs.both(i, j);
-                if both && let Some(answer) = self.pairs.hull_pairs.certify(i, j, &la, &lb, gap) {
+                if both && let Some(answer) = self.pairs.hull_pairs.certify((i, j), &la, &lb, gap) {
                     if answer {
                         return true;
                     }
@@ -175,9 +218,7 @@ impl Checker {
                         Err(_) => true,
                     };
                     if let Ok(found) = &found {
-                        self.pairs
-                            .hull_pairs
-                            .learn((i, j), &la, &lb, found, hit, gap);
+                        self.pairs.hull_pairs.learn((i, j), &la, &lb, found);
                     }
                     hit
                 } else if gap > 0.0 {
