@@ -12,20 +12,26 @@
 
 use super::affine::Affine32;
 
-/// A hull's vertices in its own frame, as structure of arrays padded to whole lanes.
+/// A hull's vertices in its own frame, as structure of arrays padded to whole lanes, and
+/// its edge graph (from its triangulation) for supports by hill climbing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HullCloud {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
     count: usize,
+    /// Neighbours of vertex `k`: `adjacent[first[k]..first[k + 1]]` (empty: no graph, the
+    /// supports scan every vertex).
+    first: Vec<u32>,
+    adjacent: Vec<u32>,
 }
 
 /// Lanes of the support scan.
 const LANES: usize = 8;
 
 impl HullCloud {
-    /// The cloud of `vertices`; `None` for none (or a non-finite one).
+    /// The cloud of `vertices`, without an edge graph; `None` for none (or a non-finite
+    /// one).
     pub fn new(vertices: &[[f32; 3]]) -> Option<Self> {
         if vertices.is_empty() || vertices.iter().flatten().any(|c| !c.is_finite()) {
             return None;
@@ -38,7 +44,69 @@ impl HullCloud {
             y: (0..padded).map(|k| at(k)[1]).collect(),
             z: (0..padded).map(|k| at(k)[2]).collect(),
             count: vertices.len(),
+            first: Vec::new(),
+            adjacent: Vec::new(),
         })
+    }
+
+    /// The hull of `points` (parry's triangulation): its vertices and the edge graph of its
+    /// triangles, a superset of the polytope's edges (face diagonals included), so that a
+    /// linear function climbing along them stops only at its maximum.
+    pub fn of_points(points: &[parry3d::math::Vec3]) -> Option<Self> {
+        let (vertices, triangles) = parry3d::transformation::convex_hull(points);
+        let vertices: Vec<[f32; 3]> = vertices.iter().map(|v| [v.x, v.y, v.z]).collect();
+        let mut cloud = Self::new(&vertices)?;
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); vertices.len()];
+        for t in &triangles {
+            for (u, v) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                if (u as usize) < vertices.len() && (v as usize) < vertices.len() {
+                    neighbours[u as usize].push(v);
+                    neighbours[v as usize].push(u);
+                }
+            }
+        }
+        // Every vertex must be reachable from every other, else climbing could stop short.
+        if triangles.is_empty() || neighbours.iter().any(|n| n.is_empty()) {
+            return Some(cloud);
+        }
+        cloud.first.push(0);
+        for n in &mut neighbours {
+            n.sort_unstable();
+            n.dedup();
+            cloud.adjacent.extend_from_slice(n);
+            cloud.first.push(cloud.adjacent.len() as u32);
+        }
+        Some(cloud)
+    }
+
+    /// The vertex of largest `d . v` (hull frame) by climbing the edge graph from vertex
+    /// `start` (any vertex gives the same value; a nearby one, as the previous support of a
+    /// slowly turning direction, takes fewer steps): `(index, vertex)`. Without a graph,
+    /// [`support_vertex`](Self::support_vertex).
+    #[inline]
+    pub fn support_from(&self, d: [f32; 3], start: usize) -> (usize, [f32; 3]) {
+        if self.first.is_empty() {
+            let v = self.support_vertex(d);
+            return (0, v);
+        }
+        let value = |k: usize| d[0] * self.x[k] + d[1] * self.y[k] + d[2] * self.z[k];
+        let mut at = start.min(self.count - 1);
+        let mut best = value(at);
+        // Each move strictly raises the value, so the climb ends (at most once per vertex).
+        loop {
+            let mut next = at;
+            for &n in &self.adjacent[self.first[at] as usize..self.first[at + 1] as usize] {
+                let v = value(n as usize);
+                if v > best {
+                    best = v;
+                    next = n as usize;
+                }
+            }
+            if next == at {
+                return (at, self.vertex(at));
+            }
+            at = next;
+        }
     }
 
     /// Number of vertices.
@@ -159,10 +227,15 @@ pub fn gjk_within(
     slack: f32,
 ) -> (Proof, [f32; 3]) {
     const STEPS: usize = 32;
-    let support = |d: [f32; 3]| -> [f32; 3] {
+    // Each support climbs from the last one's vertex (the directions turn slowly).
+    let (mut at_a, mut at_b) = (0usize, 0usize);
+    let mut support = |d: [f32; 3]| -> [f32; 3] {
         let len = dot(d, d).sqrt();
-        let low_a = pa.apply(a.support_vertex(pa.rotate_back(neg(d))));
-        let top_b = pb.apply(b.support_vertex(pb.rotate_back(d)));
+        let (ia, va) = a.support_from(pa.rotate_back(neg(d)), at_a);
+        let (ib, vb) = b.support_from(pb.rotate_back(d), at_b);
+        (at_a, at_b) = (ia, ib);
+        let low_a = pa.apply(va);
+        let top_b = pb.apply(vb);
         let g = if len > 0.0 { grow / len } else { 0.0 };
         [
             top_b[0] - low_a[0] + g * d[0],
@@ -443,9 +516,9 @@ mod tests {
             angle in -3.2f64..3.2,
             probe in prop::array::uniform3(-1.0f32..1.0),
         ) {
-            let (ha, va) = hull(seed, 40, [0.15, 0.08, 0.05]);
-            let (hb, vb) = hull(seed + 7, 30, [0.06, 0.12, 0.07]);
-            let (a, b) = (HullCloud::new(&va).unwrap(), HullCloud::new(&vb).unwrap());
+            let (ha, _) = hull(seed, 40, [0.15, 0.08, 0.05]);
+            let (hb, _) = hull(seed + 7, 30, [0.06, 0.12, 0.07]);
+            let (a, b) = (HullCloud::of_points(ha.points()).unwrap(), HullCloud::of_points(hb.points()).unwrap());
             let (fa, fb) = (pose([0.0; 3], [0.0, 0.0, 1.0], 0.3), pose(t, axis, angle));
             let (pa, pb) = (Affine32::from_pose(&fa), Affine32::from_pose(&fb));
             let (ba, bb) = (HullBounds::of(&ha).unwrap(), HullBounds::of(&hb).unwrap());
@@ -494,9 +567,12 @@ mod tests {
         let mut rng = crate::planning::Rng::new(11);
         let (mut decided, mut total) = (0usize, 0usize);
         for case in 0..300u64 {
-            let (ha, va) = hull(case, 40, [0.15, 0.08, 0.05]);
-            let (hb, vb) = hull(case + 1000, 30, [0.06, 0.12, 0.07]);
-            let (a, b) = (HullCloud::new(&va).unwrap(), HullCloud::new(&vb).unwrap());
+            let (ha, _) = hull(case, 40, [0.15, 0.08, 0.05]);
+            let (hb, _) = hull(case + 1000, 30, [0.06, 0.12, 0.07]);
+            let (a, b) = (
+                HullCloud::of_points(ha.points()).unwrap(),
+                HullCloud::of_points(hb.points()).unwrap(),
+            );
             let (ba, bb) = (HullBounds::of(&ha).unwrap(), HullBounds::of(&hb).unwrap());
             let t = [0, 1, 2].map(|_| rng.uniform(-0.3, 0.3));
             let axis = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0));
@@ -523,6 +599,30 @@ mod tests {
             }
         }
         assert!(decided * 100 >= total * 95, "{decided} of {total} decided");
+    }
+
+    /// Climbing the edge graph from any vertex reaches the largest projection, as the scan
+    /// of every vertex finds it.
+    #[test]
+    fn climbing_finds_the_scans_support() {
+        let mut rng = crate::planning::Rng::new(5);
+        for case in 0..40u64 {
+            let (h, v) = hull(case, 80, [0.2, 0.05, 0.1]);
+            let climb = HullCloud::of_points(h.points()).unwrap();
+            assert!(!climb.first.is_empty(), "a graph for a solid hull");
+            let scan = HullCloud::new(&v).unwrap();
+            for _ in 0..50 {
+                let d = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0) as f32);
+                let start = rng.below(climb.len());
+                let (_, top) = climb.support_from(d, start);
+                let value = d[0] * top[0] + d[1] * top[1] + d[2] * top[2];
+                assert!(
+                    (value - scan.support(d)).abs() <= 1e-6,
+                    "case {case}: {value} vs {}",
+                    scan.support(d)
+                );
+            }
+        }
     }
 
     #[test]

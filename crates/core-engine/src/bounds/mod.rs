@@ -70,8 +70,7 @@ impl HullBounds {
             distance_grid::GRID_CELL,
             distance_grid::GRID_MARGIN,
         );
-        let points: Vec<[f32; 3]> = hull.points().iter().map(|p| [p.x, p.y, p.z]).collect();
-        let cloud = HullCloud::new(&points)?;
+        let cloud = HullCloud::of_points(hull.points())?;
         Some(Arc::new(Self {
             planes,
             grid,
