@@ -286,3 +286,18 @@ fn missing_files_say_what_and_where_they_were_looked_for() {
     assert!(e.contains("'pick'") && e.contains("joint_1"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_camera_faster_than_the_time_step_is_refused() {
+    // rate_hz: 1e9 used to run silently at the step rate (100 Hz here).
+    let text = minimal().replace("rate_hz: 30.0,", "rate_hz: 1e9,");
+    let msg = parse_err(&text).to_string();
+    assert!(
+        msg.contains("rate_hz") && msg.contains("faster than the simulation's time step"),
+        "{msg}"
+    );
+    assert!(msg.contains("at most 100 Hz"), "{msg}");
+    // The step's own rate is allowed.
+    let text = minimal().replace("rate_hz: 30.0,", "rate_hz: 100.0,");
+    assert!(Scenario::parse(&text, "test.ron").is_ok());
+}

@@ -137,6 +137,21 @@ impl Scenario {
                 ),
             ));
         }
+        // A camera faster than the clock would deliver several frames per step, of which the
+        // simulation shows one: say so instead of silently running at the step rate.
+        for (i, c) in self.cameras.iter().enumerate() {
+            if c.rate_hz.is_finite() && c.rate_hz * sim.time_step > 1.0 + 1e-9 {
+                return Err(source.invalid(
+                    format!("cameras[{i}] '{}'.rate_hz", c.name),
+                    format!(
+                        "{} Hz is faster than the simulation's time step of {} s allows (at most {} Hz): lower the rate or shorten the step",
+                        c.rate_hz,
+                        sim.time_step,
+                        1.0 / sim.time_step
+                    ),
+                ));
+            }
+        }
         let mut names = Vec::new();
         validate_parts(
             &self.robot,
