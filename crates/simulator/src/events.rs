@@ -237,4 +237,31 @@ pub struct ControlSummary {
     pub final_state: reflex_app::control::State,
     /// Modelled processing latency used in the reaction time, seconds.
     pub modelled_latency: f64,
+    /// The speed and separation audit of the safety log (steps where the robot moved
+    /// towards an obstacle inside `S_p`; see [`reflex_app::host::safety`]).
+    pub ssm_audit: reflex_app::host::SsmAudit,
+    /// Contact episodes with the robot moving (at contact or during it).
+    pub contacts_moving: u64,
+    /// Contact episodes with the robot at rest throughout.
+    pub contacts_stationary: u64,
+    /// Every contact episode, classified.
+    pub contact_records: Vec<ContactRecord>,
+}
+
+/// A ground-truth contact episode, classified by the robot's speed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContactRecord {
+    /// When it began, seconds.
+    pub t: f64,
+    /// The obstacle.
+    pub obstacle: String,
+    /// The controller's state then.
+    pub state: reflex_app::control::State,
+    /// The robot's fastest point speed over the step that led into the contact, m/s.
+    pub speed_at_contact: f64,
+    /// Its highest speed from then until the contact ended, m/s.
+    pub max_robot_speed: f64,
+    /// Whether the robot moved (above [`reflex_app::host::safety::SPEED_EPSILON`]) at the
+    /// contact or during it.
+    pub robot_moving: bool,
 }

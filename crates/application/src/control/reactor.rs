@@ -224,6 +224,17 @@ pub struct ControlReport {
     pub clear_for: f64,
     /// Time ahead of a predicted collision.
     pub predicted_in: Option<f64>,
+    /// The robot's fastest point speed at full scale now (the first preview step), m/s.
+    pub robot_speed_now_full: f64,
+    /// The speed at which the robot, at full scale, closes on the nearest obstacle point
+    /// (the rate at which the measured separation falls along the first preview step), m/s;
+    /// negative when it moves away.
+    pub approach_speed_full: Option<f64>,
+    /// Seconds since the oldest of the cameras' last good frames was captured (the age of
+    /// the data the decision rests on); `None` before every camera has delivered one.
+    pub frame_age: Option<f64>,
+    /// When the nearest obstacle (by its track id) was first seen by the controller.
+    pub visible_since: Option<f64>,
 }
 
 /// One state change, as the event log writes it.
@@ -260,6 +271,8 @@ struct CameraData {
     clusters: Vec<Cluster>,
     distances: Vec<f64>,
     pixels: usize,
+    /// Capture stamp of the last good frame.
+    stamp: Option<f64>,
 }
 
 /// Wall-clock pipeline time (kept out of the deterministic log).
@@ -311,6 +324,8 @@ pub struct Reactor {
     evading: Option<f64>,
     /// The next Replanning asks for a retreat.
     evade_request: bool,
+    /// `(obstacle id, first seen)` of the obstacles present (for the safety log).
+    first_seen: Vec<(u64, f64)>,
 }
 
 impl std::fmt::Debug for Reactor {
@@ -377,6 +392,7 @@ impl Reactor {
             rest_separation: Vec::new(),
             evading: None,
             evade_request: false,
+            first_seen: Vec::new(),
         })
     }
 
@@ -581,6 +597,7 @@ impl Reactor {
             });
             c.cluster_of.push(k.map_or(u32::MAX, |k| k as u32));
         }
+        c.stamp = Some(stamp);
         self.tracker.update(camera, stamp, &c.clusters);
         self.frames_since_plan += 1;
         Ok(Ok(report))
@@ -604,8 +621,9 @@ impl Reactor {
 
         // 2. The robot's speed at full scale over the preview.
         let mut v_full: f64 = 0.0;
+        let mut v_now_full: f64 = 0.0;
         let mut prev_t = None;
-        for (ahead, q) in motion.preview {
+        for (k, (ahead, q)) in motion.preview.iter().enumerate() {
             self.robot.place(q)?;
             std::mem::swap(&mut self.corners, &mut self.corners_prev);
             self.robot.corner_points(&mut self.corners);
@@ -613,7 +631,11 @@ impl Reactor {
                 let step: f64 = ahead - pt;
                 if step > 1e-9 {
                     for (a, b) in self.corners.iter().zip(&self.corners_prev) {
-                        v_full = v_full.max((a - b).norm() / step);
+                        let v = (a - b).norm() / step;
+                        v_full = v_full.max(v);
+                        if k == 1 {
+                            v_now_full = v_now_full.max(v);
+                        }
                     }
                 }
             }
@@ -622,6 +644,14 @@ impl Reactor {
 
         // 3. Obstacles and their measured distances (robot at its joints now).
         self.tracker.obstacles(t, &mut self.obstacles);
+        let obstacles = &self.obstacles;
+        self.first_seen
+            .retain(|(id, _)| obstacles.iter().any(|o| o.id == *id));
+        for o in obstacles {
+            if !self.first_seen.iter().any(|(id, _)| *id == o.id) {
+                self.first_seen.push((o.id, t));
+            }
+        }
         self.robot.place(&self.joints)?;
         let cap = cfg.distance_cap;
         for c in &mut self.cameras {
@@ -641,6 +671,7 @@ impl Reactor {
         let mut near_clear = true;
         let mut band = 1.0f64;
         let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
+        let mut nearest_id: Option<u64> = None;
         let mut boxes = Vec::with_capacity(self.obstacles.len());
         self.rest_separation.clear();
         for o in &self.obstacles {
@@ -691,8 +722,39 @@ impl Reactor {
             ));
             if nearest.is_none_or(|n| d < n.0) {
                 nearest = Some((d, body, point, sep_now));
+                nearest_id = Some(o.id);
             }
         }
+        // 3b. For the safety log: how fast the robot closes on the nearest obstacle point
+        // at full scale (along the first preview step).
+        let approach_full = match (nearest, motion.preview) {
+            (Some((_, _, p, _)), [(t0, q0), (t1, q1), ..]) if t1 - t0 > 1e-9 => {
+                let pf = [p.x as f32, p.y as f32, p.z as f32];
+                self.robot.place(q0)?;
+                let d0 = self.robot.point_distance(pf, cap).0;
+                self.robot.place(q1)?;
+                let d1 = self.robot.point_distance(pf, cap).0;
+                Some((d0 - d1) / (t1 - t0))
+            }
+            (Some(_), _) => Some(0.0),
+            _ => None,
+        };
+        let visible_since = nearest_id.and_then(|id| {
+            self.first_seen
+                .iter()
+                .find(|(i, _)| *i == id)
+                .map(|(_, since)| *since)
+        });
+        let frame_age =
+            if !self.cameras.is_empty() && self.cameras.iter().all(|c| c.stamp.is_some()) {
+                self.cameras
+                    .iter()
+                    .filter_map(|c| c.stamp)
+                    .map(|s| t - s)
+                    .reduce(f64::max)
+            } else {
+                None
+            };
         // 4. Look-ahead.
         let prediction: Option<Prediction> =
             lookahead::check(&mut self.robot, motion.preview, &boxes, cfg.clearance)?;
@@ -899,6 +961,10 @@ impl Reactor {
             fault: fault.map(|f| f.reason),
             clear_for: self.clear_for,
             predicted_in: prediction.map(|p| p.time_ahead),
+            robot_speed_now_full: v_now_full,
+            approach_speed_full: approach_full,
+            frame_age,
+            visible_since,
         };
         Ok(Decision {
             speed_scale: self.target,

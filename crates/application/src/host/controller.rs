@@ -29,6 +29,7 @@ use crate::control::{
 };
 use crate::error::{AppError, Result};
 use crate::host::events::{ControlEvent, ControlStats, WaypointArrival};
+use crate::host::safety::SafetySample;
 use crate::trajectory::{Executor, Trajectory};
 
 /// Overrides for quick runs (tests, previews): smaller images, slower cameras.
@@ -118,6 +119,8 @@ pub struct Controller {
     joint_time: Option<f64>,
     last_tick: Option<f64>,
     stamps: Vec<Option<f64>>,
+    /// The safety log's entry of the last tick.
+    safety: Option<SafetySample>,
 }
 
 impl std::fmt::Debug for Controller {
@@ -250,6 +253,7 @@ impl Controller {
             joint_time: None,
             last_tick: None,
             stamps,
+            safety: None,
         }
     }
 
@@ -496,6 +500,22 @@ impl Controller {
         }
         let ex = &self.executor;
         let report = self.reactor.report();
+        let scale = ex.speed_scale();
+        self.safety = Some(SafetySample {
+            t,
+            state: self.reactor.state(),
+            speed_scale: scale,
+            target_scale: self.target,
+            stopping: decision.stop && self.target <= 0.0 && scale > 0.0,
+            robot_speed: report.robot_speed_now_full * scale,
+            approach_speed: report.approach_speed_full.map(|v| v * scale),
+            measured_separation: report.min_distance,
+            separation: report.separation,
+            clearance: self.reactor.config().clearance,
+            visible_since: report.visible_since,
+            frame_age: report.frame_age,
+            true_separation: None,
+        });
         Ok(Command {
             t,
             state: self.reactor.state(),
@@ -523,6 +543,13 @@ impl Controller {
                 index: waypoint,
                 count,
             }));
+    }
+
+    /// The safety log's entry of the last tick (`None` before the first): what speed and
+    /// separation monitoring saw and decided. A host that keeps the entries has the log that
+    /// [`crate::host::safety::audit`] checks.
+    pub fn safety_sample(&self) -> Option<&SafetySample> {
+        self.safety.as_ref()
     }
 
     /// Takes the events since the last call, oldest first.

@@ -3,6 +3,8 @@
 
 pub mod controller;
 pub mod events;
+pub mod safety;
 
 pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
 pub use events::{ControlEvent, ControlStats, StateChange, WaypointArrival};
+pub use safety::{SafetySample, SsmAudit, Violation};

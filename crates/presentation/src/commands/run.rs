@@ -97,6 +97,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         report.events(&sim.drain_events())?;
         report.finish(&summary)?;
         if summary.control.is_some() {
+            report.safety_csv(sim.safety_log())?;
             crate::commands::plot::write_timeline_png(
                 sim.timeline(),
                 &report.dir.join("timeline.png"),
@@ -159,6 +160,29 @@ fn print_control(
             ),
         ),
         ("ground-truth contacts", s.contacts.to_string()),
+        (
+            "contacts moving/stationary",
+            format!(
+                "{} robot moving, {} robot stationary",
+                c.contacts_moving, c.contacts_stationary
+            ),
+        ),
+        (
+            "SSM violations",
+            match &c.ssm_audit.worst {
+                None => format!("0 of {} steps", c.ssm_audit.steps),
+                Some(w) => format!(
+                    "{} of {} steps; worst at {:.3} s ({}): measured {:.3} m < S_p {:.3} m, closing at {:.3} m/s",
+                    c.ssm_audit.violations,
+                    c.ssm_audit.steps,
+                    w.t,
+                    w.state.as_str(),
+                    w.measured_separation,
+                    w.s_p,
+                    w.approach_speed
+                ),
+            },
+        ),
         ("min true separation", opt(min_true, "m")),
         ("min measured separation", opt(c.min_measured_distance, "m")),
         ("stops (obstacles)", c.stops.to_string()),
@@ -189,6 +213,22 @@ fn print_control(
     ];
     for (k, v) in rows {
         writeln!(out, "  {k:<26} {v}")?;
+    }
+    for r in &c.contact_records {
+        writeln!(
+            out,
+            "    contact at {:.3} s with {} ({}): robot {} ({:.3} m/s at contact, {:.3} m/s at most)",
+            r.t,
+            r.obstacle,
+            r.state.as_str(),
+            if r.robot_moving {
+                "moving"
+            } else {
+                "stationary"
+            },
+            r.speed_at_contact,
+            r.max_robot_speed
+        )?;
     }
     if let Some(ctrl) = controller {
         let t = ctrl.reactor().timing();
@@ -353,6 +393,22 @@ impl Report {
             let stem = format!("stop_{}_t{:07.3}", sim.world().camera_names()[camera], t);
             self.write_frame(sim, camera, &stem)?;
         }
+        Ok(())
+    }
+
+    /// Writes the controller's safety log as `safety.csv`.
+    fn safety_csv(&mut self, log: &[reflex_app::host::SafetySample]) -> Result<(), CliError> {
+        let path = self.dir.join("safety.csv");
+        let io = |e: std::io::Error| {
+            CliError::Output(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        };
+        let file = std::fs::File::create(&path).map_err(io)?;
+        let mut w = BufWriter::new(file);
+        reflex_app::host::safety::write_csv(log, &mut w).map_err(io)?;
+        w.flush().map_err(io)?;
         Ok(())
     }
 

@@ -232,6 +232,14 @@ impl Simulation {
             .map_or(&[], |c| c.scoring.timeline.as_slice())
     }
 
+    /// The safety log so far: one entry per controller step, with the true separation
+    /// (empty without a controller).
+    pub fn safety_log(&self) -> &[reflex_app::host::SafetySample] {
+        self.control
+            .as_ref()
+            .map_or(&[], |c| c.scoring.safety.as_slice())
+    }
+
     /// The robot's speed scale (1 without a controller).
     pub fn speed_scale(&self) -> f64 {
         self.control

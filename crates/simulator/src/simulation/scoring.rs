@@ -4,10 +4,12 @@
 
 use reflex_app::control::ssm::{SsmInputs, protective_distance};
 use reflex_app::control::{Reason, State};
+use reflex_app::host::SafetySample;
+use reflex_app::host::safety::{SPEED_EPSILON, audit};
 use reflex_app::{ControlEvent, Controller};
 
 use crate::error::Result;
-use crate::events::{ControlSummary, StopRecord};
+use crate::events::{ContactRecord, ControlSummary, StopRecord};
 use crate::world::World;
 
 /// One row of the run's timeline (for plots; not part of the summary).
@@ -37,6 +39,12 @@ pub(super) struct Scoring {
     latencies: Vec<f64>,
     missed: u64,
     clearance: f64,
+    /// The safety log, with the true separation.
+    pub safety: Vec<SafetySample>,
+    /// Contact episodes, classified by the robot's speed.
+    contacts: Vec<ContactRecord>,
+    /// Per obstacle: the open contact episode's index in `contacts`.
+    open_contacts: Vec<Option<usize>>,
 }
 
 impl Scoring {
@@ -49,6 +57,9 @@ impl Scoring {
             latencies: Vec::new(),
             missed: 0,
             clearance,
+            safety: Vec::new(),
+            contacts: Vec::new(),
+            open_contacts: Vec::new(),
         }
     }
 
@@ -141,6 +152,39 @@ impl Scoring {
                 && s.min_true_distance.is_none_or(|m| m > threshold)
                 && path_was_clear;
         }
+        // The safety log and the contacts: a contact is scored with the speed the robot
+        // arrived with (the last step's command) and every speed it had while in contact.
+        let arrival_speed = self.safety.last().map_or(0.0, |s| s.robot_speed);
+        if let Some(sample) = controller.safety_sample() {
+            let mut sample = *sample;
+            sample.true_separation = true_min;
+            self.safety.push(sample);
+        }
+        let speed_now = self.safety.last().map_or(0.0, |s| s.robot_speed);
+        self.open_contacts.resize(world.obstacles.len(), None);
+        for (k, o) in world.obstacles.iter().enumerate() {
+            match (o.in_contact && o.present, self.open_contacts[k]) {
+                (true, None) => {
+                    let speed = arrival_speed.max(speed_now);
+                    self.contacts.push(ContactRecord {
+                        t,
+                        obstacle: o.name.clone(),
+                        state,
+                        speed_at_contact: arrival_speed,
+                        max_robot_speed: speed,
+                        robot_moving: speed > SPEED_EPSILON,
+                    });
+                    self.open_contacts[k] = Some(self.contacts.len() - 1);
+                }
+                (true, Some(i)) => {
+                    let c = &mut self.contacts[i];
+                    c.max_robot_speed = c.max_robot_speed.max(arrival_speed).max(speed_now);
+                    c.robot_moving = c.max_robot_speed > SPEED_EPSILON;
+                }
+                (false, Some(_)) => self.open_contacts[k] = None,
+                (false, None) => {}
+            }
+        }
         self.timeline.push(TimelineRow {
             t,
             true_distance: true_min,
@@ -153,6 +197,7 @@ impl Scoring {
 
     pub fn summary(&self, controller: &Controller) -> ControlSummary {
         let stats = controller.stats();
+        let contacts_moving = self.contacts.iter().filter(|c| c.robot_moving).count() as u64;
         let obstacle_stops: Vec<&StopRecord> =
             self.stops.iter().filter(|s| !s.reason.is_fault()).collect();
         ControlSummary {
@@ -170,6 +215,10 @@ impl Scoring {
             replans: stats.replans,
             final_state: stats.final_state,
             modelled_latency: controller.reactor().config().ssm.processing_latency,
+            ssm_audit: audit(&self.safety, SPEED_EPSILON),
+            contacts_moving,
+            contacts_stationary: self.contacts.len() as u64 - contacts_moving,
+            contact_records: self.contacts.clone(),
         }
     }
 }
