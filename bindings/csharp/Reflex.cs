@@ -79,6 +79,7 @@ namespace Reflex
         InputsRecovered = 18,
         ObstacleApproaching = 19,
         RetreatEnded = 20,
+        NoRetreat = 21,
     }
 
     /// <summary>The kind of a controller event (reflex_event_kind).</summary>

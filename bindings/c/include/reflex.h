@@ -235,6 +235,11 @@ typedef enum reflex_reason {
    * A retreat ended away from the task's path: stop there and plan the way back.
    */
   REFLEX_REASON_RETREAT_ENDED = 20,
+  /**
+   * An obstacle keeps approaching the standing robot and no retreat keeps away from its
+   * predicted motion: the robot stays stopped.
+   */
+  REFLEX_REASON_NO_RETREAT = 21,
 } reflex_reason;
 
 /**

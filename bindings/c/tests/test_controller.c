@@ -274,7 +274,8 @@ static void test_names(void) {
   }
   CHECKED(strcmp(reflex_reason_name(REFLEX_REASON_START), "start") == 0);
   CHECKED(strcmp(reflex_reason_name(REFLEX_REASON_RETREAT_ENDED), "retreat_ended") == 0);
-  CHECKED(strcmp(reflex_reason_name(21), "unknown") == 0);
+  CHECKED(strcmp(reflex_reason_name(REFLEX_REASON_NO_RETREAT), "no_retreat") == 0);
+  CHECKED(strcmp(reflex_reason_name(22), "unknown") == 0);
   CHECKED(strcmp(reflex_reason_name(UINT32_MAX), "unknown") == 0);
   CHECKED(strcmp(reflex_status_name(15), "REFLEX_STATUS_OUT_OF_ORDER") == 0);
   CHECKED(strcmp(reflex_status_name(REFLEX_STATUS_OUT_OF_ORDER), "REFLEX_STATUS_OUT_OF_ORDER") == 0);

@@ -142,6 +142,7 @@ enum class Reason : int {
   InputsRecovered = REFLEX_REASON_INPUTS_RECOVERED,
   ObstacleApproaching = REFLEX_REASON_OBSTACLE_APPROACHING,
   RetreatEnded = REFLEX_REASON_RETREAT_ENDED,
+  NoRetreat = REFLEX_REASON_NO_RETREAT,
 };
 
 /// The kind of a controller event (values of reflex_event_kind).

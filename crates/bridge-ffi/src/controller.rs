@@ -130,6 +130,9 @@ pub enum reflex_reason {
     ObstacleApproaching = 19,
     /// A retreat ended away from the task's path: stop there and plan the way back.
     RetreatEnded = 20,
+    /// An obstacle keeps approaching the standing robot and no retreat keeps away from its
+    /// predicted motion: the robot stays stopped.
+    NoRetreat = 21,
 }
 
 impl From<Reason> for reflex_reason {
@@ -157,6 +160,7 @@ impl From<Reason> for reflex_reason {
             Reason::InputsRecovered => R::InputsRecovered,
             Reason::ObstacleApproaching => R::ObstacleApproaching,
             Reason::RetreatEnded => R::RetreatEnded,
+            Reason::NoRetreat => R::NoRetreat,
         }
     }
 }
@@ -187,6 +191,7 @@ pub extern "C" fn reflex_reason_name(reason: u32) -> *const c_char {
         18 => "inputs_recovered\0",
         19 => "obstacle_approaching\0",
         20 => "retreat_ended\0",
+        21 => "no_retreat\0",
         _ => "unknown\0",
     };
     name.as_ptr().cast()

@@ -131,6 +131,7 @@ fn options_of(o: &reflex_sim_options) -> Result<SimOptions, FfiError> {
         camera_size,
         max_camera_rate_hz: (o.max_camera_rate_hz > 0.0).then_some(o.max_camera_rate_hz),
         react: false,
+        retreat_ignores_ssm: false,
     })
 }
 

@@ -35,6 +35,9 @@ fn default_robot_uncertainty() -> f64 {
 fn default_latency() -> f64 {
     0.010
 }
+fn default_evade_horizon() -> f64 {
+    1.5
+}
 
 /// How the robot stops (its stopping-time and stopping-distance model).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -88,6 +91,10 @@ pub struct SafetySpec {
     /// Modelled processing latency per frame (part of the reaction time), seconds.
     #[serde(default = "default_latency")]
     pub processing_latency: f64,
+    /// Evasion: how far ahead a stopped robot looks for an obstacle that will reach it along
+    /// its tracked velocity, seconds (0: no retreats; the robot only stops).
+    #[serde(default = "default_evade_horizon")]
+    pub evade_horizon: f64,
 }
 
 impl Default for SafetySpec {
@@ -105,6 +112,7 @@ impl Default for SafetySpec {
             sensing_uncertainty: default_sensing(),
             robot_uncertainty: default_robot_uncertainty(),
             processing_latency: default_latency(),
+            evade_horizon: default_evade_horizon(),
         }
     }
 }
@@ -126,6 +134,7 @@ impl SafetySpec {
             ("safety.sensing_uncertainty", s.sensing_uncertainty),
             ("safety.robot_uncertainty", s.robot_uncertainty),
             ("safety.processing_latency", s.processing_latency),
+            ("safety.evade_horizon", s.evade_horizon),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(source.invalid(name, format!("must be a finite number >= 0, got {v}")));
@@ -174,6 +183,7 @@ impl SafetySpec {
         cfg.ssm.sensing_uncertainty = self.sensing_uncertainty;
         cfg.ssm.robot_uncertainty = self.robot_uncertainty;
         cfg.ssm.processing_latency = self.processing_latency;
+        cfg.evade_horizon = self.evade_horizon;
         cfg
     }
 }

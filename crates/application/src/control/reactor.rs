@@ -64,6 +64,10 @@ pub struct ReactorConfig {
     /// metres (default 0.05; below the clearance, since a retreat that cannot keep the full
     /// clearance from an obstacle driving past still beats a contact).
     pub evade_clearance: f64,
+    /// A deliberately wrong setting, for tests of the safety audit only: a retreat ignores
+    /// `S_p` (it stops only when it loses ground within the evasion clearance), as retreats
+    /// did before the audit. Default false; never set it for a real cell.
+    pub retreat_ignores_ssm: bool,
 }
 
 impl ReactorConfig {
@@ -90,6 +94,7 @@ impl ReactorConfig {
             evade_horizon: 1.5,
             evade_min_speed: 0.1,
             evade_clearance: 0.05,
+            retreat_ignores_ssm: false,
         }
     }
 
@@ -797,11 +802,16 @@ impl Reactor {
         };
         // While a retreat is under way, stopping cannot help (the obstacle comes on): only a
         // retreat that loses ground stops the robot.
+        // A retreat that closes on an obstacle inside clearance + S_p stops too (speed and
+        // separation monitoring holds during a retreat: it may only move away).
         if let (Some(start), Some(h)) = (self.evading, hazard)
             && !h.is_fault()
         {
             let losing = nearest.is_some_and(|n| n.0 < start.min(cfg.evade_clearance) - 0.02);
-            if !losing {
+            let closing_inside = !cfg.retreat_ignores_ssm
+                && nearest.is_some_and(|n| n.0 < cfg.clearance + n.3.s_p)
+                && approach_full.is_some_and(|v| v > ssm::SPEED_EPSILON);
+            if !(losing || closing_inside) {
                 hazard = None;
             }
         }
@@ -890,6 +900,8 @@ impl Reactor {
                     self.evading = Some(nearest.map_or(f64::INFINITY, |n| n.0));
                     (Input::PlanFound, Reason::PlanFound)
                 }
+                // Said so in the log: a threatened robot that found no retreat stays stopped.
+                Replan::NoPath if evade => (Input::NoPath, Reason::NoRetreat),
                 Replan::NoPath => (Input::NoPath, Reason::NoPath),
             });
             if !evade {

@@ -25,6 +25,11 @@
 
 use serde::Serialize;
 
+/// Robot speeds at or below this are "not moving" for speed and separation monitoring (a
+/// retreat may not close on an obstacle inside `S_p` faster), the safety log's audit and the
+/// contact classification, m/s.
+pub const SPEED_EPSILON: f64 = 0.005;
+
 /// Parameters of speed and separation monitoring.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SsmParams {
@@ -244,6 +249,99 @@ mod tests {
         );
         assert!(slow.s_p < s.s_p && slow.speed_known);
         assert!((slow.obstacle_speed - 0.6).abs() < 1e-12);
+    }
+
+    /// ISO/TS 15066 (5.5.4.2.3) by hand, with every term non-zero: a robot whose fastest
+    /// joint moves at 1.5 rad/s, decelerating at 6 rad/s^2 with a task acceleration of
+    /// 2 rad/s^2 (scale rate (6 - 2) / 1.5 = 8/3 per second), a 40 ms brake delay, a 15 Hz
+    /// camera, 20 ms processing and a 10 ms control period.
+    #[test]
+    fn s_p_matches_a_hand_calculation_with_all_six_terms() {
+        let p = SsmParams {
+            unknown_speed: 1.6,
+            speed_margin: 0.2,
+            intrusion: 0.085,
+            sensing_uncertainty: 0.04,
+            robot_uncertainty: 0.015,
+            slow_band: 0.3,
+            min_scale: 0.2,
+            processing_latency: 0.020,
+        };
+        let stop = StoppingModel {
+            max_deceleration: 6.0,
+            task_acceleration: 2.0,
+            reference_joint_speed: 1.5,
+            brake_delay: 0.04,
+        };
+        // T_r = 1/15 + 0.020 + 0.010 = 0.0966667 s for every case.
+        let t_r = 1.0 / 15.0 + 0.020 + 0.010;
+        // (tracked speed, robot speed at full scale, scale) -> hand values
+        // (v_h, v_r, T_s, S_h, S_r, S_s, S_p).
+        let cases = [
+            // Tracked 0.8 m/s (+0.2 margin), robot 1.2 m/s at full speed:
+            // T_s = 0.04 + 1 / (8/3) = 0.415; S_h = 1.0 (0.0966667 + 0.415) = 0.5116667;
+            // S_r = 1.2 * 0.0966667 = 0.116; S_s = 1.2 (0.04 + 0.375 / 2) = 0.273;
+            // S_p = 0.5116667 + 0.116 + 0.273 + 0.085 + 0.04 + 0.035 = 1.0606667.
+            (
+                Some(0.8),
+                1.2,
+                1.0,
+                1.0,
+                1.2,
+                0.415,
+                0.5116667,
+                0.116,
+                0.273,
+                1.0606667,
+            ),
+            // Unknown speed (1.6 m/s), robot at half scale (0.6 m/s):
+            // T_s = 0.04 + 0.5 * 0.375 = 0.2275; S_h = 1.6 (0.0966667 + 0.2275) = 0.5186667;
+            // S_r = 0.6 * 0.0966667 = 0.058; S_s = 0.6 (0.04 + 0.1875 / 2) = 0.08025;
+            // S_p = 0.5186667 + 0.058 + 0.08025 + 0.16 = 0.8169167.
+            (
+                None, 1.2, 0.5, 1.6, 0.6, 0.2275, 0.5186667, 0.058, 0.08025, 0.8169167,
+            ),
+            // At rest: only the obstacle's travel over T_r + T_b and the constants.
+            // S_h = 1.0 (0.0966667 + 0.04) = 0.1366667; S_p = 0.1366667 + 0.16 = 0.2966667.
+            (
+                Some(0.8),
+                1.2,
+                0.0,
+                1.0,
+                0.0,
+                0.04,
+                0.1366667,
+                0.0,
+                0.0,
+                0.2966667,
+            ),
+        ];
+        for (v, v_full, scale, v_h, v_r, t_s, s_h, s_r, s_s, s_p) in cases {
+            let i = SsmInputs {
+                obstacle_speed: v,
+                robot_speed_full: v_full,
+                speed_scale: scale,
+                frame_period: 1.0 / 15.0,
+                control_period: 0.010,
+                robot_padding: 0.020,
+            };
+            let s = protective_distance(&p, &stop, &i);
+            let near = |a: f64, b: f64| (a - b).abs() < 1e-6;
+            assert!(near(s.reaction_time, t_r), "{s:?}");
+            assert!(near(s.obstacle_speed, v_h), "{s:?}");
+            assert_eq!(s.speed_known, v.is_some());
+            assert!(near(s.robot_speed, v_r), "{s:?}");
+            assert!(near(s.stopping_time, t_s), "{s:?}");
+            assert!(near(s.s_h, s_h), "S_h {} vs {s_h}", s.s_h);
+            assert!(near(s.s_r, s_r), "S_r {} vs {s_r}", s.s_r);
+            assert!(near(s.s_s, s_s), "S_s {} vs {s_s}", s.s_s);
+            assert!(near(s.c, 0.085) && near(s.z_d, 0.04), "{s:?}");
+            assert!(
+                near(s.z_r, 0.035),
+                "Z_r is the uncertainty plus the padding: {s:?}"
+            );
+            assert!(near(s.s_p, s_p), "S_p {} vs {s_p}", s.s_p);
+        }
     }
 
     #[test]

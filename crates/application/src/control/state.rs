@@ -193,6 +193,9 @@ pub enum Reason {
     ObstacleApproaching,
     /// A retreat ended away from the task's path: stop there and plan the way back.
     RetreatEnded,
+    /// An obstacle keeps approaching the standing robot and no retreat keeps away from its
+    /// predicted motion: the robot stays stopped (and asks again).
+    NoRetreat,
 }
 
 impl Reason {
@@ -220,6 +223,7 @@ impl Reason {
             Reason::InputsRecovered => "inputs_recovered",
             Reason::ObstacleApproaching => "obstacle_approaching",
             Reason::RetreatEnded => "retreat_ended",
+            Reason::NoRetreat => "no_retreat",
         }
     }
 

@@ -39,6 +39,9 @@ pub struct ControllerOptions {
     pub camera_size: Option<(u32, u32)>,
     /// Upper bound on every camera's rate, Hz.
     pub max_camera_rate_hz: Option<f64>,
+    /// A deliberately wrong setting, for tests of the safety audit only
+    /// ([`ReactorConfig::retreat_ignores_ssm`]).
+    pub retreat_ignores_ssm: bool,
 }
 
 /// A camera of the controller.
@@ -168,11 +171,12 @@ impl Controller {
         } = robot;
         let task = &spec.task;
         let trajectory = spec.task.trajectory(&model, &start, source)?;
-        let cfg = spec.safety.reactor_config(
+        let mut cfg = spec.safety.reactor_config(
             trajectory.peak_joint_speed(),
             task.acceleration,
             spec.control_period,
         );
+        cfg.retreat_ignores_ssm = options.retreat_ignores_ssm;
         let tool_ref = tool
             .as_ref()
             .map(|t| (t.link.as_str(), t.shape.clone(), format!("tool/{}", t.name)));

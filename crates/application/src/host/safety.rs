@@ -24,9 +24,7 @@ use serde::Serialize;
 use crate::control::State;
 use crate::control::ssm::Separation;
 
-/// Robot speeds at or below this are "not moving" for the audit and the contact
-/// classification, m/s.
-pub const SPEED_EPSILON: f64 = 0.005;
+pub use crate::control::ssm::SPEED_EPSILON;
 
 /// One controller step of the safety log.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -47,6 +47,9 @@ pub struct SimOptions {
     /// Run the reactive controller: each captured frame goes into a [`Controller`], and the
     /// robot follows its setpoints (off: the robot runs its task blindly). Needs `capture`.
     pub react: bool,
+    /// A deliberately wrong controller setting, for tests of the safety audit only
+    /// ([`reflex_app::control::ReactorConfig::retreat_ignores_ssm`]).
+    pub retreat_ignores_ssm: bool,
 }
 
 impl Default for SimOptions {
@@ -58,6 +61,7 @@ impl Default for SimOptions {
             camera_size: None,
             max_camera_rate_hz: None,
             react: false,
+            retreat_ignores_ssm: false,
         }
     }
 }
@@ -79,6 +83,7 @@ impl SimOptions {
         ControllerOptions {
             camera_size: self.camera_size,
             max_camera_rate_hz: self.max_camera_rate_hz,
+            retreat_ignores_ssm: self.retreat_ignores_ssm,
         }
     }
 }

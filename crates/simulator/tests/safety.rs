@@ -1,0 +1,190 @@
+//! Issue 15: the safety log and its SSM audit, end to end in the simulator (reduced camera
+//! resolution): the shipped AGV cells keep S_p while moving, a deliberately wrong controller
+//! setting is caught by the audit, and an obstacle walking into a stopped robot makes it
+//! retreat.
+
+use std::path::PathBuf;
+
+use reflex_app::control::{Reason, State};
+use reflex_app::host::safety::{SPEED_EPSILON, audit, write_csv};
+use reflex_sim::scenario::Scenario;
+use reflex_sim::{Event, SimOptions, Simulation};
+
+fn scenario(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name)
+}
+
+fn small() -> SimOptions {
+    SimOptions {
+        camera_size: Some((256, 212)),
+        react: true,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn the_safety_log_has_one_sample_per_step_with_the_true_separation_and_is_deterministic() {
+    let options = SimOptions {
+        duration: Some(7.0),
+        ..small()
+    };
+    let run = || {
+        let mut sim = Simulation::open_with(&scenario("bin_picking.ron"), &options).unwrap();
+        let summary = sim.run_to_end().unwrap();
+        let mut csv = Vec::new();
+        write_csv(sim.safety_log(), &mut csv).unwrap();
+        (summary, sim.safety_log().to_vec(), csv)
+    };
+    let (summary, log, csv) = run();
+    assert_eq!(log.len() as u64, summary.steps);
+    let c = summary.control.as_ref().unwrap();
+    assert_eq!(c.ssm_audit.steps, summary.steps);
+    // The AGV is seen: samples with a measured separation, S_p and its terms, the true
+    // separation beside it; the measured one is never far above the truth.
+    let seen: Vec<_> = log
+        .iter()
+        .filter(|s| s.measured_separation.is_some())
+        .collect();
+    assert!(seen.len() > 50, "{} samples with an obstacle", seen.len());
+    for s in &seen {
+        let sep = s.separation.unwrap();
+        let sum = sep.s_h + sep.s_r + sep.s_s + sep.c + sep.z_d + sep.z_r;
+        assert!((sep.s_p - sum).abs() < 1e-12, "{s:?}");
+        let truth = s.true_separation.expect("the obstacle is in the cell");
+        assert!(
+            s.measured_separation.unwrap() < truth + 0.1,
+            "measured {:?} vs true {truth}",
+            s.measured_separation
+        );
+        assert!(
+            s.frame_age.is_some_and(|a| (0.0..0.2).contains(&a)),
+            "{s:?}"
+        );
+        assert!(s.visible_since.is_some_and(|v| v <= s.t), "{s:?}");
+    }
+    // Speeds follow the scale: at rest the robot neither moves nor approaches.
+    for s in &log {
+        if s.speed_scale == 0.0 {
+            assert_eq!(s.robot_speed, 0.0, "{s:?}");
+            assert!(s.approach_speed.is_none_or(|v| v == 0.0), "{s:?}");
+        }
+    }
+    assert!(log.iter().any(|s| s.robot_speed > 0.5));
+    // Same scenario and seed: the same log, bit for bit.
+    let (_, _, again) = run();
+    assert_eq!(csv, again);
+}
+
+#[test]
+fn the_agv_cells_keep_s_p_while_moving() {
+    for name in ["bin_picking.ron", "panda_cell.ron"] {
+        let mut sim = Simulation::open_with(&scenario(name), &small()).unwrap();
+        let summary = sim.run_to_end().unwrap();
+        let c = summary.control.as_ref().unwrap();
+        assert_eq!(c.ssm_audit.violations, 0, "{name}: {:?}", c.ssm_audit);
+        assert_eq!(summary.contacts, 0, "{name}: {:?}", c.contact_records);
+        assert!(c.task_completed, "{name}");
+        // The summary's audit is the log's.
+        assert_eq!(audit(sim.safety_log(), SPEED_EPSILON), c.ssm_audit);
+    }
+}
+
+#[test]
+fn a_retreat_that_ignores_s_p_is_caught_by_the_audit() {
+    // Full resolution: the default bin_picking run, where the retreat from the AGV ends by
+    // closing on it inside S_p when S_p is ignored (the controller before issue 15).
+    let run = |retreat_ignores_ssm: bool| {
+        let options = SimOptions {
+            react: true,
+            retreat_ignores_ssm,
+            ..Default::default()
+        };
+        let mut sim = Simulation::open_with(&scenario("bin_picking.ron"), &options).unwrap();
+        let summary = sim.run_to_end().unwrap();
+        let a = summary.control.as_ref().unwrap().ssm_audit;
+        let flagged = sim.safety_log().iter().filter(|s| s.violates()).count() as u64;
+        assert_eq!(a.violations, flagged);
+        a
+    };
+    let wrong = run(true);
+    assert!(wrong.violations > 0, "{wrong:?}");
+    let w = wrong.worst.unwrap();
+    assert!(w.measured_separation < w.s_p && w.approach_speed > SPEED_EPSILON);
+    assert_eq!(w.state, State::Executing);
+    let right = run(false);
+    assert_eq!(right.violations, 0, "{right:?}");
+}
+
+fn transitions(events: &[Event]) -> Vec<(f64, State, State, Reason)> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::StateChanged(s) => Some((s.t, s.from, s.to, s.reason)),
+            _ => None,
+        })
+        .collect()
+}
+
+fn walk_into_stopped() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios/walk_into_stopped.ron")
+}
+
+#[test]
+fn an_obstacle_walking_into_the_stopped_robot_makes_it_retreat_without_a_contact() {
+    // Without retreats (evasion horizon 0) the robot waits where it stopped and the walker
+    // hits it: the contact is the stationary robot's.
+    let mut loaded = Scenario::load(&walk_into_stopped()).unwrap();
+    loaded.scenario.safety.evade_horizon = 0.0;
+    let mut sim = Simulation::from_scenario(loaded, &small()).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let c = summary.control.as_ref().unwrap();
+    assert!(summary.contacts >= 1, "{:?}", summary.obstacles);
+    assert_eq!(
+        c.contacts_stationary, summary.contacts,
+        "{:?}",
+        c.contact_records
+    );
+    assert_eq!(c.contacts_moving, 0);
+    assert!(c.contact_records.iter().all(|r| r.obstacle == "walker"
+        && r.max_robot_speed <= SPEED_EPSILON
+        && matches!(r.state, State::Stopped | State::Waiting | State::Replanning)));
+
+    // With the controller's evasion: once the task is blocked (waiting, no path), the walker
+    // is seen coming and the robot retreats from it; no contact of any kind.
+    let mut sim = Simulation::open_with(&walk_into_stopped(), &small()).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let c = summary.control.as_ref().unwrap();
+    let tr = transitions(&sim.drain_events());
+    assert_eq!(summary.contacts, 0, "{:?} {tr:?}", summary.obstacles);
+    assert_eq!(c.ssm_audit.violations, 0, "{:?}", c.ssm_audit);
+    let waited = tr
+        .iter()
+        .position(|t| t.2 == State::Waiting && t.3 == Reason::NoPath)
+        .expect("the blocked tray leaves no path");
+    let retreat = tr[waited..]
+        .windows(2)
+        .find(|w| {
+            w[0].0 >= 9.0
+                && w[0].3 == Reason::ObstacleApproaching
+                && w[1].1 == State::Replanning
+                && w[1].2 == State::Resuming
+        })
+        .unwrap_or_else(|| panic!("no retreat from the walker: {tr:?}"));
+    // The robot moves away on the retreat: its speed rises after the plan is found.
+    let t0 = retreat[1].0;
+    assert!(
+        sim.safety_log()
+            .iter()
+            .any(|s| s.t > t0 && s.t < t0 + 1.0 && s.robot_speed > 0.1),
+        "the retreat did not move the robot"
+    );
+    // The walker came within reach of where the robot waited: standing still was no option.
+    let walker = summary
+        .obstacles
+        .iter()
+        .find(|o| o.name == "walker")
+        .unwrap();
+    assert!(walker.min_distance.is_some_and(|d| d > 0.0), "{walker:?}");
+}
