@@ -190,7 +190,7 @@ pub struct BenchArgs {
 pub struct RunArgs {
     /// The scenario file (default: scenarios/bin_picking.ron).
     pub scenario: Option<PathBuf>,
-    /// Write summary.json, events.jsonl, depth PNGs and PLY clouds into this folder.
+    /// Write summary.json, events.jsonl, safety.csv (the safety log), depth PNGs and PLY clouds into this folder.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Simulated time instead of the scenario's, seconds.

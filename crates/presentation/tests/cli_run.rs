@@ -50,6 +50,17 @@ fn run_writes_the_report_folder_and_a_json_summary() {
     assert_eq!(on_disk, summary);
     let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
     assert!(events.lines().count() >= 9, "{events}");
+    // The safety log: the documented header and one row per step; the audit in the summary.
+    let csv = std::fs::read_to_string(out.join("safety.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], reflex_app::host::safety::CSV_COLUMNS.join(","));
+    assert_eq!(lines.len(), 1 + 20, "{csv}");
+    assert!(lines[1..].iter().all(|l| l.ends_with(",false")), "{csv}");
+    let control = &summary["control"];
+    assert_eq!(control["ssm_audit"]["steps"], 20);
+    assert_eq!(control["ssm_audit"]["violations"], 0);
+    assert_eq!(control["contacts_moving"], 0);
+    assert_eq!(control["contacts_stationary"], 0);
     let names: Vec<String> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
