@@ -180,7 +180,20 @@ fn an_obstacle_walking_into_the_stopped_robot_makes_it_retreat_without_a_contact
             .any(|s| s.t > t0 && s.t < t0 + 1.0 && s.robot_speed > 0.1),
         "the retreat did not move the robot"
     );
-    // The walker came within reach of where the robot waited: standing still was no option.
+    // Then the walker keeps coming along a line through the robot's base: no retreat keeps
+    // away from that, so the robot stays stopped and the log says so.
+    let no_retreat: Vec<f64> = tr
+        .iter()
+        .filter(|t| t.3 == Reason::NoRetreat)
+        .map(|t| t.0)
+        .collect();
+    assert!(!no_retreat.is_empty(), "{tr:?}");
+    for t in no_retreat {
+        let s = sim.safety_log().iter().find(|s| s.t == t).unwrap();
+        assert_eq!(s.state, State::Waiting);
+        assert_eq!((s.speed_scale, s.robot_speed), (0.0, 0.0), "{s:?}");
+    }
+    // (The run above without retreats shows standing still was no option.)
     let walker = summary
         .obstacles
         .iter()

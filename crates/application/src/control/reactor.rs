@@ -213,7 +213,8 @@ pub struct ControlReport {
     pub link: Option<String>,
     /// The obstacle point.
     pub point: Option<[f64; 3]>,
-    /// `S_p` of the nearest obstacle at the current speed, with its terms.
+    /// `S_p` of the nearest obstacle at the highest speed scale the robot can reach by the next
+    /// tick (the current one plus one control period of acceleration), with its terms.
     pub separation: Option<Separation>,
     /// The speed scale the slow-down band allows.
     pub band_scale: f64,
@@ -663,6 +664,16 @@ impl Reactor {
             let _ = self.robot.closest(&c.points, cap, &mut c.distances);
         }
         let frame_period = self.watchdog.slowest_period();
+        // `S_p` for the highest speed scale the robot can reach before the next tick (it may
+        // be accelerating): what a stop decision has to cover, and what the safety log holds.
+        let scale_reach = {
+            let rate = cfg.stopping.scale_rate();
+            if rate.is_finite() {
+                (scale_now + rate * cfg.control_period).min(1.0)
+            } else {
+                1.0
+            }
+        };
         let ssm_in = |speed: Option<f64>, scale: f64| SsmInputs {
             obstacle_speed: speed,
             robot_speed_full: v_full,
@@ -695,7 +706,7 @@ impl Reactor {
                 }
             }
             let sep_now =
-                ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_now));
+                ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_reach));
             let sep_full = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 1.0));
             let sep_rest = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 0.0));
             self.rest_separation.push(sep_rest.s_p);

@@ -19,7 +19,9 @@
 //! `T_s`, the stopping time, comes from the [`StoppingModel`]: the speed scale falls linearly
 //! at the rate that keeps every joint within its deceleration limit.
 //!
-//! Below `clearance + S_p` the robot stops. In a band above it the speed scale falls linearly
+//! The controller computes `S_p` for the highest speed scale the robot can reach before its
+//! next tick (the scale now plus one control period at the stopping model's rate), so an
+//! accelerating robot is covered. Below `clearance + S_p` the robot stops. In a band above it the speed scale falls linearly
 //! from 1 at `clearance + S_p(1) + band` to `min_scale` at `clearance + S_p(0)`, so that `S_p`
 //! shrinks as the robot slows.
 

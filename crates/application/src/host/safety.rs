@@ -48,7 +48,8 @@ pub struct SafetySample {
     pub approach_speed: Option<f64>,
     /// Measured separation: nearest obstacle point to the robot, metres.
     pub measured_separation: Option<f64>,
-    /// `S_p` with every term, as the controller computed it for the nearest obstacle.
+    /// `S_p` with every term, as the controller computed it for the nearest obstacle: for the
+    /// highest speed scale the robot can reach by the next tick (at least `speed_scale`).
     pub separation: Option<Separation>,
     /// The clearance the controller adds to `S_p` for its stop threshold, metres.
     pub clearance: f64,
