@@ -79,6 +79,7 @@ fn the_safety_log_has_one_sample_per_step_with_the_true_separation_and_is_determ
 
 #[test]
 fn the_agv_cells_keep_s_p_while_moving() {
+    let mut distance_stops = 0;
     for name in ["bin_picking.ron", "panda_cell.ron"] {
         let mut sim = Simulation::open_with(&scenario(name), &small()).unwrap();
         let summary = sim.run_to_end().unwrap();
@@ -88,7 +89,23 @@ fn the_agv_cells_keep_s_p_while_moving() {
         assert!(c.task_completed, "{name}");
         // The summary's audit is the log's.
         assert_eq!(audit(sim.safety_log(), SPEED_EPSILON), c.ssm_audit);
+        // Every stop for an obstacle happened where S_p says: a protective stop inside
+        // clearance + S_p (as computed at the decision), a near miss inside the clearance.
+        let clearance = sim.scenario().safety.clearance;
+        assert!(c.stops >= 1, "{name}");
+        for r in &c.stop_records {
+            let (Some(d), Some(sep)) = (r.measured_distance, r.separation) else {
+                continue;
+            };
+            match r.reason {
+                Reason::ProtectiveDistance => assert!(d < clearance + sep.s_p, "{name}: {r:?}"),
+                Reason::NearMiss => assert!(d < clearance, "{name}: {r:?}"),
+                _ => continue,
+            }
+            distance_stops += 1;
+        }
     }
+    assert!(distance_stops >= 1, "no stop for a distance to check");
 }
 
 #[test]
