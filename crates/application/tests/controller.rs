@@ -391,3 +391,64 @@ fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
         "{e}"
     );
 }
+
+#[test]
+fn the_safety_log_records_every_step_and_a_block_that_stops_the_robot_breaks_no_rule() {
+    use reflex_app::host::safety::{SPEED_EPSILON, audit};
+    let mut c = controller();
+    assert!(c.safety_sample().is_none(), "no tick, no sample");
+    // Empty for 0.6 s, then a 1.2 m tall block appears right beside the base.
+    let period = c.control_period();
+    let mut q = c.setpoint().to_vec();
+    let mut log = Vec::new();
+    for k in 1..=100usize {
+        let t = k as f64 * period;
+        c.push_joints(t, &q).unwrap();
+        if k % 2 == 1 {
+            let frame = if k < 30 {
+                vec![3.0; 1200]
+            } else {
+                frame_with_block(1.2, (16, 24), (11, 19))
+            };
+            c.push_frame(0, t, t, &frame).unwrap();
+        }
+        let cmd = c.tick(t).unwrap();
+        q.copy_from_slice(cmd.setpoint);
+        let (state, scale, measured) = (cmd.state, cmd.speed_scale, cmd.min_distance);
+        let s = *c.safety_sample().unwrap();
+        assert_eq!(s.t, t);
+        assert_eq!(s.state, state);
+        assert_eq!(s.speed_scale, scale);
+        assert_eq!(s.measured_separation, measured);
+        assert_eq!(s.true_separation, None, "only a simulator knows the truth");
+        // Frames come every other step, stamped on arrival.
+        if let Some(age) = s.frame_age {
+            assert!((-1e-9..period + 1e-9).contains(&age), "{s:?}");
+        }
+        log.push(s);
+    }
+    let before: Vec<_> = log.iter().filter(|s| s.t < 0.59).collect();
+    assert!(before.iter().all(|s| s.measured_separation.is_none()));
+    assert!(
+        before.iter().any(|s| s.robot_speed > 0.05),
+        "the robot moved"
+    );
+    let seen: Vec<_> = log
+        .iter()
+        .filter(|s| s.measured_separation.is_some())
+        .collect();
+    assert!(!seen.is_empty());
+    for s in &seen {
+        assert!(s.visible_since.is_some_and(|v| v >= 0.6 - 1e-9 && v <= s.t));
+        let sep = s.separation.unwrap();
+        assert!(sep.s_p > 0.0 && sep.reaction_time > 0.0);
+        assert!(s.approach_speed.is_some());
+    }
+    // The stop is a commanded ramp, then the robot is at rest.
+    assert!(log.iter().any(|s| s.stopping), "no stopping ramp");
+    for s in log.iter().filter(|s| s.state == State::Stopped) {
+        assert_eq!(s.robot_speed, 0.0, "{s:?}");
+        assert!(!s.violates());
+    }
+    assert_eq!(audit(&log, SPEED_EPSILON).violations, 0);
+}
