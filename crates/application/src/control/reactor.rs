@@ -812,9 +812,9 @@ impl Reactor {
             self.clear_for + 1e-9 >= cfg.resume_hold
         };
         // While a retreat is under way, stopping cannot help (the obstacle comes on): only a
-        // retreat that loses ground stops the robot.
-        // A retreat that closes on an obstacle inside clearance + S_p stops too (speed and
-        // separation monitoring holds during a retreat: it may only move away).
+        // retreat that loses ground stops the robot, or one that closes on the nearest
+        // obstacle inside clearance + S_p (speed and separation monitoring holds during a
+        // retreat too: inside S_p it may only move away).
         if let (Some(start), Some(h)) = (self.evading, hazard)
             && !h.is_fault()
         {

@@ -23,7 +23,10 @@
 //! `threatened` is the evasive path: the robot is at rest (stopped or waiting for a path) and
 //! an obstacle's box, moved along its tracked velocity, would reach the standing robot within
 //! the evasion horizon, so stopping cannot avoid the contact; the planner is asked for a
-//! retreat away from the obstacle's predicted path. A retreat ends away from the task's path:
+//! retreat away from the obstacle's predicted path. When none exists the robot stays stopped
+//! (`no_path`, with the reason `no_retreat` in the log) and asks again. A retreat is speed
+//! and separation monitored too: one that closes on an obstacle inside clearance + `S_p`
+//! stops. A retreat ends away from the task's path:
 //! the controller stops there (`hazard`, reason `retreat_ended`) and plans the way back to the
 //! task when the obstacle has passed. With a planner that plans around obstacles
 //! ([`super::Replanner::plans_around`]), `hold_elapsed` needs only the robot's surroundings
