@@ -233,6 +233,14 @@ fn configuration_errors_name_the_line_and_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("cameras[0] 'top'.rate_hz"), "{e}");
+    let bad = CONFIG.replace(
+        "control_period: 0.02",
+        "control_period: 0.02, safety: (evade_horizon: -1.0)",
+    );
+    let e = ControllerSpec::parse(&bad, "cell.ron")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("safety.evade_horizon") && e.contains("-1"), "{e}");
     let bad = CONFIG.replace("[30, 20, 10, 0, 30, 0]", "[30, 20, 10]");
     let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
     let source = Source::text("cell.ron", Some(&root()));
