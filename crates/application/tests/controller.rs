@@ -240,7 +240,10 @@ fn configuration_errors_name_the_line_and_the_field() {
     let e = ControllerSpec::parse(&bad, "cell.ron")
         .unwrap_err()
         .to_string();
-    assert!(e.contains("safety.evade_horizon") && e.contains("-1"), "{e}");
+    assert!(
+        e.contains("safety.evade_horizon") && e.contains("-1"),
+        "{e}"
+    );
     let bad = CONFIG.replace("[30, 20, 10, 0, 30, 0]", "[30, 20, 10]");
     let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
     let source = Source::text("cell.ron", Some(&root()));

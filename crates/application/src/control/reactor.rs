@@ -959,6 +959,12 @@ impl Reactor {
             if next == State::Stopping {
                 // A new stop: the next search starts without back-off.
                 self.no_path_streak = 0;
+                // A resume that had to stop again (its new path is not clear after all)
+                // waits for the hold time again before the next plan, instead of resuming
+                // and stopping on every tick.
+                if state == State::Resuming && reason == Reason::CollisionPredicted {
+                    self.near_clear_for = 0.0;
+                }
             }
         }
 
