@@ -31,7 +31,8 @@
 //! task when the obstacle has passed. With a planner that plans around obstacles
 //! ([`super::Replanner::plans_around`]), `hold_elapsed` needs only the robot's surroundings
 //! (no obstacle within the clearance plus `S_p` at rest, no threat, good inputs) to have been
-//! clear for the hold time, not the original path, and `Waiting` retries on the next frame.
+//! clear for the hold time, not the original path, and `Waiting` retries on the next frame;
+//! a resume that stops again for a predicted collision on its new path restarts that hold.
 
 use serde::Serialize;
 
