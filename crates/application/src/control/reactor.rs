@@ -64,6 +64,10 @@ pub struct ReactorConfig {
     /// metres (default 0.05; below the clearance, since a retreat that cannot keep the full
     /// clearance from an obstacle driving past still beats a contact).
     pub evade_clearance: f64,
+    /// A deliberately wrong setting, for tests of the safety audit only: a retreat ignores
+    /// `S_p` (it stops only when it loses ground within the evasion clearance), as retreats
+    /// did before the audit. Default false; never set it for a real cell.
+    pub retreat_ignores_ssm: bool,
 }
 
 impl ReactorConfig {
@@ -90,6 +94,7 @@ impl ReactorConfig {
             evade_horizon: 1.5,
             evade_min_speed: 0.1,
             evade_clearance: 0.05,
+            retreat_ignores_ssm: false,
         }
     }
 
@@ -208,7 +213,8 @@ pub struct ControlReport {
     pub link: Option<String>,
     /// The obstacle point.
     pub point: Option<[f64; 3]>,
-    /// `S_p` of the nearest obstacle at the current speed, with its terms.
+    /// `S_p` of the nearest obstacle at the highest speed scale the robot can reach by the next
+    /// tick (the current one plus one control period of acceleration), with its terms.
     pub separation: Option<Separation>,
     /// The speed scale the slow-down band allows.
     pub band_scale: f64,
@@ -224,6 +230,17 @@ pub struct ControlReport {
     pub clear_for: f64,
     /// Time ahead of a predicted collision.
     pub predicted_in: Option<f64>,
+    /// The robot's fastest point speed at full scale now (the first preview step), m/s.
+    pub robot_speed_now_full: f64,
+    /// The speed at which the robot, at full scale, closes on the nearest obstacle point
+    /// (the rate at which the measured separation falls along the first preview step), m/s;
+    /// negative when it moves away.
+    pub approach_speed_full: Option<f64>,
+    /// Seconds since the oldest of the cameras' last good frames was captured (the age of
+    /// the data the decision rests on); `None` before every camera has delivered one.
+    pub frame_age: Option<f64>,
+    /// When the nearest obstacle (by its track id) was first seen by the controller.
+    pub visible_since: Option<f64>,
 }
 
 /// One state change, as the event log writes it.
@@ -260,6 +277,8 @@ struct CameraData {
     clusters: Vec<Cluster>,
     distances: Vec<f64>,
     pixels: usize,
+    /// Capture stamp of the last good frame.
+    stamp: Option<f64>,
 }
 
 /// Wall-clock pipeline time (kept out of the deterministic log).
@@ -311,6 +330,8 @@ pub struct Reactor {
     evading: Option<f64>,
     /// The next Replanning asks for a retreat.
     evade_request: bool,
+    /// `(obstacle id, first seen)` of the obstacles present (for the safety log).
+    first_seen: Vec<(u64, f64)>,
 }
 
 impl std::fmt::Debug for Reactor {
@@ -377,6 +398,7 @@ impl Reactor {
             rest_separation: Vec::new(),
             evading: None,
             evade_request: false,
+            first_seen: Vec::new(),
         })
     }
 
@@ -581,6 +603,7 @@ impl Reactor {
             });
             c.cluster_of.push(k.map_or(u32::MAX, |k| k as u32));
         }
+        c.stamp = Some(stamp);
         self.tracker.update(camera, stamp, &c.clusters);
         self.frames_since_plan += 1;
         Ok(Ok(report))
@@ -604,8 +627,9 @@ impl Reactor {
 
         // 2. The robot's speed at full scale over the preview.
         let mut v_full: f64 = 0.0;
+        let mut v_now_full: f64 = 0.0;
         let mut prev_t = None;
-        for (ahead, q) in motion.preview {
+        for (k, (ahead, q)) in motion.preview.iter().enumerate() {
             self.robot.place(q)?;
             std::mem::swap(&mut self.corners, &mut self.corners_prev);
             self.robot.corner_points(&mut self.corners);
@@ -613,7 +637,11 @@ impl Reactor {
                 let step: f64 = ahead - pt;
                 if step > 1e-9 {
                     for (a, b) in self.corners.iter().zip(&self.corners_prev) {
-                        v_full = v_full.max((a - b).norm() / step);
+                        let v = (a - b).norm() / step;
+                        v_full = v_full.max(v);
+                        if k == 1 {
+                            v_now_full = v_now_full.max(v);
+                        }
                     }
                 }
             }
@@ -622,12 +650,30 @@ impl Reactor {
 
         // 3. Obstacles and their measured distances (robot at its joints now).
         self.tracker.obstacles(t, &mut self.obstacles);
+        let obstacles = &self.obstacles;
+        self.first_seen
+            .retain(|(id, _)| obstacles.iter().any(|o| o.id == *id));
+        for o in obstacles {
+            if !self.first_seen.iter().any(|(id, _)| *id == o.id) {
+                self.first_seen.push((o.id, t));
+            }
+        }
         self.robot.place(&self.joints)?;
         let cap = cfg.distance_cap;
         for c in &mut self.cameras {
             let _ = self.robot.closest(&c.points, cap, &mut c.distances);
         }
         let frame_period = self.watchdog.slowest_period();
+        // `S_p` for the highest speed scale the robot can reach before the next tick (it may
+        // be accelerating): what a stop decision has to cover, and what the safety log holds.
+        let scale_reach = {
+            let rate = cfg.stopping.scale_rate();
+            if rate.is_finite() {
+                (scale_now + rate * cfg.control_period).min(1.0)
+            } else {
+                1.0
+            }
+        };
         let ssm_in = |speed: Option<f64>, scale: f64| SsmInputs {
             obstacle_speed: speed,
             robot_speed_full: v_full,
@@ -641,6 +687,7 @@ impl Reactor {
         let mut near_clear = true;
         let mut band = 1.0f64;
         let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
+        let mut nearest_id: Option<u64> = None;
         let mut boxes = Vec::with_capacity(self.obstacles.len());
         self.rest_separation.clear();
         for o in &self.obstacles {
@@ -659,7 +706,7 @@ impl Reactor {
                 }
             }
             let sep_now =
-                ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_now));
+                ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, scale_reach));
             let sep_full = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 1.0));
             let sep_rest = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 0.0));
             self.rest_separation.push(sep_rest.s_p);
@@ -691,8 +738,39 @@ impl Reactor {
             ));
             if nearest.is_none_or(|n| d < n.0) {
                 nearest = Some((d, body, point, sep_now));
+                nearest_id = Some(o.id);
             }
         }
+        // 3b. For the safety log: how fast the robot closes on the nearest obstacle point
+        // at full scale (along the first preview step).
+        let approach_full = match (nearest, motion.preview) {
+            (Some((_, _, p, _)), [(t0, q0), (t1, q1), ..]) if t1 - t0 > 1e-9 => {
+                let pf = [p.x as f32, p.y as f32, p.z as f32];
+                self.robot.place(q0)?;
+                let d0 = self.robot.point_distance(pf, cap).0;
+                self.robot.place(q1)?;
+                let d1 = self.robot.point_distance(pf, cap).0;
+                Some((d0 - d1) / (t1 - t0))
+            }
+            (Some(_), _) => Some(0.0),
+            _ => None,
+        };
+        let visible_since = nearest_id.and_then(|id| {
+            self.first_seen
+                .iter()
+                .find(|(i, _)| *i == id)
+                .map(|(_, since)| *since)
+        });
+        let frame_age =
+            if !self.cameras.is_empty() && self.cameras.iter().all(|c| c.stamp.is_some()) {
+                self.cameras
+                    .iter()
+                    .filter_map(|c| c.stamp)
+                    .map(|s| t - s)
+                    .reduce(f64::max)
+            } else {
+                None
+            };
         // 4. Look-ahead.
         let prediction: Option<Prediction> =
             lookahead::check(&mut self.robot, motion.preview, &boxes, cfg.clearance)?;
@@ -734,12 +812,17 @@ impl Reactor {
             self.clear_for + 1e-9 >= cfg.resume_hold
         };
         // While a retreat is under way, stopping cannot help (the obstacle comes on): only a
-        // retreat that loses ground stops the robot.
+        // retreat that loses ground stops the robot, or one that closes on the nearest
+        // obstacle inside clearance + S_p (speed and separation monitoring holds during a
+        // retreat too: inside S_p it may only move away).
         if let (Some(start), Some(h)) = (self.evading, hazard)
             && !h.is_fault()
         {
             let losing = nearest.is_some_and(|n| n.0 < start.min(cfg.evade_clearance) - 0.02);
-            if !losing {
+            let closing_inside = !cfg.retreat_ignores_ssm
+                && nearest.is_some_and(|n| n.0 < cfg.clearance + n.3.s_p)
+                && approach_full.is_some_and(|v| v > ssm::SPEED_EPSILON);
+            if !(losing || closing_inside) {
                 hazard = None;
             }
         }
@@ -828,6 +911,8 @@ impl Reactor {
                     self.evading = Some(nearest.map_or(f64::INFINITY, |n| n.0));
                     (Input::PlanFound, Reason::PlanFound)
                 }
+                // Said so in the log: a threatened robot that found no retreat stays stopped.
+                Replan::NoPath if evade => (Input::NoPath, Reason::NoRetreat),
                 Replan::NoPath => (Input::NoPath, Reason::NoPath),
             });
             if !evade {
@@ -874,6 +959,12 @@ impl Reactor {
             if next == State::Stopping {
                 // A new stop: the next search starts without back-off.
                 self.no_path_streak = 0;
+                // A resume that had to stop again (its new path is not clear after all)
+                // waits for the hold time again before the next plan, instead of resuming
+                // and stopping on every tick.
+                if state == State::Resuming && reason == Reason::CollisionPredicted {
+                    self.near_clear_for = 0.0;
+                }
             }
         }
 
@@ -899,6 +990,10 @@ impl Reactor {
             fault: fault.map(|f| f.reason),
             clear_for: self.clear_for,
             predicted_in: prediction.map(|p| p.time_ahead),
+            robot_speed_now_full: v_now_full,
+            approach_speed_full: approach_full,
+            frame_age,
+            visible_since,
         };
         Ok(Decision {
             speed_scale: self.target,

@@ -23,12 +23,16 @@
 //! `threatened` is the evasive path: the robot is at rest (stopped or waiting for a path) and
 //! an obstacle's box, moved along its tracked velocity, would reach the standing robot within
 //! the evasion horizon, so stopping cannot avoid the contact; the planner is asked for a
-//! retreat away from the obstacle's predicted path. A retreat ends away from the task's path:
+//! retreat away from the obstacle's predicted path. When none exists the robot stays stopped
+//! (`no_path`, with the reason `no_retreat` in the log) and asks again. A retreat is speed
+//! and separation monitored too: one that closes on an obstacle inside clearance + `S_p`
+//! stops. A retreat ends away from the task's path:
 //! the controller stops there (`hazard`, reason `retreat_ended`) and plans the way back to the
 //! task when the obstacle has passed. With a planner that plans around obstacles
 //! ([`super::Replanner::plans_around`]), `hold_elapsed` needs only the robot's surroundings
 //! (no obstacle within the clearance plus `S_p` at rest, no threat, good inputs) to have been
-//! clear for the hold time, not the original path, and `Waiting` retries on the next frame.
+//! clear for the hold time, not the original path, and `Waiting` retries on the next frame;
+//! a resume that stops again for a predicted collision on its new path restarts that hold.
 
 use serde::Serialize;
 
@@ -193,6 +197,9 @@ pub enum Reason {
     ObstacleApproaching,
     /// A retreat ended away from the task's path: stop there and plan the way back.
     RetreatEnded,
+    /// An obstacle keeps approaching the standing robot and no retreat keeps away from its
+    /// predicted motion: the robot stays stopped (and asks again).
+    NoRetreat,
 }
 
 impl Reason {
@@ -220,6 +227,7 @@ impl Reason {
             Reason::InputsRecovered => "inputs_recovered",
             Reason::ObstacleApproaching => "obstacle_approaching",
             Reason::RetreatEnded => "retreat_ended",
+            Reason::NoRetreat => "no_retreat",
         }
     }
 
