@@ -37,7 +37,7 @@ const CONFIG: &str = r#"(
 fn controller() -> Controller {
     let source = Source::text("<test>", Some(&root()));
     let spec = ControllerSpec::parse(CONFIG, "<test>").unwrap();
-    let mut c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    let mut c = Controller::new(&spec, &source, deterministic()).unwrap();
     let floor = vec![3.0f32; 40 * 30];
     let start = c.setpoint().to_vec();
     c.set_baseline(0, &[&floor, &floor], &start).unwrap();
@@ -76,6 +76,15 @@ fn run(
         out.push((cmd.state, q.clone()));
     }
     out
+}
+
+/// The tests' options: replanning ends on its caps, never on the clock, so no outcome
+/// depends on the machine's speed.
+fn deterministic() -> ControllerOptions {
+    ControllerOptions {
+        deterministic_planning: true,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -247,7 +256,7 @@ fn configuration_errors_name_the_line_and_the_field() {
     let bad = CONFIG.replace("[30, 20, 10, 0, 30, 0]", "[30, 20, 10]");
     let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
     let source = Source::text("cell.ron", Some(&root()));
-    let e = Controller::new(&spec, &source, ControllerOptions::default())
+    let e = Controller::new(&spec, &source, deterministic())
         .unwrap_err()
         .to_string();
     assert!(
@@ -256,7 +265,7 @@ fn configuration_errors_name_the_line_and_the_field() {
     );
     let bad = CONFIG.replace("reflex_arm6.urdf", "no_such_robot.urdf");
     let spec = ControllerSpec::parse(&bad, "cell.ron").unwrap();
-    let e = Controller::new(&spec, &source, ControllerOptions::default())
+    let e = Controller::new(&spec, &source, deterministic())
         .unwrap_err()
         .to_string();
     assert!(
@@ -286,12 +295,7 @@ fn a_robot_whose_zero_pose_is_outside_its_limits_starts_inside_them() {
         urdf.display()
     );
     let spec = ControllerSpec::parse(&text, "bent.ron").unwrap();
-    let c = Controller::new(
-        &spec,
-        &Source::text("bent.ron", None),
-        ControllerOptions::default(),
-    )
-    .unwrap();
+    let c = Controller::new(&spec, &Source::text("bent.ron", None), deterministic()).unwrap();
     assert_eq!(c.setpoint(), &[-0.1], "zero clamped into [-3.0, -0.1]");
     std::fs::remove_dir_all(dir).ok();
 }
@@ -303,7 +307,7 @@ fn a_timed_task_takes_the_durations_it_is_given_and_refuses_impossible_ones() {
         let c = Controller::new(
             &spec,
             &Source::text("<test>", Some(&root())),
-            ControllerOptions::default(),
+            deterministic(),
         )
         .unwrap();
         c.stats().unobstructed_cycle_time
@@ -319,7 +323,7 @@ fn a_timed_task_takes_the_durations_it_is_given_and_refuses_impossible_ones() {
         );
     let spec = ControllerSpec::parse(&timed, "<test>").unwrap();
     let source = Source::text("<test>", Some(&root()));
-    let c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    let c = Controller::new(&spec, &source, deterministic()).unwrap();
     assert!(
         fastest < 9.0,
         "the fastest cycle ({fastest} s) is shorter than the timed one"
@@ -334,7 +338,7 @@ fn a_timed_task_takes_the_durations_it_is_given_and_refuses_impossible_ones() {
         "(name: \"b\", duration: 0.01, joints_deg",
     );
     let spec = ControllerSpec::parse(&too_fast, "<test>").unwrap();
-    let e = Controller::new(&spec, &source, ControllerOptions::default())
+    let e = Controller::new(&spec, &source, deterministic())
         .unwrap_err()
         .to_string();
     assert!(
@@ -373,7 +377,7 @@ fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
     );
     let spec = ControllerSpec::parse(&config, "panda.ron").unwrap();
     let source = Source::text("panda.ron", None);
-    let mut c = Controller::new(&spec, &source, ControllerOptions::default()).unwrap();
+    let mut c = Controller::new(&spec, &source, deterministic()).unwrap();
     // No start given: the SRDF's named state "default" (not zero, which the fourth joint's
     // upper limit of -0.0698 excludes).
     assert_eq!(c.dof(), 8, "seven arm joints and the independent finger");
@@ -394,7 +398,7 @@ fn the_panda_with_its_srdf_runs_from_a_controller_configuration() {
     // A missing SRDF names the field and the places searched.
     let bad = config.replace("panda.srdf", "no_such.srdf");
     let spec = ControllerSpec::parse(&bad, "panda.ron").unwrap();
-    let e = Controller::new(&spec, &source, ControllerOptions::default())
+    let e = Controller::new(&spec, &source, deterministic())
         .unwrap_err()
         .to_string();
     assert!(

@@ -32,9 +32,11 @@
 //! frame to every [`crate::control::reactor::MAX_RETRY_FRAMES`] frames while no path is found).
 //!
 //! Determinism: each query is seeded from [`ReplanConfig::seed`] and a call counter, and the
-//! search ends on its iteration cap ([`ReplanConfig::max_iterations`]), never on the clock:
-//! the wall-clock limit handed to the planner is [`ReplanConfig::budget`] times
-//! [`WALL_CLOCK_SAFETY`], a safety net only, so the same seed gives the same path bit for bit.
+//! search ends on its iteration cap ([`ReplanConfig::max_iterations`]) or its check cap
+//! ([`ReplanConfig::max_checks`]), never on the clock: the wall-clock limit handed to the
+//! planner is [`ReplanConfig::budget`] times [`WALL_CLOCK_SAFETY`], a safety net only, and
+//! with [`ReplanConfig::wall_clock`] off (the simulator's runs) there is none, so the same
+//! seed gives the same path bit for bit on every machine.
 //! The nominal budget (50 ms by default) is what the iteration cap is sized for (a query here
 //! takes about 15 ms median); queries over it are counted in [`ReplanStats`] (wall clock,
 //! kept out of the event log).
@@ -44,7 +46,7 @@ use std::time::{Duration, Instant};
 use reflex_core::Pose;
 use reflex_core::collision::{DisabledPairs, SceneShape};
 use reflex_core::planning::{
-    CheckerConfig, ObstacleGroup, PlannedPath, Planner, PlannerConfig, Rng,
+    Budget, CheckerConfig, ObstacleGroup, PlannedPath, Planner, PlannerConfig, Rng,
 };
 use reflex_core::robot::{CollisionShape, RobotModel};
 
@@ -127,6 +129,13 @@ pub struct ReplanConfig {
     pub budget: Duration,
     /// Iteration cap of the tree search (default 1500): what ends a failing search.
     pub max_iterations: usize,
+    /// Configuration checks per query at most (default 1,000,000, far above what the
+    /// iteration cap lets a query make): the machine-independent end of a query.
+    pub max_checks: u64,
+    /// Whether the wall-clock net ([`WALL_CLOCK_SAFETY`] times the budget) also ends a query
+    /// (default true: a host on a machine too slow for its cell still gets an answer in
+    /// time). Off, a query's answer never depends on the machine's speed.
+    pub wall_clock: bool,
     /// Distance a detour keeps from a moving obstacle's points beyond the clearance, metres
     /// (default 0.05): room for the controller's protective distance on the new path.
     pub margin: f64,
@@ -162,6 +171,8 @@ impl Default for ReplanConfig {
         Self {
             budget: Duration::from_millis(50),
             max_iterations: 1500,
+            max_checks: 1_000_000,
+            wall_clock: true,
             margin: 0.05,
             parked_speed: 0.05,
             parked_margin: 0.03,
@@ -263,9 +274,15 @@ impl PlanningReplanner {
         self.start_blocked = false;
         self.planner.set_seed(seed);
         let t0 = Instant::now();
-        let result = self
-            .planner
-            .plan(from, to, self.config.budget * WALL_CLOCK_SAFETY);
+        let budget = if self.config.wall_clock {
+            Budget::Either {
+                time: self.config.budget * WALL_CLOCK_SAFETY,
+                checks: self.config.max_checks,
+            }
+        } else {
+            Budget::Checks(self.config.max_checks)
+        };
+        let result = self.planner.plan(from, to, budget);
         let spent = t0.elapsed();
         self.stats.queries += 1;
         self.stats.worst = self.stats.worst.max(spent.as_secs_f64());

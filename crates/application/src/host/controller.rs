@@ -42,6 +42,10 @@ pub struct ControllerOptions {
     /// A deliberately wrong setting, for tests of the safety audit only
     /// ([`ReactorConfig::retreat_ignores_ssm`]).
     pub retreat_ignores_ssm: bool,
+    /// No wall-clock limit on replanning ([`ReplanConfig::wall_clock`] off): every replan
+    /// ends on its iteration or check cap, so the commands never depend on the machine's
+    /// speed. The simulator sets it; a host on a real robot keeps the net.
+    pub deterministic_planning: bool,
 }
 
 /// A camera of the controller.
@@ -185,6 +189,7 @@ impl Controller {
         // The planner behind Replanning: the static scene, the tool, the task's limits.
         let statics = StaticSpec::scene_shapes(&spec.scene, source)?;
         let replan_config = ReplanConfig {
+            wall_clock: !options.deterministic_planning,
             seed: spec.seed,
             velocity_scale: task.velocity_scale.clamp(1e-3, 1.0),
             acceleration: task.acceleration,

@@ -16,6 +16,14 @@ pub enum Budget {
     /// Configuration checks, planning and exact validation together (the same answer on
     /// every machine).
     Checks(u64),
+    /// Whichever of the two is spent first: a check cap for the answer, a wall-clock net
+    /// for a machine that is too slow (then the answer can depend on it).
+    Either {
+        /// Wall-clock time from the call.
+        time: Duration,
+        /// Configuration checks.
+        checks: u64,
+    },
 }
 
 impl From<Duration> for Budget {
@@ -29,6 +37,11 @@ impl std::fmt::Display for Budget {
         match self {
             Budget::Time(d) => write!(f, "time budget of {:.1} ms", d.as_secs_f64() * 1e3),
             Budget::Checks(n) => write!(f, "budget of {n} configuration checks"),
+            Budget::Either { time, checks } => write!(
+                f,
+                "budget of {checks} configuration checks or {:.1} ms",
+                time.as_secs_f64() * 1e3
+            ),
         }
     }
 }
@@ -52,6 +65,10 @@ impl Deadline {
             Budget::Checks(n) => Self {
                 at: None,
                 checks: Some(n),
+            },
+            Budget::Either { time, checks } => Self {
+                at: start.checked_add(time),
+                checks: Some(checks),
             },
         }
     }
@@ -87,6 +104,20 @@ mod tests {
             "an unrepresentable deadline is no limit"
         );
         assert!(!Deadline::NONE.passed(u64::MAX));
+        let either = Budget::Either {
+            time: Duration::MAX,
+            checks: 5,
+        };
+        let e = Deadline::new(either, Instant::now());
+        assert!(!e.passed(4) && e.passed(5), "the checks end it");
+        let clock = Budget::Either {
+            time: Duration::ZERO,
+            checks: u64::MAX,
+        };
+        assert!(
+            Deadline::new(clock, Instant::now()).passed(0),
+            "the clock ends it"
+        );
         assert_eq!(
             Budget::from(Duration::from_millis(50)).to_string(),
             "time budget of 50.0 ms"

@@ -622,6 +622,10 @@ impl Planner {
         let goal = self.solve_ik(from, link, target)?;
         let left = match budget.into() {
             Budget::Time(d) => Budget::Time(d.saturating_sub(t0.elapsed())),
+            Budget::Either { time, checks } => Budget::Either {
+                time: time.saturating_sub(t0.elapsed()),
+                checks,
+            },
             checks => checks,
         };
         let mut path = self.plan(from, &goal.q, left)?;

@@ -84,6 +84,8 @@ impl SimOptions {
             camera_size: self.camera_size,
             max_camera_rate_hz: self.max_camera_rate_hz,
             retreat_ignores_ssm: self.retreat_ignores_ssm,
+            // A scenario and its seed give the same run on every machine.
+            deterministic_planning: true,
         }
     }
 }
