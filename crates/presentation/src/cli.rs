@@ -6,7 +6,7 @@ use clap::{Args, Parser, Subcommand};
 
 /// Reflex: reactive collision avoidance for robot cells.
 #[derive(Debug, Parser)]
-#[command(name = "reflex", version, about, propagate_version = true)]
+#[command(name = "reflex", version, propagate_version = true)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -136,9 +136,17 @@ pub struct ProcessArgs {
     /// `.npy` (float32 metres or uint16 mm) or 16-bit `.png` (mm).
     #[arg(long, value_name = "DEPTH", required = true)]
     pub baseline: Vec<PathBuf>,
-    /// Depth frame(s) to process (repeatable).
+    /// Depth frame(s) to process (repeatable; with none, only the baseline is read).
     #[arg(long, value_name = "DEPTH")]
     pub frame: Vec<PathBuf>,
+    /// The robot's base pose in the world: X,Y,Z (metres), X,Y,Z,ROLL,PITCH,YAW (URDF
+    /// roll-pitch-yaw, degrees) or 16 numbers (a row-major 4x4 matrix). Default: the origin.
+    #[arg(long, value_name = "POSE", allow_hyphen_values = true)]
+    pub base: Option<String>,
+    /// Write each frame's point clouds per pipeline stage (raw, after the robot filter, after
+    /// the static filter, obstacles) as PLY files into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// A point within this distance of the baseline is static, metres.
     #[arg(long, default_value_t = 0.02)]
     pub static_radius: f64,
@@ -190,9 +198,18 @@ pub struct BenchArgs {
 pub struct RunArgs {
     /// The scenario file (default: scenarios/bin_picking.ron).
     pub scenario: Option<PathBuf>,
-    /// Write summary.json, events.jsonl, depth PNGs and PLY clouds into this folder.
+    /// Write summary.json, events.jsonl, timeline.png and .csv, depth PNGs and PLY clouds
+    /// per pipeline stage into this folder (new or empty; see docs/outputs.md).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Record the run as an MCAP file (Foxglove's well-known schemas as JSON: transforms,
+    /// robot and obstacle boxes, point clouds per pipeline stage, depth images, the
+    /// controller's state and separation; see docs/outputs.md).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// With --out: replace an earlier run in the folder (its files are removed first).
+    #[arg(long, requires = "out")]
+    pub force: bool,
     /// Simulated time instead of the scenario's, seconds.
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
@@ -231,4 +248,9 @@ pub struct RenderArgs {
     /// Also write the depth as FILE.f32 (little-endian metres) and FILE.mm.png (16-bit mm).
     #[arg(long)]
     pub raw: bool,
+    /// Also write the camera (model, depth kind, range, pose) as a camera file, `.ron` or
+    /// `.json`, that `reflex process --camera` reads: with the `.f32` depth it reproduces the
+    /// scenario's frame exactly.
+    #[arg(long, value_name = "FILE")]
+    pub camera_file: Option<PathBuf>,
 }

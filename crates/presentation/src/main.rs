@@ -11,6 +11,7 @@ mod cli;
 mod commands;
 mod error;
 mod inputs;
+mod report;
 
 use clap::Parser;
 

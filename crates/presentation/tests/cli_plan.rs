@@ -42,6 +42,10 @@ fn plan_prints_a_path_and_json_is_one_object() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    assert_eq!(
+        (&v["schema"], &v["version"]),
+        (&"reflex.plan".into(), &1.into())
+    );
     let w = v["waypoints"].as_array().unwrap();
     assert!(w.len() >= 2);
     assert_eq!(w[0], v["from"]);

@@ -329,6 +329,10 @@ fn bench_prints_every_stage_and_the_reference() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (&v["schema"], &v["version"]),
+        (&"reflex.bench".into(), &1.into())
+    );
     let rows = v["rows"].as_array().unwrap();
     // The arm, the UR5 and the Panda (real meshes), each with three static methods.
     assert_eq!(rows.len(), 9, "three robots x pixel, voxel, kdtree");
@@ -364,6 +368,10 @@ fn planning_bench_reports_success_times_and_checks() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (&v["schema"], &v["version"]),
+        (&"reflex.bench.planning".into(), &1.into())
+    );
     let robots = v["robots"].as_array().unwrap();
     let names: Vec<&str> = robots
         .iter()
@@ -412,6 +420,10 @@ fn bench_measures_any_robot_given_as_urdf() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (&v["schema"], &v["version"]),
+        (&"reflex.bench".into(), &1.into())
+    );
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 3);
     assert!(rows.iter().all(|r| r["robot"] == "panda"));

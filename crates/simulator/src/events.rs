@@ -5,30 +5,49 @@
 use std::io::Write;
 
 use reflex_app::ControlEvent;
-use reflex_app::host::{StateChange, WaypointArrival};
+use reflex_app::host::{StateChange, WaypointArrival, serialize_time};
 use serde::Serialize;
 
-/// One entry of the event log (one JSON object per line, tagged by `event`).
+/// The schema name of the event log, on its first line (the `started` event).
+pub const EVENTS_SCHEMA: &str = "reflex.events";
+/// The version of the event log's schema (changes when a field is renamed, removed or changes
+/// meaning).
+pub const EVENTS_VERSION: u32 = 1;
+
+/// One entry of the event log (one JSON object per line, tagged by `event`). Times are
+/// written rounded to the nanosecond ([`reflex_app::host::round_time`]). The first line, the
+/// `started` event, names the log's schema and version (docs/outputs.md).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum Event {
     /// The simulation was set up.
     Started {
+        /// [`EVENTS_SCHEMA`]: what the log is.
+        schema: &'static str,
+        /// [`EVENTS_VERSION`].
+        version: u32,
+        #[serde(serialize_with = "serialize_time")]
         t: f64,
         scenario: String,
         seed: u64,
         time_step: f64,
+        #[serde(serialize_with = "serialize_time")]
         duration: f64,
         cameras: Vec<String>,
         obstacles: Vec<String>,
     },
     /// An obstacle entered the cell (its start time).
-    ObstacleAppeared { t: f64, obstacle: String },
+    ObstacleAppeared {
+        #[serde(serialize_with = "serialize_time")]
+        t: f64,
+        obstacle: String,
+    },
     /// The robot arrived at a waypoint of its task (from the controller, or from the blind
     /// trajectory without one).
     WaypointReached(WaypointArrival),
     /// A camera captured a frame.
     Frame {
+        #[serde(serialize_with = "serialize_time")]
         t: f64,
         camera: String,
         index: u64,
@@ -41,6 +60,7 @@ pub enum Event {
     },
     /// Ground truth: an obstacle touches or penetrates the robot.
     ContactBegan {
+        #[serde(serialize_with = "serialize_time")]
         t: f64,
         obstacle: String,
         /// The robot link (or `tool/NAME`) nearest to the obstacle.
@@ -48,6 +68,7 @@ pub enum Event {
     },
     /// Ground truth: the obstacle no longer touches the robot.
     ContactEnded {
+        #[serde(serialize_with = "serialize_time")]
         t: f64,
         obstacle: String,
         distance: f64,
@@ -56,13 +77,19 @@ pub enum Event {
     StateChanged(StateChange),
     /// An injected fault began (`active`) or ended.
     FaultInjected {
+        #[serde(serialize_with = "serialize_time")]
         t: f64,
         camera: String,
         fault: String,
         active: bool,
     },
     /// The simulation reached its duration.
-    Finished { t: f64, steps: u64, contacts: u64 },
+    Finished {
+        #[serde(serialize_with = "serialize_time")]
+        t: f64,
+        steps: u64,
+        contacts: u64,
+    },
 }
 
 impl From<ControlEvent> for Event {

@@ -229,7 +229,8 @@ pub struct ControlReport {
 /// One state change, as the event log writes it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StateChange {
-    /// Time of the tick.
+    /// Time of the tick (written rounded to the nanosecond).
+    #[serde(serialize_with = "crate::host::events::serialize_time")]
     pub t: f64,
     /// From.
     pub from: State,

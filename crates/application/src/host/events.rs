@@ -7,10 +7,26 @@ use serde::Serialize;
 use crate::control::State;
 pub use crate::control::StateChange;
 
+/// A time as the event log writes it: rounded to the nanosecond, so that a time on the step
+/// grid prints as its decimal (`4.31`, not `4.3100000000000005` from `431 * 0.01`).
+pub fn round_time(t: f64) -> f64 {
+    if t.is_finite() {
+        (t * 1e9).round() / 1e9
+    } else {
+        t
+    }
+}
+
+/// Serializes a time with [`round_time`] (for `#[serde(serialize_with)]`).
+pub fn serialize_time<S: serde::Serializer>(t: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_f64(round_time(*t))
+}
+
 /// The robot's setpoint arrived at a waypoint of its task.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WaypointArrival {
     /// Time the setpoint is for (the tick's time plus one control period).
+    #[serde(serialize_with = "serialize_time")]
     pub t: f64,
     /// The waypoint's name.
     pub waypoint: String,

@@ -5,4 +5,6 @@ pub mod controller;
 pub mod events;
 
 pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
-pub use events::{ControlEvent, ControlStats, StateChange, WaypointArrival};
+pub use events::{
+    ControlEvent, ControlStats, StateChange, WaypointArrival, round_time, serialize_time,
+};

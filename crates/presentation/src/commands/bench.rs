@@ -12,11 +12,12 @@ use reflex_core::pipeline::{Pipeline, PipelineConfig, StageTimes};
 use reflex_core::robot::{LoadOptions, PackageRoots, RobotModel};
 use reflex_core::sensing::PointCloud;
 use reflex_core::sensing::virtual_camera::DepthFrame;
-use serde_json::{Value, json};
+use serde::Serialize;
 
 use crate::cli::BenchArgs;
 use crate::commands::process::median_times;
 use crate::error::CliError;
+use crate::report::schema::{self, Document};
 
 /// One measured row: a robot, a resolution and a static method.
 struct Row {
@@ -102,9 +103,13 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     }
     let mut out = std::io::stdout().lock();
     if args.json {
-        serde_json::to_writer_pretty(&mut out, &to_json(&rows, &references, args.frames))
-            .map_err(std::io::Error::from)?;
-        writeln!(out)?;
+        let doc = to_json(&rows, &references, args.frames);
+        out.write_all(
+            Document::new(schema::BENCH, &doc)
+                .to_pretty()
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
     } else {
         print_table(&mut out, &rows, &references, args.frames)?;
     }
@@ -290,24 +295,83 @@ fn print_table(
     )
 }
 
-fn to_json(rows: &[Row], refs: &[Reference], frames: usize) -> Value {
-    json!({
-        "machine": machine(),
-        "frames": frames,
-        "rows": rows.iter().map(|r| json!({
-            "robot": r.robot, "width": r.width, "height": r.height, "method": r.method.name(),
-            "points": r.points, "obstacle_points": r.obstacle_points,
-            "median_ms": {
-                "generate": ms(r.times.generate), "robot_filter": ms(r.times.robot_filter),
-                "static_filter": ms(r.times.static_filter), "clusters": ms(r.times.clusters),
-                "detect": ms(r.times.detect), "total": ms(r.times.total()),
-            },
-        })).collect::<Vec<_>>(),
-        "reference": refs.iter().map(|r| json!({
-            "width": r.width, "height": r.height, "query_points": r.full_points,
-            "baseline_points": r.baseline_points, "sample_points": r.sample_points,
-            "sample_ms": ms(r.sample_seconds), "extrapolated_full_ms": ms(r.full_seconds),
-            "subsampled": r.sample_points < r.full_points,
-        })).collect::<Vec<_>>(),
-    })
+/// `reflex bench --json` (schema `reflex.bench`).
+#[derive(Serialize)]
+struct BenchJson {
+    machine: String,
+    frames: usize,
+    rows: Vec<RowJson>,
+    reference: Vec<ReferenceJson>,
+}
+
+#[derive(Serialize)]
+struct RowJson {
+    robot: String,
+    width: u32,
+    height: u32,
+    method: &'static str,
+    points: usize,
+    obstacle_points: usize,
+    median_ms: StageMs,
+}
+
+#[derive(Serialize)]
+struct StageMs {
+    generate: f64,
+    robot_filter: f64,
+    static_filter: f64,
+    clusters: f64,
+    detect: f64,
+    total: f64,
+}
+
+#[derive(Serialize)]
+struct ReferenceJson {
+    width: u32,
+    height: u32,
+    query_points: usize,
+    baseline_points: usize,
+    sample_points: usize,
+    sample_ms: f64,
+    extrapolated_full_ms: f64,
+    subsampled: bool,
+}
+
+fn to_json(rows: &[Row], refs: &[Reference], frames: usize) -> BenchJson {
+    BenchJson {
+        machine: machine(),
+        frames,
+        rows: rows
+            .iter()
+            .map(|r| RowJson {
+                robot: r.robot.clone(),
+                width: r.width,
+                height: r.height,
+                method: r.method.name(),
+                points: r.points,
+                obstacle_points: r.obstacle_points,
+                median_ms: StageMs {
+                    generate: ms(r.times.generate),
+                    robot_filter: ms(r.times.robot_filter),
+                    static_filter: ms(r.times.static_filter),
+                    clusters: ms(r.times.clusters),
+                    detect: ms(r.times.detect),
+                    total: ms(r.times.total()),
+                },
+            })
+            .collect(),
+        reference: refs
+            .iter()
+            .map(|r| ReferenceJson {
+                width: r.width,
+                height: r.height,
+                query_points: r.full_points,
+                baseline_points: r.baseline_points,
+                sample_points: r.sample_points,
+                sample_ms: ms(r.sample_seconds),
+                extrapolated_full_ms: ms(r.full_seconds),
+                subsampled: r.sample_points < r.full_points,
+            })
+            .collect(),
+    }
 }

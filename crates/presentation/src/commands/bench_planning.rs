@@ -18,11 +18,12 @@ use std::time::{Duration, Instant};
 
 use reflex_core::planning::{CheckerConfig, Planner, PlannerConfig};
 use reflex_sim::{SimOptions, Simulation};
-use serde_json::json;
+use serde::Serialize;
 
 use crate::cli::BenchArgs;
 use crate::commands::plan::{collect_scene, resolve_joints};
 use crate::error::CliError;
+use crate::report::schema::{self, Document};
 
 /// The robots and the scenarios their problems come from.
 const GROUPS: [(&str, &[&str]); 3] = [
@@ -119,8 +120,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             };
             let mut planner = Planner::new(sim.world().robot().clone(), config)?;
             let mut next_snapshot = 0.0;
+            let progress = crate::report::progress::bar(
+                sim.world().total_steps(),
+                format!("{robot}: {name}"),
+                "steps",
+            );
             while !sim.is_finished() && sim.time() < end {
                 sim.step()?;
+                if let Some(bar) = &progress {
+                    bar.set_position(sim.world().steps());
+                }
                 if sim.time() + 1e-9 < next_snapshot {
                     continue;
                 }
@@ -196,6 +205,9 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                 }
                 checks_per_second.push(CHECK_SAMPLES as f64 / t.elapsed().as_secs_f64());
             }
+            if let Some(bar) = progress {
+                bar.finish_and_clear();
+            }
         }
         groups.push(Group {
             robot: robot.to_string(),
@@ -220,35 +232,74 @@ pub(crate) struct Group {
     pub cps: f64,
 }
 
+/// `reflex bench --planning --json` (schema `reflex.bench.planning`, one line).
+#[derive(Serialize)]
+struct BenchPlanningJson {
+    budget_ms: f64,
+    robots: Vec<RobotJson>,
+}
+
+#[derive(Serialize)]
+struct RobotJson {
+    robot: String,
+    scenarios: Vec<String>,
+    problems: usize,
+    rows: [RowJson; 2],
+    random_configuration_checks_per_second: f64,
+}
+
+#[derive(Serialize)]
+struct RowJson {
+    robot: String,
+    obstacles_as: &'static str,
+    problems: usize,
+    infeasible_skipped: usize,
+    success_rate: f64,
+    median_ms: f64,
+    p95_ms: f64,
+    median_length_rad: f64,
+    checks_per_second_while_planning: f64,
+    failures: Vec<String>,
+}
+
 pub(crate) fn print(args: &BenchArgs, groups: &[Group]) -> Result<(), CliError> {
     let ms = |s: f64| s * 1e3;
-    let row = |robot: &str, name: &str, r: &Results| {
-        json!({
-            "robot": robot,
-            "obstacles_as": name,
-            "problems": r.attempts,
-            "infeasible_skipped": r.infeasible,
-            "success_rate": r.successes as f64 / r.attempts.max(1) as f64,
-            "median_ms": ms(percentile(&r.times, 0.5)),
-            "p95_ms": ms(percentile(&r.times, 0.95)),
-            "median_length_rad": percentile(&r.lengths, 0.5),
-            "checks_per_second_while_planning": r.checks as f64 / r.check_time.max(1e-12),
-            "failures": r.failures,
-        })
+    let row = |robot: &str, name: &'static str, r: &Results| RowJson {
+        robot: robot.to_string(),
+        obstacles_as: name,
+        problems: r.attempts,
+        infeasible_skipped: r.infeasible,
+        success_rate: r.successes as f64 / r.attempts.max(1) as f64,
+        median_ms: ms(percentile(&r.times, 0.5)),
+        p95_ms: ms(percentile(&r.times, 0.95)),
+        median_length_rad: percentile(&r.lengths, 0.5),
+        checks_per_second_while_planning: r.checks as f64 / r.check_time.max(1e-12),
+        failures: r.failures.clone(),
     };
     let mut out = std::io::stdout().lock();
     if args.json {
-        let doc = json!({
-            "budget_ms": ms(BUDGET.as_secs_f64()),
-            "robots": groups.iter().map(|g| json!({
-                "robot": g.robot,
-                "scenarios": g.scenarios,
-                "problems": g.problems,
-                "rows": [row(&g.robot, "shapes", &g.shapes), row(&g.robot, "points", &g.points)],
-                "random_configuration_checks_per_second": g.cps,
-            })).collect::<Vec<_>>(),
-        });
-        writeln!(out, "{doc}")?;
+        let doc = BenchPlanningJson {
+            budget_ms: ms(BUDGET.as_secs_f64()),
+            robots: groups
+                .iter()
+                .map(|g| RobotJson {
+                    robot: g.robot.clone(),
+                    scenarios: g.scenarios.clone(),
+                    problems: g.problems,
+                    rows: [
+                        row(&g.robot, "shapes", &g.shapes),
+                        row(&g.robot, "points", &g.points),
+                    ],
+                    random_configuration_checks_per_second: g.cps,
+                })
+                .collect(),
+        };
+        out.write_all(
+            Document::new(schema::BENCH_PLANNING, &doc)
+                .to_line()
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
         return Ok(());
     }
     writeln!(

@@ -6,11 +6,12 @@ use std::path::{Path, PathBuf};
 use reflex_core::collision::{DisabledPairs, PairReason, PairSampling, RobotCollider};
 use reflex_core::math::rotation_row_major;
 use reflex_core::robot::{JointKind, LoadOptions, PackageRoots, RobotModel, ShapeKind};
-use serde_json::{Value, json};
+use serde::Serialize;
 
 use crate::cli::{InspectArgs, PairFormat};
 use crate::commands::parse_joint_values;
 use crate::error::CliError;
+use crate::report::schema::{self, Document};
 
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let options = LoadOptions {
@@ -27,10 +28,13 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
 
     let mut out = std::io::stdout().lock();
     if args.json {
-        let mut doc = to_json(&model, &poses);
-        doc["disabled_pairs"] = pairs.to_json(&model);
-        serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
-        writeln!(out)?;
+        let doc = to_json(&model, &poses, pairs.to_json(&model));
+        out.write_all(
+            Document::new(schema::INSPECT, &doc)
+                .to_pretty()
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
     } else if args.disabled_pairs {
         match args.format.unwrap_or(PairFormat::Text) {
             PairFormat::Text => pairs.print(&mut out, &model)?,
@@ -172,30 +176,90 @@ impl PairList {
         writeln!(out, "</robot>")
     }
 
-    fn to_json(&self, model: &RobotModel) -> Value {
+    fn to_json(&self, model: &RobotModel) -> PairsJson {
         let links = model.links();
         let (source, srdf, samples, seed) = match &self.origin {
-            PairOrigin::Srdf(path) => (
-                "srdf",
-                json!(path.display().to_string()),
-                Value::Null,
-                Value::Null,
-            ),
-            PairOrigin::Computed(s) => ("computed", Value::Null, json!(s.samples), json!(s.seed)),
+            PairOrigin::Srdf(path) => ("srdf", Some(path.display().to_string()), None, None),
+            PairOrigin::Computed(s) => ("computed", None, Some(s.samples), Some(s.seed)),
         };
-        json!({
-            "source": source,
-            "srdf": srdf,
-            "samples": samples,
-            "seed": seed,
-            "checked": self.checked,
-            "pairs": self.pairs.iter().map(|&(a, b, reason)| json!({
-                "link1": links[a].name,
-                "link2": links[b].name,
-                "reason": reason.as_str(),
-            })).collect::<Vec<_>>(),
-        })
+        PairsJson {
+            source,
+            srdf,
+            samples,
+            seed,
+            checked: self.checked,
+            pairs: self
+                .pairs
+                .iter()
+                .map(|&(a, b, reason)| PairJson {
+                    link1: links[a].name.clone(),
+                    link2: links[b].name.clone(),
+                    reason: reason.as_str(),
+                })
+                .collect(),
+        }
     }
+}
+
+/// `reflex inspect --json` (schema `reflex.inspect`).
+#[derive(Serialize)]
+struct InspectJson {
+    robot: String,
+    joints: Vec<JointJson>,
+    links: Vec<LinkJson>,
+    disabled_pairs: PairsJson,
+}
+
+#[derive(Serialize)]
+struct JointJson {
+    name: String,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    /// `None` (null) where the joint has no such limit.
+    lower: Option<f64>,
+    upper: Option<f64>,
+    velocity: Option<f64>,
+    mimic: Option<MimicJson>,
+}
+
+#[derive(Serialize)]
+struct MimicJson {
+    joint: String,
+    multiplier: f64,
+    offset: f64,
+}
+
+#[derive(Serialize)]
+struct LinkJson {
+    name: String,
+    translation: [f64; 3],
+    rotation: [f64; 9],
+    shapes: usize,
+    obb: Option<ObbJson>,
+}
+
+#[derive(Serialize)]
+struct ObbJson {
+    center: [f64; 3],
+    half_extents: [f64; 3],
+    rotation: [f64; 9],
+}
+
+#[derive(Serialize)]
+struct PairsJson {
+    source: &'static str,
+    srdf: Option<String>,
+    samples: Option<usize>,
+    seed: Option<u64>,
+    checked: usize,
+    pairs: Vec<PairJson>,
+}
+
+#[derive(Serialize)]
+struct PairJson {
+    link1: String,
+    link2: String,
+    reason: &'static str,
 }
 
 fn xml_escape(text: &str) -> String {
@@ -206,53 +270,56 @@ fn xml_escape(text: &str) -> String {
 }
 
 /// JSON numbers cannot be infinite: an absent limit is `null`.
-fn finite(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
 }
 
-fn to_json(model: &RobotModel, poses: &[reflex_core::Pose]) -> Value {
-    let joints: Vec<Value> = model
+fn to_json(model: &RobotModel, poses: &[reflex_core::Pose], pairs: PairsJson) -> InspectJson {
+    let joints = model
         .joints()
         .iter()
-        .map(|j| {
-            json!({
-                "name": j.name,
-                "type": j.kind.as_str(),
-                "lower": finite(j.limits.lower),
-                "upper": finite(j.limits.upper),
-                "velocity": finite(j.limits.velocity),
-                "mimic": j.mimic.map(|m| json!({
-                    "joint": model.joints()[m.leader].name,
-                    "multiplier": m.multiplier,
-                    "offset": m.offset,
-                })),
-            })
+        .map(|j| JointJson {
+            name: j.name.clone(),
+            kind: j.kind.as_str(),
+            lower: finite(j.limits.lower),
+            upper: finite(j.limits.upper),
+            velocity: finite(j.limits.velocity),
+            mimic: j.mimic.map(|m| MimicJson {
+                joint: model.joints()[m.leader].name.clone(),
+                multiplier: m.multiplier,
+                offset: m.offset,
+            }),
         })
         .collect();
-    let links: Vec<Value> = model
+    let links = model
         .links()
         .iter()
         .zip(poses)
         .map(|(link, pose)| {
             let t = pose.translation.vector;
-            json!({
-                "name": link.name,
-                "translation": [t.x, t.y, t.z],
-                "rotation": rotation_row_major(pose),
-                "shapes": link.shapes.len(),
-                "obb": link.obb.map(|obb| {
+            LinkJson {
+                name: link.name.clone(),
+                translation: [t.x, t.y, t.z],
+                rotation: rotation_row_major(pose),
+                shapes: link.shapes.len(),
+                obb: link.obb.map(|obb| {
                     let world = obb.transformed(pose);
                     let c = world.pose.translation.vector;
-                    json!({
-                        "center": [c.x, c.y, c.z],
-                        "half_extents": [obb.half_extents.x, obb.half_extents.y, obb.half_extents.z],
-                        "rotation": rotation_row_major(&world.pose),
-                    })
+                    ObbJson {
+                        center: [c.x, c.y, c.z],
+                        half_extents: [obb.half_extents.x, obb.half_extents.y, obb.half_extents.z],
+                        rotation: rotation_row_major(&world.pose),
+                    }
                 }),
-            })
+            }
         })
         .collect();
-    json!({ "robot": model.name(), "joints": joints, "links": links })
+    InspectJson {
+        robot: model.name().to_string(),
+        joints,
+        links,
+        disabled_pairs: pairs,
+    }
 }
 
 fn describe(kind: &ShapeKind) -> String {

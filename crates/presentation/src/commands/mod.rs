@@ -6,7 +6,6 @@ pub mod bench_planning_any;
 pub mod depth_image;
 pub mod inspect;
 pub mod plan;
-pub mod plot;
 pub mod process;
 pub mod render;
 pub mod run;

@@ -15,6 +15,7 @@ use reflex_sim::{Scenario, SimOptions, Simulation};
 
 use crate::cli::{PlanArgs, PlanObstacles};
 use crate::error::CliError;
+use crate::report::schema::{self, Document};
 
 /// The scene of a scenario at a time, ready for the planner.
 pub struct PlanScene {
@@ -221,27 +222,35 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
     let st = &path.stats;
     let mut out = std::io::stdout().lock();
     if args.json {
-        let json = serde_json::json!({
-            "scenario": scene.sim.scenario().name,
-            "time": scene.sim.time(),
-            "seed": args.seed,
-            "from": from,
-            "to": to,
-            "scene_shapes": shapes.len(),
-            "obstacle_points": points.len(),
-            "clearance": scene.clearance,
-            "disabled_pairs": disabled_pairs,
-            "pair_source": pair_source,
-            "waypoints": path.waypoints,
-            "length": st.length,
-            "duration": path.trajectory.duration(),
-            "planning_time_ms": st.total_time * 1e3,
-            "planning_checks": st.planning_checks,
-            "validation_checks": st.validation_checks,
-            "iterations": st.iterations,
-            "start_relief": st.start_relief,
-        });
-        writeln!(out, "{json}")?;
+        let doc = PlanJson {
+            scenario: scene.sim.scenario().name.clone(),
+            time: crate::report::schema::round_to_step(
+                scene.sim.time(),
+                scene.sim.scenario().simulation.time_step,
+            ),
+            seed: args.seed,
+            from: from.clone(),
+            to: to.clone(),
+            scene_shapes: shapes.len(),
+            obstacle_points: points.len(),
+            clearance: scene.clearance,
+            disabled_pairs,
+            pair_source: pair_source.clone(),
+            waypoints: path.waypoints.clone(),
+            length: st.length,
+            duration: path.trajectory.duration(),
+            planning_time_ms: st.total_time * 1e3,
+            planning_checks: st.planning_checks,
+            validation_checks: st.validation_checks,
+            iterations: st.iterations,
+            start_relief: st.start_relief,
+        };
+        out.write_all(
+            Document::new(schema::PLAN, &doc)
+                .to_line()
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
     } else {
         writeln!(
             out,
@@ -269,4 +278,32 @@ pub fn run(args: &PlanArgs) -> Result<(), CliError> {
         )?;
     }
     Ok(())
+}
+
+/// `reflex plan --json` (schema `reflex.plan`, one line).
+#[derive(serde::Serialize)]
+struct PlanJson {
+    scenario: String,
+    /// Scene time, seconds.
+    time: f64,
+    seed: u64,
+    from: Vec<f64>,
+    to: Vec<f64>,
+    scene_shapes: usize,
+    obstacle_points: usize,
+    clearance: f64,
+    disabled_pairs: usize,
+    pair_source: String,
+    waypoints: Vec<Vec<f64>>,
+    /// Joint-space length, radians (or metres for prismatic joints).
+    length: f64,
+    /// Duration of the timed trajectory, seconds.
+    duration: f64,
+    planning_time_ms: f64,
+    planning_checks: u64,
+    validation_checks: u64,
+    iterations: usize,
+    /// Start tolerance used, metres: how far the start intruded into the points' inflation
+    /// (0 for a start outside it).
+    start_relief: f64,
 }

@@ -5,15 +5,18 @@ use std::io::Write;
 use reflex_core::Pose;
 use reflex_core::collision::DisabledPairs;
 use reflex_core::filtering::{RobotFilterParams, StaticFilterConfig, StaticMethod};
+use reflex_core::math::rotation_row_major;
 use reflex_core::pipeline::{FrameReport, Pipeline, PipelineConfig, StageTimes};
 use reflex_core::robot::{LoadOptions, PackageRoots, RobotModel};
-use serde_json::{Value, json};
+use serde::Serialize;
 
 use crate::cli::ProcessArgs;
 use crate::commands::parse_joint_values;
 use crate::error::CliError;
 use crate::inputs::camera_file::read_camera_file;
 use crate::inputs::depth_file::read_depth_file;
+use crate::report::schema::{self, Document};
+use crate::report::stage_clouds;
 
 pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
     let method: StaticMethod = args.method.parse()?;
@@ -49,7 +52,11 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
         },
         ..Default::default()
     };
-    let mut pipeline = Pipeline::new(model, Pose::identity(), config)?;
+    let base = match &args.base {
+        Some(text) => parse_base(text)?,
+        None => Pose::identity(),
+    };
+    let mut pipeline = Pipeline::new(model, base, config)?;
     pipeline.set_joint_positions(&q)?;
     let id = pipeline.add_camera(camera.model, camera.camera_to_world)?;
 
@@ -68,10 +75,38 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
         .iter()
         .map(|p| read_depth_file(p, w, h).map(|d| (p, d)))
         .collect::<Result<Vec<_>, _>>()?;
+    if frames.is_empty() {
+        eprintln!(
+            "warning: no --frame given: the baseline was read and checked, no frame was processed"
+        );
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            CliError::Output(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", dir.display()),
+            ))
+        })?;
+    }
+    let labels = Vec::new();
     let mut results = Vec::with_capacity(frames.len());
-    for (path, depth) in &frames {
+    for (k, (path, depth)) in frames.iter().enumerate() {
         let mut times = Vec::with_capacity(args.repeat);
         let mut report = pipeline.process(id, depth)?;
+        if let Some(dir) = &args.out {
+            let stem = format!(
+                "frame{k:03}_{}",
+                path.file_stem().and_then(|s| s.to_str()).unwrap_or("depth")
+            );
+            stage_clouds::write_stages(
+                &pipeline,
+                &report,
+                pipeline.projector(id)?,
+                depth,
+                &stage_clouds::Labels::none(&labels),
+                &dir.join(&stem),
+            )?;
+        }
         times.push(report.times);
         for _ in 1..args.repeat {
             times.push(pipeline.process(id, depth)?.times);
@@ -82,22 +117,30 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
 
     let mut out = std::io::stdout().lock();
     if args.json {
-        let frames: Vec<Value> = results
-            .iter()
-            .map(|(p, r)| frame_json(&pipeline, p, r))
-            .collect();
-        let doc = json!({
-            "robot": pipeline.model().name(),
-            "srdf": srdf.map(|(path, pairs)| json!({
-                "file": path.display().to_string(),
-                "disabled_pairs": pairs,
-            })),
-            "method": method.name(),
-            "repeat": args.repeat,
-            "frames": frames,
-        });
-        serde_json::to_writer_pretty(&mut out, &doc).map_err(std::io::Error::from)?;
-        writeln!(out)?;
+        let t = base.translation.vector;
+        let doc = ProcessJson {
+            robot: pipeline.model().name().to_string(),
+            base: PoseJson {
+                translation: [t.x, t.y, t.z],
+                rotation: rotation_row_major(&base),
+            },
+            srdf: srdf.map(|(path, pairs)| SrdfJson {
+                file: path.display().to_string(),
+                disabled_pairs: pairs,
+            }),
+            method: method.name(),
+            repeat: args.repeat,
+            frames: results
+                .iter()
+                .map(|(p, r)| frame_json(&pipeline, p, r))
+                .collect(),
+        };
+        out.write_all(
+            Document::new(schema::PROCESS, &doc)
+                .to_pretty()
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
     } else {
         if let Some((path, pairs)) = srdf {
             writeln!(
@@ -150,36 +193,108 @@ fn link_name(pipeline: &Pipeline, r: &FrameReport) -> Option<String> {
         .map(|c| pipeline.model().links()[c.link].name.clone())
 }
 
-fn frame_json(pipeline: &Pipeline, path: &str, r: &FrameReport) -> Value {
+/// `reflex process --json` (schema `reflex.process`).
+#[derive(Serialize)]
+struct ProcessJson {
+    robot: String,
+    /// The robot's base pose in the world: translation (m) and row-major rotation.
+    base: PoseJson,
+    srdf: Option<SrdfJson>,
+    method: &'static str,
+    repeat: usize,
+    frames: Vec<FrameJson>,
+}
+
+#[derive(Serialize)]
+struct PoseJson {
+    translation: [f64; 3],
+    rotation: [f64; 9],
+}
+
+#[derive(Serialize)]
+struct SrdfJson {
+    file: String,
+    disabled_pairs: usize,
+}
+
+#[derive(Serialize)]
+struct FrameJson {
+    file: String,
+    points_generated: usize,
+    after_robot_filter: usize,
+    after_static_filter: usize,
+    obstacle_points: usize,
+    clusters: usize,
+    detection: DetectionJson,
+    times_ms: TimesJson,
+}
+
+#[derive(Serialize)]
+struct DetectionJson {
+    state: &'static str,
+    /// `null` when no obstacle point lies within the horizon.
+    min_distance: Option<f64>,
+    link: Option<String>,
+    closest_on_link: Option<[f64; 3]>,
+    closest_obstacle: Option<[f64; 3]>,
+    per_link: Vec<LinkDistanceJson>,
+}
+
+#[derive(Serialize)]
+struct LinkDistanceJson {
+    link: String,
+    distance: f64,
+}
+
+#[derive(Serialize)]
+struct TimesJson {
+    generate: f64,
+    robot_filter: f64,
+    static_filter: f64,
+    clusters: f64,
+    detect: f64,
+    total: f64,
+}
+
+fn frame_json(pipeline: &Pipeline, path: &str, r: &FrameReport) -> FrameJson {
     let d = &r.detection;
     let ms = |s: f64| s * 1e3;
-    json!({
-        "file": path,
-        "points_generated": r.points_generated,
-        "after_robot_filter": r.after_robot_filter,
-        "after_static_filter": r.after_static_filter,
-        "obstacle_points": r.obstacle_points,
-        "clusters": r.clusters,
-        "detection": {
-            "state": d.verdict.as_str(),
-            "min_distance": if d.min_distance.is_finite() { json!(d.min_distance) } else { Value::Null },
-            "link": link_name(pipeline, r),
-            "closest_on_link": d.closest.map(|c| [c.on_link.x, c.on_link.y, c.on_link.z]),
-            "closest_obstacle": d.closest.map(|c| [c.obstacle.x, c.obstacle.y, c.obstacle.z]),
-            "per_link": pipeline.model().links().iter().zip(&d.per_link)
+    FrameJson {
+        file: path.to_string(),
+        points_generated: r.points_generated,
+        after_robot_filter: r.after_robot_filter,
+        after_static_filter: r.after_static_filter,
+        obstacle_points: r.obstacle_points,
+        clusters: r.clusters,
+        detection: DetectionJson {
+            state: d.verdict.as_str(),
+            min_distance: d.min_distance.is_finite().then_some(d.min_distance),
+            link: link_name(pipeline, r),
+            closest_on_link: d.closest.map(|c| [c.on_link.x, c.on_link.y, c.on_link.z]),
+            closest_obstacle: d
+                .closest
+                .map(|c| [c.obstacle.x, c.obstacle.y, c.obstacle.z]),
+            per_link: pipeline
+                .model()
+                .links()
+                .iter()
+                .zip(&d.per_link)
                 .filter(|(_, v)| v.is_finite())
-                .map(|(l, v)| json!({"link": l.name, "distance": v}))
-                .collect::<Vec<_>>(),
+                .map(|(l, v)| LinkDistanceJson {
+                    link: l.name.clone(),
+                    distance: *v,
+                })
+                .collect(),
         },
-        "times_ms": {
-            "generate": ms(r.times.generate),
-            "robot_filter": ms(r.times.robot_filter),
-            "static_filter": ms(r.times.static_filter),
-            "clusters": ms(r.times.clusters),
-            "detect": ms(r.times.detect),
-            "total": ms(r.times.total()),
+        times_ms: TimesJson {
+            generate: ms(r.times.generate),
+            robot_filter: ms(r.times.robot_filter),
+            static_filter: ms(r.times.static_filter),
+            clusters: ms(r.times.clusters),
+            detect: ms(r.times.detect),
+            total: ms(r.times.total()),
         },
-    })
+    }
 }
 
 fn print_frame(
@@ -230,4 +345,68 @@ fn print_frame(
         t.detect * 1e3,
         t.total() * 1e3
     )
+}
+
+/// `--base X,Y,Z[,ROLL,PITCH,YAW]` (metres, URDF roll-pitch-yaw in degrees) or 16 numbers (a
+/// row-major 4x4 matrix).
+pub fn parse_base(text: &str) -> Result<Pose, CliError> {
+    let bad = |m: String| CliError::Input(format!("--base {text}: {m}"));
+    let values = text
+        .split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| bad(format!("'{}' is not a number", v.trim())))
+        })
+        .collect::<Result<Vec<f64>, _>>()?;
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(bad("every value must be finite".into()));
+    }
+    match values.len() {
+        3 | 6 => {
+            let rpy = if values.len() == 6 {
+                [values[3], values[4], values[5]].map(f64::to_radians)
+            } else {
+                [0.0; 3]
+            };
+            Ok(reflex_core::math::pose_from_xyz_rpy(
+                [values[0], values[1], values[2]],
+                rpy,
+            ))
+        }
+        16 => {
+            let m: [f64; 16] = values.as_slice().try_into().expect("16 values");
+            reflex_core::math::pose_from_row_major_4x4(&m).ok_or_else(|| {
+                bad("the matrix is not a rigid transform (row-major, rotation in the upper 3x3, last row 0 0 0 1)".into())
+            })
+        }
+        n => Err(bad(format!(
+            "{n} numbers; give X,Y,Z (metres), X,Y,Z,ROLL,PITCH,YAW (degrees) or 16 (a row-major 4x4 matrix)"
+        ))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base_poses_parse_and_bad_ones_are_named() {
+        let p = parse_base("1, 2, 3").unwrap();
+        assert_eq!(p.translation.vector.as_slice(), &[1.0, 2.0, 3.0]);
+        let p = parse_base("0,0,0.5,0,0,90").unwrap();
+        let x = p.rotation * nalgebra::Vector3::x();
+        assert!((x - nalgebra::Vector3::y()).norm() < 1e-12, "{x}");
+        let m = "1,0,0,0.2, 0,1,0,0, 0,0,1,0, 0,0,0,1";
+        assert_eq!(parse_base(m).unwrap().translation.vector.x, 0.2);
+        for (bad, says) in [
+            ("1,2", "2 numbers"),
+            ("1,x,3", "'x'"),
+            ("1,2,inf", "finite"),
+            ("2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1", "rigid"),
+        ] {
+            let e = parse_base(bad).unwrap_err().to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
 }

@@ -21,6 +21,9 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
             args.out.display()
         )));
     }
+    if let Some(file) = &args.camera_file {
+        crate::inputs::camera_file::check_extension(file)?;
+    }
     let options = SimOptions {
         seed: args.seed,
         duration: Some(args.time.max(1e-6)),
@@ -57,6 +60,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         written.push(raw.display().to_string());
         written.push(mm.display().to_string());
     }
+    if let Some(file) = &args.camera_file {
+        crate::inputs::camera_file::write_camera_file(&sim.scenario().cameras[index], file)?;
+        written.push(file.display().to_string());
+    }
     let name = sim.world().camera_names()[index].to_string();
     let valid = frame.valid_count();
     println!(
@@ -71,6 +78,31 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     for w in written {
         println!("wrote {w}");
     }
+    let model = sim.world().robot();
+    let joints: Vec<String> = model
+        .independent_joints()
+        .zip(sim.world().joint_positions())
+        .map(|(j, q)| format!("{}={q}", j.name))
+        .collect();
+    let base = sim.world().robot_base();
+    let t = base.translation.vector;
+    let r = reflex_core::math::rotation_row_major(base);
+    println!(
+        "the robot then (for reflex process): --joints {} --base {},{},{},{},{},{},{},{},{},{},{},{},0,0,0,1",
+        joints.join(","),
+        r[0],
+        r[1],
+        r[2],
+        t.x,
+        r[3],
+        r[4],
+        r[5],
+        t.y,
+        r[6],
+        r[7],
+        r[8],
+        t.z
+    );
     Ok(())
 }
 

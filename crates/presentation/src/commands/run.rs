@@ -1,5 +1,6 @@
 //! `reflex run`: a scenario from start to end, with a summary and (with `--out`) a report
-//! folder: `summary.json`, `events.jsonl`, depth PNGs and PLY clouds at chosen times.
+//! folder: `summary.json`, `events.jsonl`, `timeline.png` and `.csv`, depth PNGs and PLY
+//! clouds per pipeline stage at chosen times (docs/outputs.md).
 
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -45,11 +46,19 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
 
     let mut report = match &args.out {
         Some(dir) => Some(Report::create(
+            args.force,
             dir,
             &args.snapshots,
             total_time,
-            sim.world().camera_names().len(),
+            &mut sim,
         )?),
+        None => None,
+    };
+    let mut recording = match &args.record {
+        Some(path) => Some((
+            crate::report::mcap::Recorder::create(path, &sim)?,
+            crate::report::stage_pipeline::StagePipeline::new(&mut sim)?,
+        )),
         None => None,
     };
     let progress = std::io::stderr().is_terminal().then(|| {
@@ -66,6 +75,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let started = Instant::now();
     while !sim.is_finished() {
         let step = sim.step()?;
+        if let Some((recorder, stages)) = &mut recording {
+            recorder.step(&sim, &step.captured, stages)?;
+        }
         if let Some(report) = &mut report {
             let events = sim.drain_events();
             let stopped = events.iter().any(|e| {
@@ -91,23 +103,41 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
+    if let Some((recorder, _)) = recording {
+        recorder.finish()?;
+    }
     let wall = started.elapsed().as_secs_f64();
     let summary = sim.summary();
     if let Some(report) = &mut report {
         report.events(&sim.drain_events())?;
         report.finish(&summary)?;
         if summary.control.is_some() {
-            crate::commands::plot::write_timeline_png(
+            crate::report::plot::write_timeline_png(
                 sim.timeline(),
+                &format!(
+                    "{} (seed {}): separation and speed over {} s",
+                    summary.scenario,
+                    summary.seed,
+                    crate::report::schema::round_to_step(summary.simulated_time, summary.time_step)
+                ),
+                summary.time_step,
                 &report.dir.join("timeline.png"),
+            )?;
+            crate::report::timeline_csv::write(
+                sim.timeline(),
+                summary.time_step,
+                &report.dir.join("timeline.csv"),
             )?;
         }
     }
 
     let mut out = std::io::stdout().lock();
     if args.json {
-        serde_json::to_writer_pretty(&mut out, &summary).map_err(std::io::Error::from)?;
-        writeln!(out)?;
+        out.write_all(
+            crate::report::summary::to_json(&summary)
+                .map_err(std::io::Error::from)?
+                .as_bytes(),
+        )?;
     } else {
         print_summary(&mut out, &summary, wall)?;
         if let Some(control) = &summary.control {
@@ -271,21 +301,19 @@ struct Report {
     /// Snapshot times still to write, per camera.
     pending: Vec<Vec<f64>>,
     written: usize,
+    stages: crate::report::stage_pipeline::StagePipeline,
 }
 
 impl Report {
     fn create(
+        force: bool,
         dir: &Path,
         snapshots: &[f64],
         total_time: f64,
-        cameras: usize,
+        sim: &mut Simulation,
     ) -> Result<Self, CliError> {
-        std::fs::create_dir_all(dir).map_err(|e| {
-            CliError::Output(std::io::Error::new(
-                e.kind(),
-                format!("{}: {e}", dir.display()),
-            ))
-        })?;
+        let cameras = sim.world().camera_names().len();
+        crate::report::out_dir::prepare(dir, force)?;
         let path = dir.join("events.jsonl");
         let events = std::fs::File::create(&path).map_err(|e| {
             CliError::Output(std::io::Error::new(
@@ -304,6 +332,7 @@ impl Report {
             events: BufWriter::new(events),
             pending: vec![times; cameras],
             written: 0,
+            stages: crate::report::stage_pipeline::StagePipeline::new(sim)?,
         })
     }
 
@@ -328,22 +357,19 @@ impl Report {
         )
     }
 
-    /// Writes a camera's latest frame as `depth_STEM.png` and `cloud_STEM.ply` (nothing when
-    /// the camera has no frame yet).
+    /// Writes a camera's latest frame as `depth_STEM.png` (colour, with its colour bar),
+    /// `depth_STEM.mm.png` (16-bit millimetres) and `cloud_STEM_N_STAGE.ply` per pipeline
+    /// stage (nothing when the camera has no frame yet).
     fn write_frame(&mut self, sim: &Simulation, camera: usize, stem: &str) -> Result<(), CliError> {
-        let (Some((frame, _)), Some(projector)) = (
-            sim.world().camera_frame(camera),
-            sim.world().camera_projector(camera),
-        ) else {
+        let Some((frame, _)) = sim.world().camera_frame(camera) else {
             return Ok(());
         };
         depth_image::write_colour_png(frame, &self.dir.join(format!("depth_{stem}.png")))?;
-        depth_image::write_ply(
-            frame,
-            projector,
-            &self.dir.join(format!("cloud_{stem}.ply")),
-        )?;
-        self.written += 2;
+        depth_image::write_mm_png(frame, &self.dir.join(format!("depth_{stem}.mm.png")))?;
+        let clouds = self
+            .stages
+            .write(sim, camera, &self.dir.join(format!("cloud_{stem}")))?;
+        self.written += 2 + clouds.len();
         Ok(())
     }
 
@@ -359,8 +385,7 @@ impl Report {
     fn finish(&mut self, summary: &Summary) -> Result<(), CliError> {
         self.events.flush()?;
         let path = self.dir.join("summary.json");
-        let mut text = serde_json::to_string_pretty(summary).map_err(std::io::Error::from)?;
-        text.push('\n');
+        let text = crate::report::summary::to_json(summary).map_err(std::io::Error::from)?;
         std::fs::write(&path, text).map_err(|e| {
             CliError::Output(std::io::Error::new(
                 e.kind(),

@@ -65,3 +65,38 @@ pub fn read_camera_file(path: &Path) -> Result<CameraSetup, CliError> {
         camera_to_world,
     })
 }
+
+/// Refuses a camera file name that is neither `.ron` nor `.json`.
+pub fn check_extension(path: &Path) -> Result<(), CliError> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("ron" | "json") => Ok(()),
+        _ => Err(CliError::Input(format!(
+            "camera file {}: give a name ending in .ron or .json",
+            path.display()
+        ))),
+    }
+}
+
+/// Writes a camera as a camera file (RON or JSON, by extension) that [`read_camera_file`]
+/// reads back to the same model and pose.
+pub fn write_camera_file(spec: &CameraSpec, path: &Path) -> Result<(), CliError> {
+    check_extension(path)?;
+    let text = if path.extension().and_then(|e| e.to_str()) == Some("json") {
+        let mut t = serde_json::to_string_pretty(spec).map_err(std::io::Error::from)?;
+        t.push('\n');
+        t
+    } else {
+        let mut t =
+            ron::ser::to_string_pretty(spec, ron::ser::PrettyConfig::default()).map_err(|e| {
+                CliError::Output(std::io::Error::other(format!("{}: {e}", path.display())))
+            })?;
+        t.push('\n');
+        t
+    };
+    std::fs::write(path, text).map_err(|e| {
+        CliError::Output(std::io::Error::new(
+            e.kind(),
+            format!("{}: {e}", path.display()),
+        ))
+    })
+}

@@ -197,6 +197,8 @@ impl World {
         let total_steps = ((duration / dt) - 1e-9).ceil().max(1.0) as u64;
         let seed = options.seed.unwrap_or(scenario.simulation.seed);
         let started = Event::Started {
+            schema: crate::events::EVENTS_SCHEMA,
+            version: crate::events::EVENTS_VERSION,
             t: 0.0,
             scenario: scenario.name.clone(),
             seed,
