@@ -6,5 +6,7 @@ pub mod events;
 pub mod safety;
 
 pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
-pub use events::{ControlEvent, ControlStats, StateChange, WaypointArrival};
+pub use events::{
+    ControlEvent, ControlStats, StateChange, WaypointArrival, round_time, serialize_time,
+};
 pub use safety::{SafetySample, SsmAudit, Violation};
