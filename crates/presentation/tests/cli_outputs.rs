@@ -367,7 +367,7 @@ fn render_camera_file_then_process_reproduces_the_scenario_frame_exactly() {
 }
 
 #[test]
-fn process_without_a_frame_warns() {
+fn process_warns_without_a_frame_and_on_a_frame_without_depth() {
     let dir = temp("noframe");
     let png = dir.join("empty.png");
     let cam = dir.join("camera.json");
@@ -405,5 +405,30 @@ fn process_without_a_frame_warns() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--base 1,2"));
+    // An all-NaN frame is read and processed, with a warning that no point is not an
+    // empty cell; a real frame gets none.
+    let pixels = std::fs::metadata(dir.join("empty.f32")).unwrap().len() as usize / 4;
+    let nan: Vec<u8> = (0..pixels).flat_map(|_| f32::NAN.to_le_bytes()).collect();
+    std::fs::write(dir.join("nan.f32"), nan).unwrap();
+    let process = |frame: &str| {
+        reflex(&[
+            "process",
+            "--camera",
+            cam.to_str().unwrap(),
+            "--robot",
+            "assets/robots/reflex_arm6.urdf",
+            "--baseline",
+            dir.join("empty.f32").to_str().unwrap(),
+            "--frame",
+            dir.join(frame).to_str().unwrap(),
+        ])
+    };
+    let o = process("nan.f32");
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("nan.f32: no valid depth"), "{err}");
+    let o = process("empty.f32");
+    ok(&o);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("no valid depth"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

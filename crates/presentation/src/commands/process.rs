@@ -80,6 +80,18 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
             "warning: no --frame given: the baseline was read and checked, no frame was processed"
         );
     }
+    // A frame without one usable pixel is read fine and gives no point, which would read
+    // as "nothing there": a blind camera, not an empty cell (the controller calls it a
+    // fault).
+    for (path, depth) in &frames {
+        if !depth.iter().any(|d| d.is_finite() && *d > 0.0) {
+            eprintln!(
+                "warning: {}: no valid depth in any of its {} pixels (all NaN, infinite, zero or negative): it gives no point, which does not mean the cell is empty",
+                path.display(),
+                depth.len()
+            );
+        }
+    }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| {
             CliError::Output(std::io::Error::new(
