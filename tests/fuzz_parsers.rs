@@ -6,30 +6,16 @@
 //!
 //! `REFLEX_FUZZ_INPUTS` sets the inputs per parser (default 2,000: the CI run; the note
 //! reports the long runs); `REFLEX_FUZZ_SEED` the seed (default 1), so a failure replays,
-//! and the failing input is printed.
+//! and the failing input is printed. The seeded generator is the planner's.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 use reflex_app::config::{CameraSpec, ControllerSpec};
 use reflex_core::collision::{DisabledPairs, NamedState};
+use reflex_core::planning::Rng;
 use reflex_core::robot::{LoadOptions, PackageRoots, RobotModel};
 use reflex_sim::Scenario;
-
-/// xorshift64*: the same inputs for a seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
 
 /// What gets spliced in: numbers at the edges of `f64`, structure that unbalances a
 /// document, words of the formats.
@@ -149,7 +135,7 @@ fn read(path: &Path) -> String {
 /// fails the test with the input that caused it.
 fn fuzz(name: &str, seeds: &[String], mut parse: impl FnMut(&str) -> bool) -> (u64, u64) {
     let inputs = env_or("REFLEX_FUZZ_INPUTS", 2_000);
-    let mut rng = Rng(env_or("REFLEX_FUZZ_SEED", 1).wrapping_mul(0x9e37_79b9) | 1);
+    let mut rng = Rng::new(env_or("REFLEX_FUZZ_SEED", 1));
     let (mut accepted, mut refused) = (0, 0);
     // The seeds themselves parse.
     for seed in seeds {

@@ -28,24 +28,19 @@ use reflex::path::{
 };
 use reflex::reflex_status;
 
-/// xorshift64*: the same sequence for a seed.
-struct Rng(u64);
+/// The careless host's choices, from the planner's seeded generator (the same sequence for
+/// a seed).
+struct Rng(reflex_core::planning::Rng);
 
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
     fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
+        self.0.below(n.max(1) as usize) as u64
     }
     fn chance(&mut self, percent: u64) -> bool {
         self.below(100) < percent
     }
     fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.next_f64()
     }
     /// A value a careless host might send: mostly plausible, sometimes absurd.
     fn value(&mut self, plausible: f64) -> f64 {
@@ -141,7 +136,10 @@ fn ptr_or_null<T>(rng: &mut Rng, v: &[T]) -> *const T {
 #[test]
 fn random_call_sequences_never_crash_and_bad_arguments_are_errors() {
     let calls = env_or("REFLEX_FUZZ_CALLS", 20_000);
-    let mut rng = Rng(env_or("REFLEX_FUZZ_SEED", 1) | 1);
+    let mut rng = Rng(reflex_core::planning::Rng::new(env_or(
+        "REFLEX_FUZZ_SEED",
+        1,
+    )));
     let urdf = CString::new(
         repo()
             .join("assets/robots/reflex_arm6.urdf")
