@@ -738,27 +738,27 @@ namespace Reflex
         /// <summary>Plans a collision-free path around the last frame's obstacle points.</summary>
         public Path Plan(double[] from, double[] to, double budgetSeconds)
         {
-            Native.NotNull(from, "from");
-            Native.NotNull(to, "to");
-            if (from.Length != to.Length)
-                throw new ArgumentException("from has " + from.Length + " values, to has " + to.Length);
-            var h = Handle;
-            PathHandle p;
-            Native.Check(Native.reflex_engine_plan(h, from, to, Native.Len(from), budgetSeconds, out p));
-            return new Path(p, from.Length);
+            return PlanWith(from, to, (out PathHandle p) => Native.reflex_engine_plan(Handle, from, to, Native.Len(from), budgetSeconds, out p));
         }
 
         /// <summary>Plans within <paramref name="maxChecks"/> configuration checks instead of
         /// seconds: the same query gives the same path on every machine.</summary>
         public Path PlanChecks(double[] from, double[] to, ulong maxChecks)
         {
+            return PlanWith(from, to, (out PathHandle p) => Native.reflex_engine_plan_checks(Handle, from, to, Native.Len(from), maxChecks, out p));
+        }
+
+        delegate Status PlanCall(out PathHandle path);
+
+        /// <summary>The checks and the result of both plan calls.</summary>
+        static Path PlanWith(double[] from, double[] to, PlanCall call)
+        {
             Native.NotNull(from, "from");
             Native.NotNull(to, "to");
             if (from.Length != to.Length)
                 throw new ArgumentException("from has " + from.Length + " values, to has " + to.Length);
-            var h = Handle;
             PathHandle p;
-            Native.Check(Native.reflex_engine_plan_checks(h, from, to, Native.Len(from), maxChecks, out p));
+            Native.Check(call(out p));
             return new Path(p, from.Length);
         }
 

@@ -73,12 +73,6 @@ impl Deadline {
         }
     }
 
-    /// No limit.
-    pub const NONE: Self = Self {
-        at: None,
-        checks: None,
-    };
-
     /// Whether the budget is spent after `checks` configuration checks.
     #[inline]
     pub fn passed(&self, checks: u64) -> bool {
@@ -103,7 +97,6 @@ mod tests {
             !long.passed(u64::MAX),
             "an unrepresentable deadline is no limit"
         );
-        assert!(!Deadline::NONE.passed(u64::MAX));
         let either = Budget::Either {
             time: Duration::MAX,
             checks: 5,

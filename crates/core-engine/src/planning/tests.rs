@@ -972,7 +972,7 @@ fn a_mesh_link_near_a_box_is_judged_by_its_hull_not_its_bounding_box() {
 #[ignore = "needs ../shared (real robot models); .ci/run runs it with --ignored"]
 fn mesh_self_pairs_answer_as_parry_along_edges_on_the_real_robots() {
     // The planning self-pair test of mesh links answers from remembered certificates
-    // (separating axes, witness vertices) where it can. Walked along short random edges (so
+    // (the last separating axis, the boolean GJK) where it can. Walked along short random edges (so
     // that certificates carry from one configuration to the next) and at random jumps, its
     // answers must be parry's: agreement on nearly every query, and a disagreement only
     // where parry's own distance is within GJK's tolerance of the gap.

@@ -104,12 +104,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     if args.json {
         let doc = to_json(&rows, &references, args.frames);
-        out.write_all(
-            Document::new(schema::BENCH, &doc)
-                .to_pretty()
-                .map_err(std::io::Error::from)?
-                .as_bytes(),
-        )?;
+        Document::new(schema::BENCH, &doc).write_pretty(&mut out)?;
     } else {
         print_table(&mut out, &rows, &references, args.frames)?;
     }

@@ -29,12 +29,7 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     if args.json {
         let doc = to_json(&model, &poses, pairs.to_json(&model));
-        out.write_all(
-            Document::new(schema::INSPECT, &doc)
-                .to_pretty()
-                .map_err(std::io::Error::from)?
-                .as_bytes(),
-        )?;
+        Document::new(schema::INSPECT, &doc).write_pretty(&mut out)?;
     } else if args.disabled_pairs {
         match args.format.unwrap_or(PairFormat::Text) {
             PairFormat::Text => pairs.print(&mut out, &model)?,

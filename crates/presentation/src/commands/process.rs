@@ -147,12 +147,7 @@ pub fn run(args: &ProcessArgs) -> Result<(), CliError> {
                 .map(|(p, r)| frame_json(&pipeline, p, r))
                 .collect(),
         };
-        out.write_all(
-            Document::new(schema::PROCESS, &doc)
-                .to_pretty()
-                .map_err(std::io::Error::from)?
-                .as_bytes(),
-        )?;
+        Document::new(schema::PROCESS, &doc).write_pretty(&mut out)?;
     } else {
         if let Some((path, pairs)) = srdf {
             writeln!(

@@ -45,6 +45,11 @@ impl<'a, T: Serialize> Document<'a, T> {
         Ok(text)
     }
 
+    /// Writes [`to_pretty`](Self::to_pretty)'s text to `out` (the `--json` of a command).
+    pub fn write_pretty(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
+        out.write_all(self.to_pretty().map_err(std::io::Error::from)?.as_bytes())
+    }
+
     /// One line of JSON with a final newline.
     pub fn to_line(&self) -> Result<String, serde_json::Error> {
         let mut text = serde_json::to_string(self)?;

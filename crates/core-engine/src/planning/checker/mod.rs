@@ -35,7 +35,7 @@
 //! | `build.rs` | construction: flat spheres, shape bounds, planning pairs and their tables |
 //! | `proofs.rs` | which joints move which links; pairs that never come within the gap |
 //! | `self_pairs.rs` | the robot against itself |
-//! | `hull_pairs.rs` | mesh links' certificates (separating axes, witness vertices) |
+//! | `hull_pairs.rs` | mesh links' proofs before parry (last separating axis, boolean GJK) |
 //! | `scene.rs` | the robot against the static scene |
 //! | `points.rs` | the robot against the obstacle points |
 //! | `exact.rs` | the validation check and the explanation of a failure |
