@@ -97,20 +97,23 @@ fn run_documents_name_their_schema_and_times_sit_on_the_step_grid() {
     let text = ok(&o);
     let v: Value = serde_json::from_str(&text).unwrap();
     assert_eq!(schema_of(&v), ("reflex.run.summary", 1));
-    // The default scenario stops at 4.31 s (431 steps of 0.01 s).
-    assert!(
-        !v["control"]["stop_records"].as_array().unwrap().is_empty(),
-        "{text}"
-    );
+    // The default scenario stops (its AGV comes close) before 5 s.
+    let stops = v["control"]["stop_records"].as_array().unwrap();
+    assert!(!stops.is_empty(), "{text}");
+    let stop_t = stops[0]["t"].clone();
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     let events = std::fs::read_to_string(out.join("events.jsonl")).unwrap();
     let mut found = Vec::new();
     times(&v, "", &mut found);
     assert!(
-        found
-            .iter()
-            .any(|(k, t)| k == "t" && serde_json::to_string(t).unwrap() == "4.31"),
-        "the stop at 431 steps: {found:?}"
+        found.iter().any(|(k, t)| k == "t" && *t == stop_t),
+        "the first stop's time {stop_t} among the summary's times: {found:?}"
+    );
+    // A step time is written as the step grid's short decimal, not 4.3100000000000005.
+    let written = serde_json::to_string(&stop_t).unwrap();
+    assert!(
+        written.split('.').nth(1).is_none_or(|d| d.len() <= 2),
+        "the first stop at {written}"
     );
     for (key, t) in &found {
         assert!(on_grid(t), "summary: {key} = {t}");

@@ -55,7 +55,7 @@ pub enum Event {
         valid_pixels: usize,
         /// Pixels whose label is an obstacle (ground truth, valid depth or not).
         obstacle_pixels: usize,
-        /// FNV-1a digest of depth bits and labels, hex.
+        /// 64-bit digest of depth bits and labels (`DepthFrame::digest`), hex.
         digest: String,
     },
     /// Ground truth: an obstacle touches or penetrates the robot.

@@ -40,12 +40,91 @@ pub fn unit_open_closed(bits: u64) -> f64 {
     ((bits >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
-/// A standard normal number for pixel `index` (Box-Muller, cosine branch).
+/// A standard normal number for pixel `index`: Marsaglia and Tsang's ziggurat (256 layers) on
+/// a SplitMix64 sequence seeded by the pixel's first stream. About 99 % of the numbers cost one
+/// random word, one multiply and one compare; Box-Muller's logarithm and cosine per pixel made
+/// noise the largest part of a 1280 x 720 frame.
 #[inline]
 pub fn pixel_normal(seed: u64, index: usize) -> f64 {
-    let u1 = unit_open_closed(pixel_random(seed, index, 0));
-    let u2 = unit_open_closed(pixel_random(seed, index, 1));
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    let mut draws = Draws(pixel_random(seed, index, 0));
+    let z = &*ZIGGURAT;
+    loop {
+        let bits = draws.next();
+        let layer = (bits & 0xff) as usize;
+        // The top 53 bits, independent of the layer's low 8: uniform in [-1, 1).
+        let u = (bits >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0;
+        let x = u * z.x[layer];
+        if x.abs() < z.x[layer + 1] {
+            return x;
+        }
+        if layer == 0 {
+            return normal_tail(&mut draws, u < 0.0);
+        }
+        // The wedge between the layer's rectangle and the curve.
+        let y = z.f[layer + 1] + (z.f[layer] - z.f[layer + 1]) * unit_open_closed(draws.next());
+        if y < (-0.5 * x * x).exp() {
+            return x;
+        }
+    }
+}
+
+/// A sample of the normal beyond the base layer's edge `R` (Marsaglia 1964), signed.
+#[cold]
+fn normal_tail(draws: &mut Draws, negative: bool) -> f64 {
+    loop {
+        let x = unit_open_closed(draws.next()).ln() / ZIGGURAT_R;
+        let y = unit_open_closed(draws.next()).ln();
+        if -2.0 * y >= x * x {
+            return if negative {
+                x - ZIGGURAT_R
+            } else {
+                ZIGGURAT_R - x
+            };
+        }
+    }
+}
+
+/// A SplitMix64 sequence: a pure function of its seed, so a pixel's draws are too.
+struct Draws(u64);
+
+impl Draws {
+    #[inline]
+    fn next(&mut self) -> u64 {
+        let value = splitmix64(self.0);
+        self.0 = self.0.wrapping_add(GOLDEN);
+        value
+    }
+}
+
+/// The ziggurat's base edge and layer area for 256 layers under `exp(-x^2 / 2)`.
+const ZIGGURAT_R: f64 = 3.654_152_885_361_009;
+const ZIGGURAT_V: f64 = 0.004_928_673_233_99;
+
+/// Layer edges `x[i]` (`x[0] = V / f(R)` is the base layer's virtual width, `x[1] = R`,
+/// `x[256] = 0`) and the curve's height `f[i]` there.
+struct Ziggurat {
+    x: [f64; 257],
+    f: [f64; 257],
+}
+
+static ZIGGURAT: std::sync::LazyLock<Ziggurat> = std::sync::LazyLock::new(Ziggurat::new);
+
+impl Ziggurat {
+    fn new() -> Self {
+        let pdf = |x: f64| (-0.5 * x * x).exp();
+        let mut x = [0.0; 257];
+        x[0] = ZIGGURAT_V / pdf(ZIGGURAT_R);
+        x[1] = ZIGGURAT_R;
+        for i in 1..255 {
+            // Each layer has area V: x[i+1] is where the curve is V / x[i] higher.
+            x[i + 1] = (-2.0 * (ZIGGURAT_V / x[i] + pdf(x[i])).ln()).sqrt();
+        }
+        let mut f = [0.0; 257];
+        for i in 0..257 {
+            f[i] = pdf(x[i]);
+        }
+        Self { x, f }
+    }
 }
 
 /// How the virtual camera disturbs exact depth.
@@ -166,6 +245,56 @@ mod tests {
         let var = sum2 / n as f64 - mean * mean;
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var.sqrt() - 1.0).abs() < 0.01, "std {}", var.sqrt());
+    }
+
+    /// The normal CDF by Simpson's rule on the density: an oracle independent of the sampler.
+    fn normal_cdf(z: f64) -> f64 {
+        let (a, n) = (-9.0, 20_000);
+        let h = (z - a) / n as f64;
+        let pdf = |x: f64| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        let mut sum = pdf(a) + pdf(z);
+        for k in 1..n {
+            sum += pdf(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        sum * h / 3.0
+    }
+
+    #[test]
+    fn normals_follow_the_normal_distribution_into_the_tails() {
+        let n = 1_000_000;
+        let edges = [
+            -4.0, -3.654, -3.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0, 3.654, 4.0,
+        ];
+        let mut below = [0usize; 13];
+        for i in 0..n {
+            let z = pixel_normal(7, i);
+            assert!(z.is_finite());
+            for (k, e) in edges.iter().enumerate() {
+                below[k] += (z < *e) as usize;
+            }
+        }
+        for (k, e) in edges.iter().enumerate() {
+            let p = normal_cdf(*e);
+            let observed = below[k] as f64 / n as f64;
+            // Five binomial standard deviations, plus a floor for the far tails.
+            let tolerance = 5.0 * (p * (1.0 - p) / n as f64).sqrt() + 2e-6;
+            assert!(
+                (observed - p).abs() < tolerance,
+                "P(z < {e}): observed {observed}, expected {p}"
+            );
+        }
+    }
+
+    #[test]
+    fn ziggurat_layers_have_equal_areas() {
+        let z = &*ZIGGURAT;
+        assert_eq!(z.x[1], ZIGGURAT_R);
+        assert_eq!(z.x[256], 0.0);
+        for i in 1..256 {
+            assert!(z.x[i + 1] < z.x[i], "edges decrease at {i}");
+            let area = z.x[i] * (z.f[i + 1] - z.f[i]);
+            assert!((area - ZIGGURAT_V).abs() < 1e-9, "layer {i}: area {area}");
+        }
     }
 
     #[test]
