@@ -494,7 +494,7 @@ impl DepthRenderer for RayCastCamera {
         out: &mut DepthFrame,
     ) -> Result<RenderStats> {
         let model = *self.projector.model();
-        let (width, height) = (model.width() as usize, model.height() as usize);
+        let width = model.width() as usize;
         let n = model.pixel_count();
         if scene.dynamics().iter().chain(scene.statics()).any(|b| {
             let t = b.pose.translation.vector;
@@ -565,32 +565,44 @@ impl DepthRenderer for RayCastCamera {
         stats.candidate_pixels = candidates;
         stats.ray_casts = casts;
 
-        // Range and noise.
-        let clean = &self.clean;
-        let noise = self.noise;
-        out.depth
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(v, row)| {
-                for (u, value) in row.iter_mut().enumerate() {
-                    let i = v * width + u;
-                    let d = clean[i];
-                    *value = match noise {
-                        NoiseModel::None => {
-                            if model.is_valid_depth(d as f64) {
-                                d
-                            } else {
-                                0.0
-                            }
-                        }
-                        NoiseModel::KinectV2(k) => {
-                            kinect_pixel(&k, &model, clean, width, height, u, v, frame_seed)
-                        }
-                    };
-                }
-            });
+        apply_noise(&self.noise, &model, &self.clean, frame_seed, &mut out.depth);
         Ok(stats)
     }
+}
+
+/// The camera's range and noise applied to exact depth: `clean` holds the exact depth along
+/// each pixel's ray (`+inf` where nothing is hit), `depth` receives the camera's values (`0.0`
+/// where invalid). Rows in parallel; each pixel's noise is a pure function of `frame_seed` and
+/// the pixel, so every renderer that produces the same exact depth produces the same frame.
+pub fn apply_noise(
+    noise: &NoiseModel,
+    model: &CameraModel,
+    clean: &[f32],
+    frame_seed: u64,
+    depth: &mut [f32],
+) {
+    let (width, height) = (model.width() as usize, model.height() as usize);
+    depth
+        .par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(v, row)| {
+            for (u, value) in row.iter_mut().enumerate() {
+                let i = v * width + u;
+                let d = clean[i];
+                *value = match noise {
+                    NoiseModel::None => {
+                        if model.is_valid_depth(d as f64) {
+                            d
+                        } else {
+                            0.0
+                        }
+                    }
+                    NoiseModel::KinectV2(k) => {
+                        kinect_pixel(k, model, clean, width, height, u, v, frame_seed)
+                    }
+                };
+            }
+        });
 }
 
 /// One pixel through the Kinect-like noise model.
