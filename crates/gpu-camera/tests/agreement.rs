@@ -183,3 +183,25 @@ fn the_same_scene_and_seed_give_the_same_gpu_frame() {
     gpu.render(&cell.scene, 9, &mut c).unwrap();
     assert_ne!(a.labels, c.labels);
 }
+
+#[test]
+#[ignore = "needs a Vulkan adapter (software: Debian's mesa-vulkan-drivers, lavapipe); .ci/run installs one and runs it with --ignored"]
+fn a_shape_it_cannot_draw_is_refused_with_its_label_and_what_to_do() {
+    use parry3d::math::Vec3;
+    use parry3d::shape::{HalfSpace, SharedShape};
+    let context = GpuContext::new().unwrap_or_else(|e| panic!("{e}: this test {NEEDS}"));
+    let mut cell = BinPickingScene::new(BinPickingScene::arm().unwrap(), 64, 53).unwrap();
+    let model = *cell.camera.projector().model();
+    let plane = SharedShape::new(HalfSpace::new(Vec3::Z));
+    cell.scene
+        .add_dynamic(77, plane, reflex_core::Pose::identity())
+        .unwrap();
+    let mut gpu =
+        GpuCamera::new(context.clone(), model, cell.camera_pose(), NoiseModel::None).unwrap();
+    let mut frame = DepthFrame::new(&model);
+    let e = gpu
+        .render(&cell.scene, 0, &mut frame)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("label 77") && e.contains("CPU camera"), "{e}");
+}
