@@ -251,9 +251,13 @@ pub struct ControlSummary {
     pub stop_records: Vec<StopRecord>,
     /// Smallest measured separation, metres.
     pub min_measured_distance: Option<f64>,
-    /// Detection latencies: from the true entry into clearance + `S_p` (while moving) to the
-    /// stop decision, seconds.
+    /// Detection latencies, seconds: each from the first step at which the true separation
+    /// (ground truth) of a moving robot falls below clearance + `S_p` (computed with the
+    /// obstacle's true speed) to the step at which the controller decides the stop; see
+    /// [`DETECTION_LATENCY`]. Compare them with `latency_budget.reaction_time`.
     pub detection_latencies: Vec<f64>,
+    /// What `detection_latencies` measure, in words ([`DETECTION_LATENCY`]).
+    pub detection_latency_definition: &'static str,
     /// Entries into clearance + `S_p` that no stop followed while inside.
     pub missed_entries: u64,
     /// State changes.
@@ -262,8 +266,18 @@ pub struct ControlSummary {
     pub replans: u64,
     /// State at the end.
     pub final_state: reflex_app::control::State,
-    /// Modelled processing latency used in the reaction time, seconds.
+    /// Modelled processing latency used in the reaction time, seconds (the budget's
+    /// `processing`; kept for readers of version 1).
     pub modelled_latency: f64,
+    /// The end-to-end chain `S_p` is computed against, each term named.
+    pub latency_budget: LatencyBudget,
+    /// Frames that arrived older than the budget's `frame_age` (host times).
+    pub late_frames: u64,
+    /// The oldest frame's age at arrival, seconds.
+    pub worst_frame_age: Option<f64>,
+    /// `Z_d` per camera from its noise model at its working range (the controller's `Z_d`
+    /// is at least each one).
+    pub sensing_budget: Vec<SensingBudgetRecord>,
     /// The speed and separation audit of the safety log (steps where the robot moved
     /// towards an obstacle inside `S_p`; see [`reflex_app::host::safety`]).
     pub ssm_audit: reflex_app::host::SsmAudit,
@@ -273,6 +287,51 @@ pub struct ControlSummary {
     pub contacts_stationary: u64,
     /// Every contact episode, classified.
     pub contact_records: Vec<ContactRecord>,
+}
+
+/// What a detection latency is, written into every summary.
+pub const DETECTION_LATENCY: &str = "time from the first step at which the true separation of a moving robot falls below clearance + S_p (ground truth, true obstacle speed) to the step at which the controller decides the stop";
+
+/// The latency budget: the chain from an obstacle's appearance to braking that `S_p` is
+/// computed against (`control/ssm.rs`), seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LatencyBudget {
+    /// `T_frame`: the slowest camera's frame period (the wait for the capture that sees it).
+    pub frame_period: f64,
+    /// `T_age`: bound on a frame's age at arrival (`safety.frame_latency`).
+    pub frame_age: f64,
+    /// `T_proc`: bound on processing, pipeline plus control step (`safety.processing_latency`).
+    pub processing: f64,
+    /// `T_cmd`: the control period plus the command latency (`safety.command_latency`).
+    pub command: f64,
+    /// `T_r = T_frame + T_age + T_proc + T_cmd`, the reaction time.
+    pub reaction_time: f64,
+    /// `T_b`: the brake delay (`safety.stopping.brake_delay`), where `T_s` begins.
+    pub brake_delay: f64,
+    /// `T_r + T_b`: from the obstacle's appearance until the robot starts to decelerate.
+    pub to_braking: f64,
+}
+
+/// `Z_d` of one camera from its noise model (`reflex_core::sensing::uncertainty`), metres.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensingBudgetRecord {
+    /// The camera.
+    pub camera: String,
+    /// Working range: farthest robot point over the task from the camera plus the clearance.
+    pub range: f64,
+    /// Depth noise's sigma at that range.
+    pub sigma: f64,
+    /// 3 sigma (along the ray).
+    pub noise: f64,
+    /// Half the depth resolution.
+    pub quantization: f64,
+    /// Half a pixel diagonal at the range.
+    pub footprint: f64,
+    /// The sum: the smallest `Z_d` the camera supports.
+    pub z_d_model: f64,
+    /// The `Z_d` the controller uses: `safety.sensing_uncertainty`, raised to the largest
+    /// camera's `z_d_model` where it is below.
+    pub z_d: f64,
 }
 
 /// A ground-truth contact episode, classified by the robot's speed.

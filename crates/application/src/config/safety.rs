@@ -33,7 +33,7 @@ fn default_robot_uncertainty() -> f64 {
     0.01
 }
 fn default_latency() -> f64 {
-    0.010
+    crate::control::ssm::DEFAULT_PROCESSING_LATENCY
 }
 fn default_evade_horizon() -> f64 {
     1.5
@@ -82,15 +82,32 @@ pub struct SafetySpec {
     /// `C`, intrusion distance, metres.
     #[serde(default)]
     pub intrusion: f64,
-    /// `Z_d`, sensing uncertainty, metres.
+    /// `Z_d`, sensing uncertainty, metres. When the controller is built it is compared with
+    /// what every camera's noise model gives at its working range
+    /// (`reflex_core::sensing::uncertainty`); below, the controller uses the model's value
+    /// and warns.
     #[serde(default = "default_sensing")]
     pub sensing_uncertainty: f64,
+    /// Step in which the cameras deliver depth, metres (0: floating point; 0.001 for
+    /// millimetre depth such as ROS `16UC1`): its half is part of `Z_d`'s budget.
+    #[serde(default)]
+    pub depth_resolution: f64,
     /// `Z_r`, robot position uncertainty, metres (the robot padding is added).
     #[serde(default = "default_robot_uncertainty")]
     pub robot_uncertainty: f64,
-    /// Modelled processing latency per frame (part of the reaction time), seconds.
+    /// `T_proc` of the latency budget: bound on a frame's processing (pipeline plus the
+    /// control step that decides on it), seconds; the host controller measures every frame
+    /// against it (`Controller::latency`).
     #[serde(default = "default_latency")]
     pub processing_latency: f64,
+    /// `T_age` of the latency budget: bound on a frame's age when it arrives (capture to
+    /// arrival: driver, transport), seconds; a frame that arrives older is counted.
+    #[serde(default)]
+    pub frame_latency: f64,
+    /// Part of `T_cmd` (with the control period): the robot controller's delay in acting on
+    /// a command, seconds.
+    #[serde(default)]
+    pub command_latency: f64,
     /// Evasion: how far ahead a stopped robot looks for an obstacle that will reach it along
     /// its tracked velocity, seconds (0: no retreats; the robot only stops).
     #[serde(default = "default_evade_horizon")]
@@ -110,8 +127,11 @@ impl Default for SafetySpec {
             slow_band: default_slow_band(),
             intrusion: 0.0,
             sensing_uncertainty: default_sensing(),
+            depth_resolution: 0.0,
             robot_uncertainty: default_robot_uncertainty(),
             processing_latency: default_latency(),
+            frame_latency: 0.0,
+            command_latency: 0.0,
             evade_horizon: default_evade_horizon(),
         }
     }
@@ -134,6 +154,9 @@ impl SafetySpec {
             ("safety.sensing_uncertainty", s.sensing_uncertainty),
             ("safety.robot_uncertainty", s.robot_uncertainty),
             ("safety.processing_latency", s.processing_latency),
+            ("safety.frame_latency", s.frame_latency),
+            ("safety.command_latency", s.command_latency),
+            ("safety.depth_resolution", s.depth_resolution),
             ("safety.evade_horizon", s.evade_horizon),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -183,6 +206,8 @@ impl SafetySpec {
         cfg.ssm.sensing_uncertainty = self.sensing_uncertainty;
         cfg.ssm.robot_uncertainty = self.robot_uncertainty;
         cfg.ssm.processing_latency = self.processing_latency;
+        cfg.ssm.frame_latency = self.frame_latency;
+        cfg.ssm.command_latency = self.command_latency;
         cfg.evade_horizon = self.evade_horizon;
         cfg
     }

@@ -149,6 +149,8 @@ impl ReactorConfig {
             ("ssm.robot_uncertainty", p.robot_uncertainty),
             ("ssm.slow_band", p.slow_band),
             ("ssm.processing_latency", p.processing_latency),
+            ("ssm.frame_latency", p.frame_latency),
+            ("ssm.command_latency", p.command_latency),
         ] {
             if !nonneg(v) {
                 return bad(name, v, "must be a finite number >= 0");
@@ -444,6 +446,29 @@ impl Reactor {
         false
     }
 
+    /// The farthest distance from `eye` to the robot's geometry (links and tool, their boxes'
+    /// corners) over the joint configurations `qs`, metres: the working range a camera at
+    /// `eye` needs to see the robot's surroundings.
+    pub fn farthest_robot_point(&mut self, eye: Point3<f64>, qs: &[Vec<f64>]) -> Result<f64> {
+        let mut far = 0.0f64;
+        for q in qs {
+            self.robot.place(q)?;
+            self.robot.corner_points(&mut self.corners);
+            for c in &self.corners {
+                far = far.max((c - eye).norm());
+            }
+        }
+        self.robot.place(&self.joints)?;
+        Ok(far)
+    }
+
+    /// Sets `Z_d` (the host raises it to what the cameras' noise models give).
+    pub fn set_sensing_uncertainty(&mut self, z_d: f64) {
+        if z_d.is_finite() && z_d >= 0.0 {
+            self.config.ssm.sensing_uncertainty = z_d;
+        }
+    }
+
     /// Replaces the planner (the default resumes the original path).
     pub fn set_replanner(&mut self, replanner: Box<dyn Replanner>) {
         self.replanner = replanner;
@@ -608,6 +633,20 @@ impl Reactor {
         self.tracker.update(camera, stamp, &c.clusters);
         self.frames_since_plan += 1;
         Ok(Ok(report))
+    }
+
+    /// Refuses `camera`'s latest frame after the fact, arriving at `now` (see
+    /// [`Watchdog::reject`]): its obstacles are dropped and the camera is in fault until its
+    /// next good frame.
+    pub fn reject_frame(&mut self, camera: usize, now: f64, reason: Reason) -> Result<()> {
+        self.camera(camera)?;
+        self.watchdog.reject(camera, now, reason);
+        self.tracker.clear_camera(camera);
+        let c = &mut self.cameras[camera];
+        c.points.clear();
+        c.cluster_of.clear();
+        c.clusters.clear();
+        Ok(())
     }
 
     /// One control step at time `t`: judge inputs and obstacles, step the state machine, and

@@ -12,10 +12,19 @@
 //! | `Z_d` | parameter | position uncertainty of the sensed obstacle (depth noise, voxel size) |
 //! | `Z_r` | parameter + robot filter padding | robot position uncertainty; the padding hides points that close to the robot |
 //!
-//! `T_r`, the reaction time, is the frame period plus the processing latency plus the control
-//! period. The processing latency is a deterministic model (a parameter, default 10 ms, above
-//! the 3 ms budget of DESIGN.md) so that the event log stays bit-for-bit reproducible; the CLI
-//! measures the real pipeline time and says when it exceeds the model.
+//! `T_r`, the reaction time, is the latency budget: four named terms, each in the log.
+//!
+//! | term | here | meaning |
+//! | --- | --- | --- |
+//! | `T_frame` | `1 / rate_hz` of the slowest camera | an obstacle that appears just after a capture is seen by the next one |
+//! | `T_age` | `frame_latency` (parameter) | capture to arrival at the controller (driver, transport): the age of a frame when it arrives |
+//! | `T_proc` | `processing_latency` (parameter) | the frame through the pipeline plus the control step that decides on it |
+//! | `T_cmd` | control period + `command_latency` (parameter) | waiting for the tick that acts, then the robot controller taking the command |
+//!
+//! `T_r = T_frame + T_age + T_proc + T_cmd`; the brake delay `T_b` follows inside `T_s`.
+//! The bounds are parameters, not wall-clock readings, so that a run stays bit-for-bit
+//! reproducible; the host [`crate::Controller`] measures the real processing time of every
+//! frame against `T_proc` and counts what exceeds it (see `LatencyStats`).
 //! `T_s`, the stopping time, comes from the [`StoppingModel`]: the speed scale falls linearly
 //! at the rate that keeps every joint within its deceleration limit.
 //!
@@ -49,8 +58,13 @@ pub struct SsmParams {
     pub slow_band: f64,
     /// Lowest speed scale in the band (below: stop), (0, 1].
     pub min_scale: f64,
-    /// Modelled processing latency per frame, seconds.
+    /// `T_proc`: bound on a frame's processing (pipeline + the control step), seconds.
     pub processing_latency: f64,
+    /// `T_age`: bound on a frame's age when it arrives (capture to arrival), seconds.
+    pub frame_latency: f64,
+    /// Added to the control period in `T_cmd`: the robot controller's delay in acting on a
+    /// command, seconds.
+    pub command_latency: f64,
 }
 
 impl Default for SsmParams {
@@ -63,10 +77,17 @@ impl Default for SsmParams {
             robot_uncertainty: 0.01,
             slow_band: 0.3,
             min_scale: 0.2,
-            processing_latency: 0.010,
+            processing_latency: DEFAULT_PROCESSING_LATENCY,
+            frame_latency: 0.0,
+            command_latency: 0.0,
         }
     }
 }
+
+/// Default `T_proc`, seconds. Measured with `reflex bench --latency` (pipeline + control
+/// step per frame, the shipped cells at 512 x 424 on a shared 2-core VM, release build): see
+/// the README's latency table; the default is that p99 under load with a margin of about 2x.
+pub const DEFAULT_PROCESSING_LATENCY: f64 = 0.010;
 
 /// How the robot stops: the speed scale of its path falls at a constant rate after a brake
 /// delay. The rate keeps every joint within `max_deceleration`:
@@ -149,10 +170,40 @@ pub struct Separation {
     pub speed_known: bool,
     /// `v_r` used, m/s.
     pub robot_speed: f64,
-    /// `T_r`, seconds.
+    /// `T_frame`: frame period of the slowest camera, seconds.
+    pub t_frame: f64,
+    /// `T_age`: frame age bound at arrival, seconds.
+    pub t_age: f64,
+    /// `T_proc`: processing bound, seconds.
+    pub t_proc: f64,
+    /// `T_cmd`: control period plus command latency, seconds.
+    pub t_cmd: f64,
+    /// `T_r = T_frame + T_age + T_proc + T_cmd`, seconds.
     pub reaction_time: f64,
+    /// `T_b`: brake delay (the start of `T_s`), seconds.
+    pub brake_delay: f64,
     /// `T_s`, seconds.
     pub stopping_time: f64,
+}
+
+impl Separation {
+    /// `S_p` recomputed from the primitive terms (speeds, times, constants), independently
+    /// of the stored sums: `(S_p, S_h, S_r, S_s, T_r)`. The safety audit compares it with
+    /// what was logged.
+    pub fn recompute(&self) -> (f64, f64, f64, f64, f64) {
+        let t_r = self.t_frame + self.t_age + self.t_proc + self.t_cmd;
+        let s_h = self.obstacle_speed * (t_r + self.stopping_time);
+        let s_r = self.robot_speed * t_r;
+        let s_s = self.robot_speed
+            * (self.brake_delay + 0.5 * (self.stopping_time - self.brake_delay).max(0.0));
+        (
+            s_h + s_r + s_s + self.c + self.z_d + self.z_r,
+            s_h,
+            s_r,
+            s_s,
+            t_r,
+        )
+    }
 }
 
 /// `S_p` and its terms.
@@ -163,7 +214,9 @@ pub fn protective_distance(p: &SsmParams, stop: &StoppingModel, i: &SsmInputs) -
         None => (p.unknown_speed, false),
     };
     let v_r = i.robot_speed_full * s;
-    let t_r = i.frame_period + p.processing_latency + i.control_period;
+    let (t_frame, t_age, t_proc) = (i.frame_period, p.frame_latency, p.processing_latency);
+    let t_cmd = i.control_period + p.command_latency;
+    let t_r = t_frame + t_age + t_proc + t_cmd;
     let t_s = stop.stopping_time(s);
     let s_h = v_h * (t_r + t_s);
     let s_r = v_r * t_r;
@@ -182,7 +235,12 @@ pub fn protective_distance(p: &SsmParams, stop: &StoppingModel, i: &SsmInputs) -
         obstacle_speed: v_h,
         speed_known: known,
         robot_speed: v_r,
+        t_frame,
+        t_age,
+        t_proc,
+        t_cmd,
         reaction_time: t_r,
+        brake_delay: stop.brake_delay,
         stopping_time: t_s,
     }
 }
@@ -268,6 +326,8 @@ mod tests {
             slow_band: 0.3,
             min_scale: 0.2,
             processing_latency: 0.020,
+            frame_latency: 0.0,
+            command_latency: 0.0,
         };
         let stop = StoppingModel {
             max_deceleration: 6.0,

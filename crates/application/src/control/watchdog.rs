@@ -138,6 +138,16 @@ impl Watchdog {
         verdict
     }
 
+    /// Refuses a frame of `camera` arriving at `now` for `reason` after the fact (a frame of
+    /// the wrong size that the host layer refused, one processed too slowly): the camera is
+    /// in fault until its next good frame.
+    pub fn reject(&mut self, camera: usize, now: f64, reason: Reason) {
+        if let Some(c) = self.cameras.get_mut(camera) {
+            c.last_arrival = Some(now);
+            c.bad = Some(reason);
+        }
+    }
+
     /// The first fault at time `t` (cameras in order, then joints), if any.
     pub fn check(&self, t: f64) -> Option<Fault> {
         let p = self.params;

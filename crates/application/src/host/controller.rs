@@ -14,13 +14,15 @@
 //! Nothing reads a clock: the same inputs give the same commands and events, bit for bit.
 //! Timestamps must not run backwards (joint states, each camera's stamps, ticks); a frame's
 //! stamp must not lie after its arrival. Such inputs, NaN, wrong lengths and unknown cameras
-//! are errors that change nothing.
+//! are errors that change nothing, except a depth frame of the wrong size: it is refused and
+//! its camera is in fault (`frame_size`) until a good frame comes, so the robot stops and says
+//! why.
 
 use std::collections::VecDeque;
 
 use reflex_core::Pose;
 use reflex_core::pipeline::FrameReport;
-use reflex_core::sensing::CameraModel;
+use reflex_core::sensing::{CameraModel, SensingBudget, sensing_budget};
 
 use crate::config::{ControllerSpec, Robot, Source, StaticSpec};
 use crate::control::ssm::Separation;
@@ -29,6 +31,7 @@ use crate::control::{
 };
 use crate::error::{AppError, Result};
 use crate::host::events::{ControlEvent, ControlStats, WaypointArrival};
+use crate::host::latency::LatencyStats;
 use crate::host::safety::SafetySample;
 use crate::trajectory::{Executor, Trajectory};
 
@@ -46,6 +49,11 @@ pub struct ControllerOptions {
     /// ends on its iteration or check cap, so the commands never depend on the machine's
     /// speed. The simulator sets it; a host on a real robot keeps the net.
     pub deterministic_planning: bool,
+    /// A period whose frame processing (pushes plus the tick) took longer than the budget's
+    /// `T_proc` refuses its cameras' frames as `stale_frame` (see [`crate::host::latency`]).
+    /// Off by default: it makes the commands depend on the machine's speed. A host on a real
+    /// robot turns it on; the simulator never does.
+    pub enforce_processing_bound: bool,
 }
 
 /// A camera of the controller.
@@ -128,6 +136,19 @@ pub struct Controller {
     stamps: Vec<Option<f64>>,
     /// The safety log's entry of the last tick.
     safety: Option<SafetySample>,
+    /// `Z_d` per camera from its noise model (checked against the configured one).
+    sensing: Vec<SensingBudget>,
+    /// Wall-clock processing per period against `T_proc`.
+    latency: LatencyStats,
+    /// Wall-clock time of the frames pushed since the last tick, seconds.
+    pending_processing: f64,
+    /// Which cameras pushed a frame since the last tick.
+    pending_cameras: Vec<bool>,
+    enforce_processing_bound: bool,
+    /// Frames that arrived older than `T_age` (host times: deterministic).
+    late_frames: u64,
+    /// The oldest frame at arrival so far, seconds.
+    worst_frame_age: Option<f64>,
 }
 
 impl std::fmt::Debug for Controller {
@@ -141,6 +162,69 @@ impl std::fmt::Debug for Controller {
 
 fn request(message: String) -> AppError {
     AppError::Request(message)
+}
+
+/// Configurations along a task, for the working range: 200 samples over its duration.
+const RANGE_SAMPLES: usize = 200;
+
+/// `Z_d` of each camera from its noise model at its working range: the farthest point of
+/// the robot's geometry over the task from the camera, plus the clearance.
+pub fn sensing_budgets(
+    reactor: &mut Reactor,
+    trajectory: &Trajectory,
+    cameras: &[ControllerCamera],
+    spec: &ControllerSpec,
+) -> Result<Vec<SensingBudget>> {
+    let mut q = trajectory.start().to_vec();
+    let qs: Vec<Vec<f64>> = (0..=RANGE_SAMPLES)
+        .map(|k| {
+            trajectory.sample(
+                trajectory.duration() * k as f64 / RANGE_SAMPLES as f64,
+                &mut q,
+            );
+            q.clone()
+        })
+        .collect();
+    let mut out = Vec::with_capacity(cameras.len());
+    for (c, cs) in cameras.iter().zip(&spec.cameras) {
+        let eye = nalgebra::Point3::from(c.pose.translation.vector);
+        let range = reactor.farthest_robot_point(eye, &qs)? + spec.safety.clearance;
+        out.push(sensing_budget(
+            &c.model,
+            &cs.noise_model(),
+            range,
+            spec.safety.depth_resolution,
+        ));
+    }
+    Ok(out)
+}
+
+/// The `Z_d` the controller uses: the configured one, raised to the largest of the
+/// cameras' budgets (see [`sensing_budgets`]) where it is below (a reduced resolution, a
+/// camera farther away); said so in the log, with every term.
+fn effective_sensing_uncertainty(
+    budgets: &[SensingBudget],
+    cameras: &[ControllerCamera],
+    configured: f64,
+    origin: &str,
+) -> f64 {
+    let mut z_d = configured;
+    for (b, c) in budgets.iter().zip(cameras) {
+        if b.z_d > z_d {
+            tracing::warn!(
+                "{origin}: safety.sensing_uncertainty Z_d = {configured} m is below what camera '{}' gives at its working range of {:.2} m: {:.4} m (3 sigma depth noise {:.4} + quantization {:.4} + pixel footprint {:.4}); the controller uses {:.4} m",
+                c.name,
+                b.range,
+                b.z_d,
+                b.noise,
+                b.quantization,
+                b.footprint,
+                b.z_d
+            );
+            z_d = b.z_d;
+        }
+    }
+    z_d
 }
 
 impl Controller {
@@ -218,7 +302,19 @@ impl Controller {
                 rate_hz,
             });
         }
-        Ok(Self::assemble(reactor, trajectory, cameras, cfg, &start))
+        let sensing = sensing_budgets(&mut reactor, &trajectory, &cameras, spec)?;
+        let z_d = effective_sensing_uncertainty(
+            &sensing,
+            &cameras,
+            spec.safety.sensing_uncertainty,
+            &source.origin,
+        );
+        reactor.set_sensing_uncertainty(z_d);
+        let cfg = *reactor.config();
+        let mut controller = Self::assemble(reactor, trajectory, cameras, cfg, &start);
+        controller.sensing = sensing;
+        controller.enforce_processing_bound = options.enforce_processing_bound;
+        Ok(controller)
     }
 
     fn assemble(
@@ -239,6 +335,7 @@ impl Controller {
         // The setpoint at rest: path time 0, exactly the start.
         let (arrivals, start_arrival) = executor.advance(0.0, 0.0, &mut setpoint);
         let stamps = vec![None; cameras.len()];
+        let cameras_len = cameras.len();
         Self {
             reactor,
             executor,
@@ -263,7 +360,32 @@ impl Controller {
             last_tick: None,
             stamps,
             safety: None,
+            sensing: Vec::new(),
+            latency: LatencyStats::new(cfg.ssm.processing_latency),
+            pending_processing: 0.0,
+            pending_cameras: vec![false; cameras_len],
+            enforce_processing_bound: false,
+            late_frames: 0,
+            worst_frame_age: None,
         }
+    }
+
+    /// Wall-clock processing time per period (frames and the tick that decides on them)
+    /// against the budget's `T_proc` (see [`crate::host::latency`]); never in the event log.
+    pub fn latency(&self) -> &LatencyStats {
+        &self.latency
+    }
+
+    /// Frames that arrived older than the budget's `T_age` (`safety.frame_latency`), and the
+    /// oldest frame's age at arrival, seconds (host times, so deterministic).
+    pub fn frame_ages(&self) -> (u64, Option<f64>) {
+        (self.late_frames, self.worst_frame_age)
+    }
+
+    /// `Z_d` of each camera from its noise model at its working range (camera order); the
+    /// controller's `Z_d` is at least each of them (the configured one, raised if below).
+    pub fn sensing_budgets(&self) -> &[SensingBudget] {
+        &self.sensing
     }
 
     /// The joints of the robot (independent joints, URDF order).
@@ -427,15 +549,25 @@ impl Controller {
             )));
         }
         if depth.len() != pixels {
-            // The host's error, refused before the watchdog sees it: a host that keeps sending
-            // such frames leaves the camera without frames, which the watchdog stops for.
+            // The host's error, refused before the pipeline sees it; the camera is in fault
+            // (`frame_size`) until a good frame comes, so the stop says why.
+            self.reactor.reject_frame(camera, t, Reason::FrameSize)?;
             return Err(AppError::WrongLength(format!(
                 "frame of camera {camera} has {} values, the camera has {pixels} ({width} x {height})",
                 depth.len(),
             )));
         }
         self.stamps[camera] = Some(stamp);
-        Ok(match self.reactor.frame(camera, t, stamp, depth)? {
+        let age = t - stamp;
+        if age > self.reactor.config().ssm.frame_latency + 1e-9 {
+            self.late_frames += 1;
+        }
+        self.worst_frame_age = Some(self.worst_frame_age.map_or(age, |w: f64| w.max(age)));
+        let started = std::time::Instant::now();
+        let verdict = self.reactor.frame(camera, t, stamp, depth)?;
+        self.pending_processing += started.elapsed().as_secs_f64();
+        self.pending_cameras[camera] = true;
+        Ok(match verdict {
             Ok(report) => FrameVerdict::Processed(report),
             Err(reason) => FrameVerdict::Rejected(reason),
         })
@@ -464,6 +596,8 @@ impl Controller {
             *slot_t = ahead;
             self.executor.preview(ahead, q);
         }
+        let started = std::time::Instant::now();
+        let plans = self.reactor.state() == State::Replanning;
         let ex = &self.executor;
         let task_done = !ex.on_detour() && ex.trajectory().is_done(ex.path_time());
         let goal = ex.goal();
@@ -479,6 +613,7 @@ impl Controller {
             },
         )?;
         self.last_tick = Some(t);
+        self.measure_period(t, started.elapsed().as_secs_f64(), plans)?;
         self.target = decision.speed_scale;
         self.new_path = false;
         if let Some(path) = &decision.new_path {
@@ -539,6 +674,39 @@ impl Controller {
             setpoint: &self.setpoint,
             task_done: !ex.on_detour() && ex.trajectory().is_done(ex.path_time()),
         })
+    }
+
+    /// Measures the period's processing against `T_proc` and applies the rule for a period
+    /// over it (see [`crate::host::latency`]).
+    fn measure_period(&mut self, t: f64, tick_seconds: f64, planned: bool) -> Result<()> {
+        if !self.pending_cameras.iter().any(|&c| c) {
+            return Ok(());
+        }
+        if planned {
+            self.latency.planning_tick();
+        } else {
+            let seconds = self.pending_processing + tick_seconds;
+            if self.latency.record(seconds) {
+                let n = self.latency.over_budget();
+                if n.is_power_of_two() {
+                    tracing::warn!(
+                        "frame processing took {:.2} ms at t = {t}, over the latency budget's T_proc = {:.2} ms ({n} period(s) so far); raise safety.processing_latency or give the controller a faster core",
+                        seconds * 1e3,
+                        self.latency.budget * 1e3
+                    );
+                }
+                if self.enforce_processing_bound {
+                    for k in 0..self.pending_cameras.len() {
+                        if self.pending_cameras[k] {
+                            self.reactor.reject_frame(k, t, Reason::StaleFrame)?;
+                        }
+                    }
+                }
+            }
+        }
+        self.pending_processing = 0.0;
+        self.pending_cameras.iter_mut().for_each(|c| *c = false);
+        Ok(())
     }
 
     fn arrival(&mut self, t: f64, waypoint: usize, count: u64) {

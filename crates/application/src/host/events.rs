@@ -38,6 +38,9 @@ pub struct WaypointArrival {
 }
 
 /// One event of the controller (one JSON object per line, tagged by `event`).
+// A state change carries S_p with its latency terms; events come per state change, not per
+// frame, so boxing it would only add an allocation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum ControlEvent {

@@ -3,10 +3,12 @@
 
 pub mod controller;
 pub mod events;
+pub mod latency;
 pub mod safety;
 
 pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
 pub use events::{
     ControlEvent, ControlStats, StateChange, WaypointArrival, round_time, serialize_time,
 };
+pub use latency::{LatencyStats, LatencySummary};
 pub use safety::{SafetySample, SsmAudit, Violation};

@@ -14,6 +14,12 @@
 //! - the obstacle has been visible for longer than the reaction time `T_r` (an obstacle that
 //!   appears inside `S_p`, e.g. from behind an occluder, cannot be reacted to sooner).
 //!
+//! The audit does not trust the logged `S_p`: it recomputes it from the logged primitive
+//! terms (`v_h`, `v_r`, the latency budget `T_frame + T_age + T_proc + T_cmd`, `T_b`, `T_s`,
+//! `C`, `Z_d`, `Z_r`; [`Separation::recompute`]), judges every step against the larger of
+//! the two, and counts the steps whose logged `S_p`, `S_h`, `S_r`, `S_s` or `T_r` differ
+//! from the recomputed ones ([`SsmAudit::term_mismatches`]): a log that does not add up.
+//!
 //! The simulator fills in [`SafetySample::true_separation`] from its ground truth; a host
 //! leaves it `None`.
 
@@ -70,8 +76,26 @@ impl SafetySample {
         let approach = self.approach_speed?;
         let since = self.visible_since.unwrap_or(self.t);
         let moving_towards = approach > epsilon && self.robot_speed > epsilon;
-        let past_reaction = self.t - since > sep.reaction_time;
-        (moving_towards && !self.stopping && d < sep.s_p && past_reaction).then_some(sep.s_p - d)
+        let (recomputed, _, _, _, t_r) = sep.recompute();
+        let s_p = sep.s_p.max(recomputed);
+        let past_reaction = self.t - since > sep.reaction_time.min(t_r);
+        (moving_towards && !self.stopping && d < s_p && past_reaction).then_some(s_p - d)
+    }
+
+    /// Whether the logged `S_p` and its sums differ from the ones recomputed from the
+    /// primitive terms (relative tolerance 1e-9, absolute 1e-12 m).
+    pub fn terms_mismatch(&self) -> bool {
+        let Some(sep) = self.separation else {
+            return false;
+        };
+        let (s_p, s_h, s_r, s_s, t_r) = sep.recompute();
+        let off =
+            |logged: f64, again: f64| !(logged - again).abs().le(&(1e-12 + 1e-9 * again.abs()));
+        off(sep.s_p, s_p)
+            || off(sep.s_h, s_h)
+            || off(sep.s_r, s_r)
+            || off(sep.s_s, s_s)
+            || off(sep.reaction_time, t_r)
     }
 
     /// Whether the step breaks the invariant, with the default [`SPEED_EPSILON`].
@@ -89,7 +113,7 @@ pub struct Violation {
     pub state: State,
     /// Measured separation, metres.
     pub measured_separation: f64,
-    /// `S_p`, metres.
+    /// `S_p` the step is judged against (the larger of the logged and the recomputed), metres.
     pub s_p: f64,
     /// `S_p` minus the measured separation, metres.
     pub shortfall: f64,
@@ -108,6 +132,11 @@ pub struct SsmAudit {
     pub violations: u64,
     /// The one with the largest shortfall (first of equals).
     pub worst: Option<Violation>,
+    /// Steps whose logged `S_p` (or `S_h`, `S_r`, `S_s`, `T_r`) differs from the one
+    /// recomputed from the logged terms: 0 for a log that adds up.
+    pub term_mismatches: u64,
+    /// The first such step's time, seconds.
+    pub first_mismatch: Option<f64>,
     /// Speed epsilon used, m/s.
     pub speed_epsilon: f64,
 }
@@ -116,7 +145,13 @@ pub struct SsmAudit {
 pub fn audit(log: &[SafetySample], epsilon: f64) -> SsmAudit {
     let mut violations = 0;
     let mut worst: Option<Violation> = None;
+    let mut term_mismatches = 0;
+    let mut first_mismatch = None;
     for s in log {
+        if s.terms_mismatch() {
+            term_mismatches += 1;
+            first_mismatch.get_or_insert(s.t);
+        }
         let Some(shortfall) = s.violation(epsilon) else {
             continue;
         };
@@ -126,7 +161,7 @@ pub fn audit(log: &[SafetySample], epsilon: f64) -> SsmAudit {
                 t: s.t,
                 state: s.state,
                 measured_separation: s.measured_separation.unwrap_or(f64::NAN),
-                s_p: s.separation.map_or(f64::NAN, |x| x.s_p),
+                s_p: s.measured_separation.map_or(f64::NAN, |d| d + shortfall),
                 shortfall,
                 approach_speed: s.approach_speed.unwrap_or(0.0),
                 true_separation: s.true_separation,
@@ -137,12 +172,14 @@ pub fn audit(log: &[SafetySample], epsilon: f64) -> SsmAudit {
         steps: log.len() as u64,
         violations,
         worst,
+        term_mismatches,
+        first_mismatch,
         speed_epsilon: epsilon,
     }
 }
 
 /// The columns of `safety.csv`, in order (documented in the README).
-pub const CSV_COLUMNS: [&str; 25] = [
+pub const CSV_COLUMNS: [&str; 30] = [
     "t",
     "state",
     "speed_scale",
@@ -162,6 +199,11 @@ pub const CSV_COLUMNS: [&str; 25] = [
     "v_h_tracked",
     "v_r",
     "t_r",
+    "t_frame",
+    "t_age",
+    "t_proc",
+    "t_cmd",
+    "t_b",
     "t_s",
     "clearance",
     "true_separation",
@@ -199,6 +241,11 @@ pub fn write_csv(log: &[SafetySample], mut out: impl Write) -> std::io::Result<(
             sep.map_or(String::new(), |x| x.speed_known.to_string()),
             term(|x| x.robot_speed),
             term(|x| x.reaction_time),
+            term(|x| x.t_frame),
+            term(|x| x.t_age),
+            term(|x| x.t_proc),
+            term(|x| x.t_cmd),
+            term(|x| x.brake_delay),
             term(|x| x.stopping_time),
             s.clearance.to_string(),
             opt(s.true_separation),
@@ -215,20 +262,32 @@ pub fn write_csv(log: &[SafetySample], mut out: impl Write) -> std::io::Result<(
 mod tests {
     use super::*;
 
+    /// A consistent `S_p` of `s_p` metres: the robot at 0.5 m/s, an unknown obstacle at
+    /// 1.6 m/s, `T_r` all frame period, `T_s = 0.2 s` without brake delay, and `Z_d` making
+    /// up the rest (so the terms add up).
     fn separation(s_p: f64, reaction_time: f64) -> Separation {
+        let (v_h, v_r, t_s) = (1.6, 0.5, 0.2);
+        let s_h = v_h * (reaction_time + t_s);
+        let s_r = v_r * reaction_time;
+        let s_s = v_r * 0.5 * t_s;
         Separation {
-            s_h: s_p,
-            s_r: 0.0,
-            s_s: 0.0,
+            s_h,
+            s_r,
+            s_s,
             c: 0.0,
-            z_d: 0.0,
+            z_d: s_p - s_h - s_r - s_s,
             z_r: 0.0,
             s_p,
-            obstacle_speed: 1.6,
+            obstacle_speed: v_h,
             speed_known: false,
-            robot_speed: 0.5,
+            robot_speed: v_r,
+            t_frame: reaction_time,
+            t_age: 0.0,
+            t_proc: 0.0,
+            t_cmd: 0.0,
             reaction_time,
-            stopping_time: 0.2,
+            brake_delay: 0.0,
+            stopping_time: t_s,
         }
     }
 
@@ -312,6 +371,50 @@ mod tests {
         assert_eq!(w.t, 1.1);
         assert!((w.shortfall - 0.2).abs() < 1e-12);
         assert_eq!(w.true_separation, Some(0.2 + 0.01));
+    }
+
+    #[test]
+    fn a_log_whose_s_p_does_not_add_up_is_flagged_and_judged_by_its_terms() {
+        let good = sample(1.0, 0.35, 0.2);
+        assert!(!good.terms_mismatch());
+        let a = audit(&[good], SPEED_EPSILON);
+        assert_eq!((a.violations, a.term_mismatches), (1, 0));
+        // Corrupted: the logged total says 0.3 m although the terms add up to 0.4 m. The
+        // step (measured 0.35 m) looks fine by the logged total, but not by its terms.
+        let mut sep = good.separation.unwrap();
+        sep.s_p = 0.3;
+        let bad = SafetySample {
+            separation: Some(sep),
+            ..good
+        };
+        assert!(bad.terms_mismatch());
+        let a = audit(&[sample(0.5, 1.0, 0.2), bad], SPEED_EPSILON);
+        assert_eq!(a.term_mismatches, 1);
+        assert_eq!(a.first_mismatch, Some(1.0));
+        assert_eq!(a.violations, 1, "judged against the recomputed 0.4 m");
+        let w = a.worst.unwrap();
+        assert!((w.s_p - 0.4).abs() < 1e-12 && (w.shortfall - 0.05).abs() < 1e-12);
+        // A corrupted term (the obstacle's speed halved in S_h but not in v_h) is a
+        // mismatch too, as is a reaction time that is not the sum of its latencies.
+        let mut sep = good.separation.unwrap();
+        sep.s_h *= 0.5;
+        sep.s_p -= sep.s_h;
+        assert!(
+            SafetySample {
+                separation: Some(sep),
+                ..good
+            }
+            .terms_mismatch()
+        );
+        let mut sep = good.separation.unwrap();
+        sep.t_proc = 0.01;
+        assert!(
+            SafetySample {
+                separation: Some(sep),
+                ..good
+            }
+            .terms_mismatch()
+        );
     }
 
     #[test]

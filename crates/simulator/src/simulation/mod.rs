@@ -84,8 +84,10 @@ impl SimOptions {
             camera_size: self.camera_size,
             max_camera_rate_hz: self.max_camera_rate_hz,
             retreat_ignores_ssm: self.retreat_ignores_ssm,
-            // A scenario and its seed give the same run on every machine.
+            // A scenario and its seed give the same run on every machine: the planner ends on
+            // its check budget, and `S_p` uses the modelled `T_proc`, not the measured one.
             deterministic_planning: true,
+            enforce_processing_bound: false,
         }
     }
 }

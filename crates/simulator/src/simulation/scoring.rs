@@ -9,7 +9,10 @@ use reflex_app::host::safety::{SPEED_EPSILON, audit};
 use reflex_app::{ControlEvent, Controller};
 
 use crate::error::Result;
-use crate::events::{ContactRecord, ControlSummary, StopRecord};
+use crate::events::{
+    ContactRecord, ControlSummary, DETECTION_LATENCY, LatencyBudget, SensingBudgetRecord,
+    StopRecord,
+};
 use crate::world::World;
 
 /// One row of the run's timeline (for plots; not part of the summary).
@@ -210,15 +213,56 @@ impl Scoring {
             stop_records: self.stops.clone(),
             min_measured_distance: stats.min_measured_distance,
             detection_latencies: self.latencies.clone(),
+            detection_latency_definition: DETECTION_LATENCY,
             missed_entries: self.missed,
             transitions: stats.transitions,
             replans: stats.replans,
             final_state: stats.final_state,
             modelled_latency: controller.reactor().config().ssm.processing_latency,
+            latency_budget: latency_budget(controller),
+            late_frames: controller.frame_ages().0,
+            worst_frame_age: controller.frame_ages().1,
+            sensing_budget: controller
+                .sensing_budgets()
+                .iter()
+                .zip(controller.cameras())
+                .map(|(b, c)| SensingBudgetRecord {
+                    camera: c.name.clone(),
+                    range: b.range,
+                    sigma: b.sigma,
+                    noise: b.noise,
+                    quantization: b.quantization,
+                    footprint: b.footprint,
+                    z_d_model: b.z_d,
+                    z_d: controller.reactor().config().ssm.sensing_uncertainty,
+                })
+                .collect(),
             ssm_audit: audit(&self.safety, SPEED_EPSILON),
             contacts_moving,
             contacts_stationary: self.contacts.len() as u64 - contacts_moving,
             contact_records: self.contacts.clone(),
         }
+    }
+}
+
+/// The controller's latency budget, term by term (as `control/ssm.rs` computes `T_r`).
+pub fn latency_budget(controller: &Controller) -> LatencyBudget {
+    let cfg = controller.reactor().config();
+    let frame_period = controller
+        .cameras()
+        .iter()
+        .map(|c| 1.0 / c.rate_hz)
+        .fold(0.0, f64::max);
+    let (frame_age, processing) = (cfg.ssm.frame_latency, cfg.ssm.processing_latency);
+    let command = cfg.control_period + cfg.ssm.command_latency;
+    let reaction_time = frame_period + frame_age + processing + command;
+    LatencyBudget {
+        frame_period,
+        frame_age,
+        processing,
+        command,
+        reaction_time,
+        brake_delay: cfg.stopping.brake_delay,
+        to_braking: reaction_time + cfg.stopping.brake_delay,
     }
 }

@@ -407,3 +407,68 @@ fn exact_cylinder(o: Vector3<f64>, d: Vector3<f64>, h: f64, r: f64) -> Option<f6
     }
     best.is_finite().then_some(best)
 }
+
+/// `Z_d` from the noise model holds on rendered frames: at four ranges, with a fixed seed, a
+/// pixel's back-projected point lies within the budget's noise term of the exact one in all
+/// but a Gaussian tail (3 sigma: 0.27 %; allowed 0.5 %), never beyond 5 sigma, and every
+/// point of the wall lies within the footprint term of an exact sample.
+#[test]
+fn rendered_depth_errors_stay_within_the_sensing_budget() {
+    use crate::sensing::sensing_budget;
+    let k = KinectNoise::default();
+    for distance in [1.0, 2.0, 3.0, 4.0] {
+        let (cam, noisy) = wall_frame(distance, NoiseModel::KinectV2(k), 2024);
+        let (_, exact) = wall_frame(distance, NoiseModel::None, 2024);
+        let (w, h) = (cam.width() as usize, cam.height() as usize);
+        let point = |frame: &DepthFrame, u: usize, v: usize| {
+            let d = frame.depth[v * w + u] as f64;
+            cam.pixel_to_point(u as f64, v as f64, d)
+        };
+        // The farthest point of the wall from the camera: the budget's working range.
+        let far = point(&exact, 0, 0).coords.norm();
+        let budget = sensing_budget(&cam, &NoiseModel::KinectV2(k), far, 0.0);
+        let (mut beyond, mut worst) = (0usize, 0.0f64);
+        for v in 0..h {
+            for u in 0..w {
+                let e = (point(&noisy, u, v) - point(&exact, u, v)).norm();
+                if e > budget.noise {
+                    beyond += 1;
+                }
+                worst = worst.max(e);
+            }
+        }
+        let share = beyond as f64 / (w * h) as f64;
+        assert!(
+            share < 0.005,
+            "d = {distance}: {share} of the points err by more than {} m",
+            budget.noise
+        );
+        assert!(
+            worst < budget.noise * 5.0 / 3.0,
+            "d = {distance}: worst error {worst} m"
+        );
+        // The sampling footprint: the centre of every pixel cell is the wall point farthest
+        // from the four samples around it.
+        let mut footprint = 0.0f64;
+        for v in 0..h - 1 {
+            for u in 0..w - 1 {
+                let (a, b) = (point(&exact, u, v), point(&exact, u + 1, v + 1));
+                let (c, d) = (point(&exact, u + 1, v), point(&exact, u, v + 1));
+                let centre = nalgebra::center(&a, &b);
+                let nearest = [a, b, c, d]
+                    .iter()
+                    .map(|p| (p - centre).norm())
+                    .fold(f64::INFINITY, f64::min);
+                footprint = footprint.max(nearest);
+            }
+        }
+        assert!(
+            footprint <= budget.footprint * (1.0 + 1e-6),
+            "d = {distance}: footprint {footprint} vs {}",
+            budget.footprint
+        );
+        // Tight on axis, where the wall is `distance` away.
+        let on_axis = distance / cam.intrinsics().fx * std::f64::consts::FRAC_1_SQRT_2;
+        assert!(footprint > 0.99 * on_axis, "{footprint} vs {on_axis}");
+    }
+}

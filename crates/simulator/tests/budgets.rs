@@ -1,0 +1,99 @@
+//! Issue 15, item 6: the latency budget and the sensing uncertainty `Z_d` in a run's outputs.
+//! `Z_d` comes from the cameras' noise model: every shipped cell's configured `Z_d` covers
+//! what its cameras give at their working range, and a camera that cannot (a reduced
+//! resolution) raises the controller's `Z_d` to the model's value.
+
+use std::path::PathBuf;
+
+use reflex_sim::{SimOptions, Simulation};
+
+fn scenarios() -> Vec<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut all: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    all.sort();
+    all
+}
+
+#[test]
+fn every_shipped_cell_configures_a_z_d_its_cameras_noise_model_supports() {
+    let options = SimOptions {
+        react: true,
+        ..Default::default()
+    };
+    for path in scenarios() {
+        let sim = Simulation::open_with(&path, &options).unwrap();
+        let configured = sim.scenario().safety.sensing_uncertainty;
+        let c = sim.controller().unwrap();
+        let budgets = c.sensing_budgets();
+        assert_eq!(budgets.len(), c.cameras().len());
+        for (b, cam) in budgets.iter().zip(c.cameras()) {
+            eprintln!(
+                "{}: camera {} range {:.2} m: noise {:.4} + quantization {:.4} + footprint {:.4} = Z_d {:.4} m (configured {configured})",
+                path.display(),
+                cam.name,
+                b.range,
+                b.noise,
+                b.quantization,
+                b.footprint,
+                b.z_d
+            );
+            assert!(b.range > 1.0 && b.range < 5.0, "{b:?}");
+            assert!(
+                b.z_d <= configured,
+                "{}: camera {} needs Z_d >= {} m",
+                path.display(),
+                cam.name,
+                b.z_d
+            );
+        }
+        assert_eq!(
+            c.reactor().config().ssm.sensing_uncertainty,
+            configured,
+            "the configured Z_d is used as it is"
+        );
+    }
+}
+
+#[test]
+fn a_coarse_camera_raises_z_d_to_its_noise_model_and_the_outputs_say_so() {
+    let options = SimOptions {
+        react: true,
+        camera_size: Some((64, 53)),
+        duration: Some(1.0),
+        ..Default::default()
+    };
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/bin_picking.ron");
+    let mut sim = Simulation::open_with(&path, &options).unwrap();
+    let configured = sim.scenario().safety.sensing_uncertainty;
+    let c = sim.controller().unwrap();
+    let b = c.sensing_budgets()[0];
+    // At 64 px across, a pixel covers eight times the full resolution's footprint.
+    assert!(b.z_d > configured, "{b:?}");
+    let used = c.reactor().config().ssm.sensing_uncertainty;
+    assert_eq!(used, b.z_d);
+    let summary = sim.run_to_end().unwrap();
+    let control = summary.control.unwrap();
+    assert_eq!(control.sensing_budget.len(), 1);
+    assert_eq!(control.sensing_budget[0].z_d, used);
+    assert_eq!(control.sensing_budget[0].z_d_model, b.z_d);
+    // The latency budget: named terms that add up, and T_r as S_p used it.
+    let l = control.latency_budget;
+    assert!((l.frame_period - 1.0 / 30.0).abs() < 1e-12);
+    assert!(
+        (l.reaction_time - (l.frame_period + l.frame_age + l.processing + l.command)).abs() < 1e-15
+    );
+    assert_eq!(l.to_braking, l.reaction_time + l.brake_delay);
+    assert_eq!(l.processing, control.modelled_latency);
+    assert!(
+        control
+            .detection_latency_definition
+            .contains("clearance + S_p")
+    );
+    // In the simulator frames arrive as they are captured: none is late.
+    assert_eq!(control.late_frames, 0);
+    assert_eq!(control.worst_frame_age, Some(0.0));
+}
