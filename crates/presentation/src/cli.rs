@@ -189,6 +189,14 @@ pub struct BenchArgs {
     /// Measure the planner instead, on a problem set built from the shipped scenarios.
     #[arg(long)]
     pub planning: bool,
+    /// Measure the processing time per frame instead (pipeline + control step, p50, p99,
+    /// max) over simulated runs of the shipped cells, alone and with the other cores busy:
+    /// the figure the latency budget's T_proc (safety.processing_latency) bounds.
+    #[arg(long)]
+    pub latency: bool,
+    /// With --latency: simulated seconds per cell.
+    #[arg(long, default_value_t = 6.0)]
+    pub seconds: f64,
     /// Measure this robot instead of the shipped ones (the project's arm, the UR5 and the
     /// Panda, from assets/robots).
     #[arg(long, value_name = "URDF")]

@@ -686,7 +686,7 @@ impl Controller {
             self.latency.planning_tick();
         } else {
             let seconds = self.pending_processing + tick_seconds;
-            if self.latency.record(seconds) {
+            if self.latency.record(self.pending_processing, tick_seconds) {
                 let n = self.latency.over_budget();
                 if n.is_power_of_two() {
                     tracing::warn!(

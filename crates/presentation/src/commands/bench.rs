@@ -43,8 +43,16 @@ struct Reference {
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    if args.planning && args.latency {
+        return Err(CliError::Input(
+            "--planning and --latency are two benchmarks: give one".into(),
+        ));
+    }
     if args.planning {
         return crate::commands::bench_planning::run(args);
+    }
+    if args.latency {
+        return crate::commands::bench_latency::run(args);
     }
     if args.frames == 0 {
         return Err(CliError::Input("--frames must be at least 1".into()));
@@ -188,7 +196,7 @@ fn reference(pipeline: &Pipeline, width: u32, height: u32) -> Result<Reference, 
     })
 }
 
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod bench_latency;
 pub mod bench_planning;
 pub mod bench_planning_any;
 pub mod depth_image;

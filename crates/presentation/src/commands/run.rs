@@ -213,6 +213,13 @@ fn print_control(
                 ),
             },
         ),
+        (
+            "S_p log check",
+            format!(
+                "{} step(s) whose logged S_p does not add up from its terms",
+                c.ssm_audit.term_mismatches
+            ),
+        ),
         ("min true separation", opt(min_true, "m")),
         ("min measured separation", opt(c.min_measured_distance, "m")),
         ("stops (obstacles)", c.stops.to_string()),
@@ -231,11 +238,35 @@ fn print_control(
                 let mean =
                     c.detection_latencies.iter().sum::<f64>() / c.detection_latencies.len() as f64;
                 format!(
-                    "mean {mean:.3} s, max {max:.3} s over {} entries",
+                    "mean {mean:.3} s, max {max:.3} s over {} entries (true entry into clearance + S_p while moving -> stop decision)",
                     c.detection_latencies.len()
                 )
             },
         ),
+        ("latency budget", {
+            let l = &c.latency_budget;
+            format!(
+                "T_r {:.1} ms = frame period {:.1} + frame age {:.1} + processing {:.1} + command {:.1}; then brake delay {:.1} ms",
+                l.reaction_time * 1e3,
+                l.frame_period * 1e3,
+                l.frame_age * 1e3,
+                l.processing * 1e3,
+                l.command * 1e3,
+                l.brake_delay * 1e3
+            )
+        }),
+        ("Z_d", {
+            c.sensing_budget
+                .iter()
+                .map(|b| {
+                    format!(
+                        "{:.3} m (camera {}: model {:.4} m at {:.2} m)",
+                        b.z_d, b.camera, b.z_d_model, b.range
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        }),
         ("missed entries", c.missed_entries.to_string()),
         ("state changes", c.transitions.to_string()),
         ("replans", c.replans.to_string()),
@@ -276,10 +307,24 @@ fn print_control(
                 t.worst * 1e3,
                 c.modelled_latency * 1e3
             )?;
-            if t.worst > c.modelled_latency {
+        }
+        let l = ctrl.latency().summary();
+        if l.samples > 0 {
+            writeln!(
+                out,
+                "  processing per period (wall, frames + tick)  p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; {} of {} periods over T_proc = {:.1} ms",
+                l.p50 * 1e3,
+                l.p99 * 1e3,
+                l.max * 1e3,
+                l.over_budget,
+                l.samples,
+                l.budget * 1e3
+            )?;
+            if l.over_budget > 0 {
                 writeln!(
                     out,
-                    "  note: the slowest frame took longer than the modelled latency; raise safety.processing_latency"
+                    "  note: S_p assumed T_proc = {:.1} ms; on this machine some periods took longer: raise safety.processing_latency above the p99 (the simulation itself stays deterministic: it uses the modelled T_proc)",
+                    l.budget * 1e3
                 )?;
             }
         }

@@ -17,6 +17,9 @@ pub const BENCH: &str = "reflex.bench";
 /// `reflex bench --planning --json`.
 pub const BENCH_PLANNING: &str = "reflex.bench.planning";
 
+/// `reflex bench --latency --json`.
+pub const BENCH_LATENCY: &str = "reflex.bench.latency";
+
 /// The version of every schema above (they move together while the project is young).
 pub const VERSION: u32 = 1;
 
