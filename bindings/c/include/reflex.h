@@ -917,10 +917,11 @@ enum reflex_status reflex_controller_push_joints(struct reflex_controller *contr
  * `stamp` and arriving at host time `t`. `*accepted` (may be NULL) tells whether the
  * watchdog took it: a frozen, stale or garbage frame is refused without an error status and
  * faults the controller at the next tick. `REFLEX_STATUS_UNKNOWN_CAMERA` for a camera index
- * past the last, `REFLEX_STATUS_WRONG_LENGTH` for a frame of another size (refused before the
- * watchdog sees it), `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN time or stamp,
+ * past the last, `REFLEX_STATUS_WRONG_LENGTH` for a frame of another size (refused, and the
+ * camera is in fault, reason `frame_size`, until its next good frame: the robot stops and
+ * says why), `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN time or stamp,
  * `REFLEX_STATUS_OUT_OF_ORDER` for a stamp after the arrival, a stamp before the camera's last
- * one, or an arrival before the last tick. A refused frame changes nothing.
+ * one, or an arrival before the last tick. Any other refused frame changes nothing.
  *
  * # Safety
  * `controller` must be NULL or live; `depth` NULL or `len` readable floats; `accepted` NULL

@@ -47,7 +47,8 @@ fn schema_of(v: &Value) -> (&str, u64) {
 /// `detection_latencies`), with its key; not inside `separation`, whose terms are durations
 /// of the stopping model, not times of the run.
 fn times(v: &Value, key: &str, out: &mut Vec<(String, Value)>) {
-    if key == "separation" {
+    // Durations of the stopping model and the latency budget are not run times.
+    if key == "separation" || key == "latency_budget" {
         return;
     }
     let is_time = key == "t"

@@ -84,9 +84,15 @@ impl Default for SsmParams {
     }
 }
 
-/// Default `T_proc`, seconds. Measured with `reflex bench --latency` (pipeline + control
-/// step per frame, the shipped cells at 512 x 424 on a shared 2-core VM, release build): see
-/// the README's latency table; the default is that p99 under load with a margin of about 2x.
+/// Default `T_proc`, seconds: the design budget (DESIGN.md: generate + filters + detection
+/// under 2.5 ms per 512 x 424 frame on one core) with room for the control step. Measured
+/// (`reflex bench --latency`, release, the shipped cells at 512 x 424, pushes plus tick per
+/// period) on the 2-core development VM while other builds kept it at a load average of
+/// about 9, the p99 was 18 to 72 ms alone and up to 190 ms with the other core busy (README,
+/// "The latency budget"): this default is not covered there. A host sets
+/// `safety.processing_latency` above the p99 its own machine measures; the controller counts
+/// every period over it and can refuse those frames
+/// (`ControllerOptions::enforce_processing_bound`).
 pub const DEFAULT_PROCESSING_LATENCY: f64 = 0.010;
 
 /// How the robot stops: the speed scale of its path falls at a constant rate after a brake

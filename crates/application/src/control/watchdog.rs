@@ -225,4 +225,33 @@ mod tests {
         );
         assert_eq!(w.check(0.27), None);
     }
+
+    #[test]
+    fn a_frame_refused_after_the_fact_faults_its_camera_until_a_good_frame() {
+        let mut w = Watchdog::new(WatchdogParams::default());
+        w.add_camera(10.0, 4);
+        w.add_camera(10.0, 4);
+        w.joints(0.0);
+        assert_eq!(w.frame(0, 0.0, 0.0, &[1.0; 4]), Ok(()));
+        assert_eq!(w.frame(1, 0.0, 0.0, &[1.0; 4]), Ok(()));
+        w.reject(1, 0.02, Reason::FrameSize);
+        assert_eq!(
+            w.check(0.02),
+            Some(Fault {
+                reason: Reason::FrameSize,
+                camera: Some(1)
+            })
+        );
+        assert!(!w.all_cameras_seen());
+        // The fault holds while no good frame comes; the next good one clears it.
+        w.joints(0.2);
+        assert_eq!(w.frame(0, 0.2, 0.2, &[1.0; 4]), Ok(()));
+        assert_eq!(w.check(0.2).unwrap().reason, Reason::FrameSize);
+        assert_eq!(w.frame(1, 0.21, 0.21, &[1.0; 4]), Ok(()));
+        assert_eq!(w.check(0.21), None);
+        assert!(w.all_cameras_seen());
+        // An unknown camera is ignored.
+        w.reject(7, 0.3, Reason::StaleFrame);
+        assert_eq!(w.check(0.21), None);
+    }
 }
