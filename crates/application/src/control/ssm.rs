@@ -88,8 +88,8 @@ impl Default for SsmParams {
 /// under 2.5 ms per 512 x 424 frame on one core) with room for the control step. Measured
 /// (`reflex bench --latency`, release, the shipped cells at 512 x 424, pushes plus tick per
 /// period) on the 2-core development VM while other builds kept it at a load average of
-/// about 9, the p99 was 18 to 72 ms alone and up to 190 ms with the other core busy (README,
-/// "The latency budget"): this default is not covered there. A host sets
+/// 9 to 14, the p99 was 31 to 111 ms alone and up to 308 ms with the other core busy
+/// (README, "The latency budget"): this default is not covered there. A host sets
 /// `safety.processing_latency` above the p99 its own machine measures; the controller counts
 /// every period over it and can refuse those frames
 /// (`ControllerOptions::enforce_processing_bound`).
