@@ -467,3 +467,73 @@ fn the_safety_log_records_every_step_and_a_block_that_stops_the_robot_breaks_no_
     }
     assert_eq!(audit(&log, SPEED_EPSILON).violations, 0);
 }
+
+/// The latency budget's rule for a period over `T_proc`, made deterministic with a bound of
+/// 0 s (every period takes some time): counted always; with the enforcement on, the frames
+/// are refused as stale and the robot stops for it.
+#[test]
+fn a_period_over_the_processing_bound_is_counted_and_stops_the_robot_when_enforced() {
+    let config = CONFIG.replace(
+        "control_period: 0.02,",
+        "control_period: 0.02,\n    safety: (processing_latency: 0.0),",
+    );
+    let spec = ControllerSpec::parse(&config, "<test>").unwrap();
+    let source = Source::text("<test>", Some(&root()));
+    for enforce in [false, true] {
+        let options = ControllerOptions {
+            enforce_processing_bound: enforce,
+            ..deterministic()
+        };
+        let mut c = Controller::new(&spec, &source, options).unwrap();
+        let floor = vec![3.0f32; 40 * 30];
+        let start = c.setpoint().to_vec();
+        c.set_baseline(0, &[&floor], &start).unwrap();
+        let states = run(&mut c, 60, |_| vec![3.0; 1200]);
+        let l = c.latency().summary();
+        assert_eq!(l.samples, 30, "one period per frame");
+        assert_eq!(l.over_budget, l.samples, "{l:?}");
+        assert!(l.max > 0.0 && l.p99 <= l.max && l.p50 <= l.p99, "{l:?}");
+        let faults: Vec<Reason> = c
+            .drain_events()
+            .into_iter()
+            .filter_map(|e| match e {
+                ControlEvent::StateChanged(s) if s.to == State::Fault => Some(s.reason),
+                _ => None,
+            })
+            .collect();
+        if enforce {
+            assert_eq!(faults.first(), Some(&Reason::StaleFrame), "{states:?}");
+            // The rule acts after the tick that measured it: the first period starts the
+            // task, the next one is a protective stop and stays one.
+            assert_eq!(states[0].0, State::Executing);
+            assert!(
+                states[1..].iter().all(|(s, _)| *s == State::Fault),
+                "{states:?}"
+            );
+        } else {
+            assert!(faults.is_empty(), "{faults:?}");
+            assert!(states.iter().any(|(s, _)| *s == State::Executing));
+        }
+    }
+}
+
+/// Frames that arrive older than the budget's `T_age` are counted (host times).
+#[test]
+fn frames_older_than_the_frame_age_bound_are_counted() {
+    let mut c = controller();
+    let period = c.control_period();
+    let mut q = c.setpoint().to_vec();
+    for k in 1..=20 {
+        let t = k as f64 * period;
+        c.push_joints(t, &q).unwrap();
+        if k % 2 == 1 {
+            // Every other frame arrives 5 ms after its capture.
+            let age = if k % 4 == 1 { 0.005 } else { 0.0 };
+            c.push_frame(0, t, t - age, &[3.0f32; 1200]).unwrap();
+        }
+        q.copy_from_slice(c.tick(t).unwrap().setpoint);
+    }
+    let (late, worst) = c.frame_ages();
+    assert_eq!(late, 5);
+    assert!((worst.unwrap() - 0.005).abs() < 1e-12);
+}
