@@ -1166,7 +1166,15 @@ static void test_refused_calls_change_nothing(int from_config) {
   }
   text_free(&again);
   compare_runs(from_config, &clean, INJ_PURE);
-  if (!from_config) compare_runs(from_config, &clean, INJ_FRAME_SIZE);
+  /* Frames of the wrong size are refused (WRONG_LENGTH, checked in refuse_frame_sizes) and,
+     since issue 15, also fault their camera until a good frame comes (a protective stop, see
+     crates/simulator/tests/fault_table.rs): the run with them must go on, not stay the same. */
+  if (!from_config) {
+    text injected = {0};
+    CHECKED(run_loop(from_config, INJ_FRAME_SIZE, &injected));
+    CHECKED(strstr(text_str(&injected), "accepted 1") != NULL);
+    text_free(&injected);
+  }
   text_free(&clean);
 }
 
