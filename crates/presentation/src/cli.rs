@@ -27,6 +27,153 @@ pub enum Command {
     Bench(BenchArgs),
     /// Plan a collision-free, timed path for a scenario's robot in the scene at a time.
     Plan(PlanArgs),
+    /// The engine as a network node: subscribes to depth frames, joint states and the
+    /// lockstep clock of a cell over Zenoh, runs the controller, publishes commands, events
+    /// and diagnostics.
+    #[cfg(feature = "transport")]
+    Serve(ServeArgs),
+    /// The simulator as a network node: `--publish` publishes a scenario's virtual cameras and
+    /// joint states over Zenoh and follows the commands of `reflex serve`.
+    #[cfg(feature = "transport")]
+    Sim(SimArgs),
+    /// Feeds a recording of `reflex serve --record` to a fresh controller and checks that it
+    /// gives the recorded commands, bit for bit.
+    #[cfg(feature = "transport")]
+    Replay(ReplayArgs),
+}
+
+/// How a node joins the network (Zenoh).
+#[cfg(feature = "transport")]
+#[derive(Debug, Args, Clone)]
+pub struct NetArgs {
+    /// The cell's name (the `reflex/<cell>/...` key chunk).
+    #[arg(long, default_value = "cell")]
+    pub cell: String,
+    /// The robot's name (`reflex/<cell>/robot/<robot>/...`).
+    #[arg(long, default_value = "robot")]
+    pub robot: String,
+    /// Listen on this endpoint (tcp/HOST:PORT), repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Connect to this peer or router (tcp/HOST:PORT), repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// No multicast scouting (peers only through --listen / --connect).
+    #[arg(long)]
+    pub no_multicast: bool,
+    /// Join as a client of a router (given with --connect) instead of as a peer.
+    #[arg(long)]
+    pub client: bool,
+}
+
+/// When `reflex serve` ticks.
+#[cfg(feature = "transport")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClockArg {
+    /// On the robot's joint states, one tick per control period (a real cell).
+    Joints,
+    /// On the lockstep clock's tick messages (`reflex sim --publish`): deterministic.
+    Ticks,
+}
+
+#[cfg(feature = "transport")]
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Controller configuration (RON), or a scenario file (its cell, task and safety).
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub net: NetArgs,
+    /// Camera image size instead of the configuration's (must match the publishers').
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    /// The planner's seed instead of the configuration's.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    #[arg(long, value_enum, default_value_t = ClockArg::Joints)]
+    pub clock: ClockArg,
+    /// Record every input with its timestamps, and the commands, into an MCAP file.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Exit when no input came for this many seconds (after the first).
+    #[arg(long, value_name = "S")]
+    pub exit_idle: Option<f64>,
+    /// Exit after this many seconds in all.
+    #[arg(long, value_name = "S")]
+    pub max_run: Option<f64>,
+    /// With --clock joints: tick on the wall clock after this many seconds without a tick.
+    #[arg(long, value_name = "S", default_value_t = 0.1)]
+    pub input_timeout: f64,
+    /// Let replanning stop on a wall-clock limit too (a replay may then differ).
+    #[arg(long)]
+    pub planning_wall_clock: bool,
+}
+
+/// Pixels on the wire.
+#[cfg(feature = "transport")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DepthFormatArg {
+    /// 32-bit floats, metres (exact).
+    F32,
+    /// 16-bit millimetres.
+    Mm,
+}
+
+/// A simulator process's part of the cell.
+#[cfg(feature = "transport")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimRole {
+    All,
+    Robot,
+    Cameras,
+}
+
+#[cfg(feature = "transport")]
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    pub scenario: PathBuf,
+    /// Publish the cameras and joints, follow the engine's commands (the only mode so far).
+    #[arg(long)]
+    pub publish: bool,
+    #[command(flatten)]
+    pub net: NetArgs,
+    /// Camera image size instead of the scenario's (reflex serve needs the same --size).
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    #[arg(long, value_enum, default_value_t = DepthFormatArg::F32)]
+    pub format: DepthFormatArg,
+    /// LZ4-compress the pixels.
+    #[arg(long)]
+    pub compress: bool,
+    /// Write the event log (the simulator's and the engine's events, as reflex run's).
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub events: Option<PathBuf>,
+    /// What this process does: all (cameras and robot), robot (joints, clock, commands,
+    /// events), cameras (frames of the cameras in --cameras, following the robot's joints).
+    #[arg(long, value_enum, default_value_t = SimRole::All)]
+    pub role: SimRole,
+    /// With --role cameras: only these cameras (comma-separated names; default all).
+    #[arg(long, value_name = "NAME,...")]
+    pub cameras: Option<String>,
+    /// Give up when the engine does not answer a step (or appear) within this many seconds.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    pub timeout: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[cfg(feature = "transport")]
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    pub recording: PathBuf,
+    /// The controller configuration instead of the recorded path.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which obstacles `reflex plan` avoids.
@@ -200,6 +347,15 @@ pub struct BenchArgs {
     /// home value, zero clamped into its limits).
     #[arg(long, value_name = "NAME=VALUE,...")]
     pub joints: Vec<String>,
+    /// Measure the network: four 512 x 424 cameras at 30 Hz and joints at 500 Hz into one
+    /// engine over localhost Zenoh (latency, frames lost, CPU, compression).
+    #[cfg(feature = "transport")]
+    #[arg(long, conflicts_with_all = ["planning", "robot"])]
+    pub transport: bool,
+    /// Seconds per case of --transport.
+    #[cfg(feature = "transport")]
+    #[arg(long, value_name = "S", default_value_t = 5.0, requires = "transport")]
+    pub seconds: f64,
 }
 
 #[derive(Debug, Args)]

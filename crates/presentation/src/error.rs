@@ -15,6 +15,13 @@ pub enum CliError {
     /// A scenario or the simulation refused the input: exit code 2.
     #[error(transparent)]
     Sim(#[from] reflex_sim::SimError),
+    /// The network or a recording failed: exit code 1 (a malformed recording: 2).
+    #[cfg(feature = "transport")]
+    #[error(transparent)]
+    Transport(#[from] reflex_transport::TransportError),
+    /// A replay gave other commands than the recording: exit code 1.
+    #[error("replay differs: {0}")]
+    Replay(String),
     /// Writing the output failed: exit code 1.
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
@@ -25,7 +32,14 @@ impl CliError {
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Input(_) | CliError::Core(_) | CliError::App(_) | CliError::Sim(_) => 2,
-            CliError::Output(_) => 1,
+            CliError::Output(_) | CliError::Replay(_) => 1,
+            #[cfg(feature = "transport")]
+            CliError::Transport(e) => match e {
+                reflex_transport::TransportError::Request(_)
+                | reflex_transport::TransportError::App(_)
+                | reflex_transport::TransportError::Recording(_) => 2,
+                _ => 1,
+            },
         }
     }
 }

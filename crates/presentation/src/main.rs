@@ -25,6 +25,12 @@ fn main() {
         cli::Command::Process(args) => commands::process::run(&args),
         cli::Command::Bench(args) => commands::bench::run(&args),
         cli::Command::Plan(args) => commands::plan::run(&args),
+        #[cfg(feature = "transport")]
+        cli::Command::Serve(args) => commands::serve::run(&args),
+        #[cfg(feature = "transport")]
+        cli::Command::Sim(args) => commands::sim::run(&args),
+        #[cfg(feature = "transport")]
+        cli::Command::Replay(args) => commands::replay::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

@@ -46,6 +46,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     if args.planning {
         return crate::commands::bench_planning::run(args);
     }
+    #[cfg(feature = "transport")]
+    if args.transport {
+        if !(args.seconds.is_finite() && args.seconds > 0.0) {
+            return Err(CliError::Input(format!(
+                "--seconds must be a positive number, got {}",
+                args.seconds
+            )));
+        }
+        return crate::commands::bench_transport::run(args.seconds, args.json);
+    }
     if args.frames == 0 {
         return Err(CliError::Input("--frames must be at least 1".into()));
     }

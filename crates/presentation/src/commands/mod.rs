@@ -3,12 +3,20 @@
 pub mod bench;
 pub mod bench_planning;
 pub mod bench_planning_any;
+#[cfg(feature = "transport")]
+pub mod bench_transport;
 pub mod depth_image;
 pub mod inspect;
 pub mod plan;
 pub mod process;
 pub mod render;
+#[cfg(feature = "transport")]
+pub mod replay;
 pub mod run;
+#[cfg(feature = "transport")]
+pub mod serve;
+#[cfg(feature = "transport")]
+pub mod sim;
 
 use crate::error::CliError;
 
