@@ -20,6 +20,7 @@ pub enum CliError {
     #[error(transparent)]
     Transport(#[from] reflex_transport::TransportError),
     /// A replay gave other commands than the recording: exit code 1.
+    #[cfg(feature = "transport")]
     #[error("replay differs: {0}")]
     Replay(String),
     /// Writing the output failed: exit code 1.
@@ -32,7 +33,9 @@ impl CliError {
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Input(_) | CliError::Core(_) | CliError::App(_) | CliError::Sim(_) => 2,
-            CliError::Output(_) | CliError::Replay(_) => 1,
+            CliError::Output(_) => 1,
+            #[cfg(feature = "transport")]
+            CliError::Replay(_) => 1,
             #[cfg(feature = "transport")]
             CliError::Transport(e) => match e {
                 reflex_transport::TransportError::Request(_)
