@@ -54,6 +54,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     if args.latency {
         return crate::commands::bench_latency::run(args);
     }
+    #[cfg(feature = "transport")]
+    if args.transport {
+        let seconds = args.seconds.unwrap_or(5.0);
+        if !(seconds.is_finite() && seconds > 0.0) {
+            return Err(CliError::Input(format!(
+                "--seconds must be a positive number, got {seconds}"
+            )));
+        }
+        return crate::commands::bench_transport::run(seconds, args.json);
+    }
     if args.frames == 0 {
         return Err(CliError::Input("--frames must be at least 1".into()));
     }

@@ -82,10 +82,11 @@ impl Drop for Load {
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+    let seconds = args.seconds.unwrap_or(6.0);
+    if !(seconds.is_finite() && seconds > 0.0) {
         return Err(CliError::Input(format!(
             "--seconds must be a positive number of simulated seconds, got {}",
-            args.seconds
+            seconds
         )));
     }
     let root = Path::new("scenarios");
@@ -104,7 +105,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             let _load = (load == "loaded").then(|| Load::new(busy));
             let options = SimOptions {
                 react: true,
-                duration: Some(args.seconds),
+                duration: Some(seconds),
                 ..Default::default()
             };
             let mut sim = Simulation::open_with(&root.join(format!("{name}.ron")), &options)?;
@@ -123,7 +124,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     }
     let doc = LatencyJson {
         machine: crate::commands::bench::machine(),
-        seconds: args.seconds,
+        seconds,
         busy_threads: busy,
         rows,
     };
