@@ -27,6 +27,61 @@ pub enum Command {
     Bench(BenchArgs),
     /// Plan a collision-free, timed path for a scenario's robot in the scene at a time.
     Plan(PlanArgs),
+    /// Run randomized variants of scenarios in parallel and print one table of safety and
+    /// productivity figures.
+    Sweep(SweepArgs),
+}
+
+/// An image size `WxH` (`640x480`).
+pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("'{text}' is not WIDTHxHEIGHT (example: 256x212)"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("'{v}' in '{text}' is not a positive whole number of pixels"))
+    };
+    Ok((parse(w)?, parse(h)?))
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The scenario files (each is perturbed `--runs` times).
+    #[arg(required = true)]
+    pub scenarios: Vec<PathBuf>,
+    /// Runs per scenario.
+    #[arg(long, default_value_t = 10)]
+    pub runs: u64,
+    /// Seed of each scenario's first run (run k has seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Runs at once (default: one per core).
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// The randomizer's ranges (RON; every field optional; see docs/sweeps.md). Default:
+    /// the documented ranges.
+    #[arg(long, value_name = "FILE")]
+    pub perturbations: Option<PathBuf>,
+    /// Image size instead of each camera's, `WxH` (intrinsics scale with it), for quicker
+    /// sweeps.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub camera_size: Option<(u32, u32)>,
+    /// Simulated time instead of each scenario's, seconds.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Print the table and every run as one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write sweep.json (table and every run), runs.csv (one row per run) and table.txt into
+    /// this folder (new or empty).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: replace an earlier sweep's files in the folder.
+    #[arg(long, requires = "out")]
+    pub force: bool,
 }
 
 /// Which obstacles `reflex plan` avoids.
@@ -236,6 +291,19 @@ pub struct RunArgs {
     /// behaviour, for comparison).
     #[arg(long)]
     pub no_react: bool,
+    /// Run the scenario randomized with this seed, as run SEED of `reflex sweep` (the seed of
+    /// the run too, unless --seed is given).
+    #[arg(long, value_name = "SEED")]
+    pub perturb: Option<u64>,
+    /// With --perturb: the randomizer's ranges (RON), as given to `reflex sweep`.
+    #[arg(long, value_name = "FILE", requires = "perturb")]
+    pub perturbations: Option<PathBuf>,
+    /// With --perturb: write the randomized scenario as a scenario file (RON).
+    #[arg(long, value_name = "FILE.ron", requires = "perturb")]
+    pub write_scenario: Option<PathBuf>,
+    /// Image size instead of each camera's, `WxH` (intrinsics scale with it).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub camera_size: Option<(u32, u32)>,
 }
 
 #[derive(Debug, Args)]

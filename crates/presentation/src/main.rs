@@ -25,6 +25,7 @@ fn main() {
         cli::Command::Process(args) => commands::process::run(&args),
         cli::Command::Bench(args) => commands::bench::run(&args),
         cli::Command::Plan(args) => commands::plan::run(&args),
+        cli::Command::Sweep(args) => commands::sweep::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

@@ -154,6 +154,14 @@ pub struct CameraSummary {
     pub frames: u64,
     /// Frames in which some obstacle pixel was seen (ground-truth labels).
     pub frames_with_obstacle: u64,
+    /// Frames lost between capture and delivery ([`crate::scenario::CameraErrorSpec`]);
+    /// written only when some were.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub frames_dropped: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Ground truth for one obstacle over the run.

@@ -12,6 +12,8 @@
 //! | [`world`] | the simulated cell: obstacles, robot bodies at given joints, cameras and faults, ground truth |
 //! | [`simulation`] | [`Simulation`]: the clock moving the robot blindly or by the controller, scoring |
 //! | [`flow`] | object flows: waypoints at a speed or with times, once or looped |
+//! | [`randomize`] | randomized cells: a scenario perturbed deterministically from a seed |
+//! | [`sweep`] | many randomized runs in parallel, scored and tabled (`reflex sweep`) |
 //! | [`events`] | the event log (JSON lines) and the run summary |
 //! | [`error`] | [`SimError`], the crate's one error type |
 //!
@@ -23,8 +25,10 @@
 pub mod error;
 pub mod events;
 pub mod flow;
+pub mod randomize;
 pub mod scenario;
 pub mod simulation;
+pub mod sweep;
 pub mod world;
 
 pub use error::{Result, SimError};

@@ -18,6 +18,18 @@ pub fn to_parry_pose(pose: &Pose) -> ParryPose {
     )
 }
 
+/// A parry pose as a core pose (widened to `f64`).
+pub fn from_parry_pose(pose: &ParryPose) -> Pose {
+    let t = pose.translation;
+    let q = pose.rotation;
+    Pose::from_parts(
+        nalgebra::Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+        )),
+    )
+}
+
 /// A core vector as a parry vector.
 pub fn to_parry_vec(v: &Vector3<f64>) -> Vec3 {
     Vec3::new(v.x as f32, v.y as f32, v.z as f32)
@@ -51,5 +63,7 @@ mod tests {
         let expected = pose * p;
         let got = from_parry_point(parry.transform_point(to_parry_vec(&p.coords)));
         assert!((got - expected).norm() < 1e-6, "{got} vs {expected}");
+        let back = from_parry_pose(&parry);
+        assert!(((back * p) - expected).norm() < 1e-6);
     }
 }

@@ -9,6 +9,7 @@ pub mod plan;
 pub mod process;
 pub mod render;
 pub mod run;
+pub mod sweep;
 
 use crate::error::CliError;
 

@@ -36,12 +36,36 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
     }
     let options = SimOptions {
-        seed: args.seed,
+        seed: args.seed.or(args.perturb),
         duration: args.duration,
         react: !args.no_react,
+        camera_size: args.camera_size,
         ..Default::default()
     };
-    let mut sim = Simulation::open_with(&path, &options)?;
+    let mut sim = match args.perturb {
+        None => Simulation::open_with(&path, &options)?,
+        Some(seed) => {
+            let ranges = match &args.perturbations {
+                Some(file) => reflex_sim::randomize::RandomizeConfig::load(file)?,
+                None => Default::default(),
+            };
+            let loaded = reflex_sim::Scenario::load(&path)?;
+            let robot = loaded.scenario.robot.load(&loaded.source)?;
+            let randomizer = reflex_sim::randomize::Randomizer::new(loaded, &robot, ranges)?;
+            let perturbed = randomizer.perturb(seed)?;
+            if let Some(file) = &args.write_scenario {
+                let text = reflex_sim::randomize::to_ron(&perturbed.scenario)
+                    .map_err(|e| CliError::Input(format!("cannot write the scenario: {e}")))?;
+                std::fs::write(file, text).map_err(|e| {
+                    CliError::Output(std::io::Error::new(
+                        e.kind(),
+                        format!("{}: {e}", file.display()),
+                    ))
+                })?;
+            }
+            Simulation::with_robot(perturbed, robot, &options)?
+        }
+    };
     let total_time = sim.world().total_steps() as f64 * sim.scenario().simulation.time_step;
 
     let mut report = match &args.out {

@@ -14,7 +14,9 @@
 //! | --- | --- |
 //! | [`obstacle`] | [`ObstacleSpec`], [`FlowSpec`]: what moves and how |
 //! | [`fault`] | [`FaultSpec`], [`FaultKind`]: injected camera faults |
+//! | [`camera_error`] | [`CameraErrorSpec`]: calibration error, transport delay, dropped frames |
 
+pub mod camera_error;
 pub mod fault;
 pub mod obstacle;
 
@@ -28,8 +30,9 @@ use reflex_app::config::{
 };
 use serde::{Deserialize, Serialize};
 
+pub use camera_error::CameraErrorSpec;
 pub use fault::{FaultKind, FaultSpec};
-pub use obstacle::{FlowSpec, ObstacleSpec, TimedPoint};
+pub use obstacle::{FlowSpec, GRAVITY, ObstacleSpec, TimedPoint};
 
 /// Clock and seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +75,10 @@ pub struct Scenario {
     /// Injected input faults (for testing the watchdog end to end).
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
+    /// What the cameras do that the controller is not told (calibration error, transport
+    /// delay, dropped frames); at most one entry per camera.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub camera_errors: Vec<CameraErrorSpec>,
     /// Clock and seed.
     pub simulation: SimulationSpec,
 }
@@ -190,6 +197,35 @@ impl Scenario {
                 ));
             }
         }
+        for (i, e) in self.camera_errors.iter().enumerate() {
+            let at = format!("camera_errors[{i}]");
+            if !self.cameras.iter().any(|c| c.name == e.camera) {
+                return Err(source.invalid(
+                    format!("{at}.camera"),
+                    format!(
+                        "no camera '{}'; the cameras are: {}",
+                        e.camera,
+                        self.cameras
+                            .iter()
+                            .map(|c| c.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            if self.camera_errors[..i].iter().any(|o| o.camera == e.camera) {
+                return Err(source.invalid(
+                    format!("{at}.camera"),
+                    format!("camera '{}' has errors given twice", e.camera),
+                ));
+            }
+            e.validate(&at, origin)?;
+        }
         Ok(())
+    }
+
+    /// The errors of camera `name` (none: a perfect camera).
+    pub fn camera_error(&self, name: &str) -> Option<&CameraErrorSpec> {
+        self.camera_errors.iter().find(|e| e.camera == name)
     }
 }

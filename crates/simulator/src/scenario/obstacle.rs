@@ -1,5 +1,5 @@
 //! Obstacles and how they move: straight segments between waypoints, at a speed or on a
-//! timetable, once or looped.
+//! timetable, once or looped; or as free rigid bodies under gravity (rapier3d).
 
 use reflex_app::Result;
 use reflex_app::config::pose::check_shape;
@@ -28,6 +28,59 @@ pub enum FlowSpec {
     /// Waypoints with times (increasing, the first at 0); looped flows start over after the
     /// last time (repeat the first point at the end for a closed loop).
     Timed { points: Vec<TimedPoint> },
+    /// A free rigid body, simulated with rapier3d from its start time on: it appears with its
+    /// centre at `xyz`, moving at `velocity` (m/s) and spinning at `angular_velocity_deg`
+    /// (degrees per second, about the world's axes), then falls under gravity
+    /// ([`GRAVITY`], Z up), lands, tips over, slides and bounces on the static scene, and is
+    /// pushed by the robot, whose bodies are kinematic bodies of the same physics world.
+    /// Contacts with the robot are scored from the physics step as well as from the
+    /// distance. A part falling off a conveyor: `velocity` along the belt; a box knocked
+    /// over: a spin about a horizontal axis; something thrown: a launch velocity. Not looped.
+    Physics {
+        xyz: [f64; 3],
+        #[serde(default)]
+        velocity: [f64; 3],
+        #[serde(default)]
+        angular_velocity_deg: [f64; 3],
+        /// kg/m^3 (default 500: wood, a filled carton).
+        #[serde(default = "default_density")]
+        density: f64,
+        /// Coulomb friction coefficient (default 0.5).
+        #[serde(default = "default_friction")]
+        friction: f64,
+        /// Restitution, 0 (no bounce) to 1 (default 0.2).
+        #[serde(default = "default_restitution")]
+        restitution: f64,
+    },
+}
+
+/// Gravity of the physics world, m/s^2 (the cells are Z up).
+pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
+
+fn default_density() -> f64 {
+    500.0
+}
+fn default_friction() -> f64 {
+    0.5
+}
+fn default_restitution() -> f64 {
+    0.2
+}
+
+impl FlowSpec {
+    /// Where the obstacle's centre is when it appears.
+    pub fn first_point(&self) -> Option<[f64; 3]> {
+        match self {
+            FlowSpec::Speed { waypoints, .. } => waypoints.first().copied(),
+            FlowSpec::Timed { points } => points.first().map(|p| p.xyz),
+            FlowSpec::Physics { xyz, .. } => Some(*xyz),
+        }
+    }
+
+    /// Whether the obstacle is a rigid body of the physics world.
+    pub fn is_physics(&self) -> bool {
+        matches!(self, FlowSpec::Physics { .. })
+    }
 }
 
 /// An obstacle (an AGV's box, a drone, ...).
@@ -119,6 +172,40 @@ impl ObstacleSpec {
                             format!("times must increase: {} after {}", p.t, points[k - 1].t),
                         ));
                     }
+                }
+            }
+            FlowSpec::Physics {
+                xyz,
+                velocity,
+                angular_velocity_deg,
+                density,
+                friction,
+                restitution,
+            } => {
+                finite(&format!("{at}.flow.xyz"), xyz)?;
+                finite(&format!("{at}.flow.velocity"), velocity)?;
+                finite(
+                    &format!("{at}.flow.angular_velocity_deg"),
+                    angular_velocity_deg,
+                )?;
+                positive(&format!("{at}.flow.density"), *density)?;
+                if !(friction.is_finite() && *friction >= 0.0) {
+                    return Err(err(
+                        format!("{at}.flow.friction"),
+                        format!("must be a number >= 0, got {friction}"),
+                    ));
+                }
+                if !(restitution.is_finite() && (0.0..=1.0).contains(restitution)) {
+                    return Err(err(
+                        format!("{at}.flow.restitution"),
+                        format!("must be between 0 and 1, got {restitution}"),
+                    ));
+                }
+                if o.looped {
+                    return Err(err(
+                        format!("{at}.looped"),
+                        "a physics obstacle cannot loop: it moves as the physics takes it".into(),
+                    ));
                 }
             }
         }

@@ -160,13 +160,19 @@ impl Simulation {
 
     /// Sets a loaded scenario up at time 0.
     pub fn from_scenario(loaded: LoadedScenario, options: &SimOptions) -> Result<Self> {
+        let robot = loaded.scenario.robot.load(&loaded.source)?;
+        Self::with_robot(loaded, robot, options)
+    }
+
+    /// Sets a loaded scenario up at time 0 around its robot, loaded already (from
+    /// `loaded.scenario.robot`: a sweep loads it once for many runs of one cell).
+    pub fn with_robot(loaded: LoadedScenario, robot: Robot, options: &SimOptions) -> Result<Self> {
         if options.react && !options.capture {
             return Err(crate::SimError::Request(
                 "the reactive controller needs the cameras: do not turn capture off with react"
                     .into(),
             ));
         }
-        let robot = loaded.scenario.robot.load(&loaded.source)?;
         let mut world = World::new(&loaded, &robot, &options.world())?;
         let trajectory =
             loaded

@@ -6,7 +6,8 @@ use reflex_app::config::{Robot, Source, build_shape, pose_from_spec};
 use reflex_core::Pose;
 use reflex_core::sensing::{DepthFrame, RayCastCamera, RenderScene};
 
-use super::{InjectedFault, Obstacle, RobotBody, SimCamera, World};
+use super::physics::{Physics, PhysicsStart};
+use super::{InjectedFault, Motion, Obstacle, RobotBody, SimCamera, World};
 use crate::error::{Result, SimError};
 use crate::events::{CameraSummary, Event, LabelInfo, LabelKind, ObstacleSummary};
 use crate::flow::Flow;
@@ -65,6 +66,8 @@ impl World {
 
         let mut labels = Vec::new();
         let mut scene = RenderScene::new();
+        let needs_physics = scenario.obstacles.iter().any(|o| o.flow.is_physics());
+        let mut statics = Vec::new();
         for (i, s) in scenario.scene.iter().enumerate() {
             let at = format!("scene[{i}] '{}'", s.name);
             let pose =
@@ -72,6 +75,9 @@ impl World {
             let shape = build_shape(&s.shape, pose, false, source, &at)?;
             let label = next_label(s.name.clone(), LabelKind::Static, &mut labels, source)?;
             scene.add_static(label, shape.visible_shape().clone(), shape.pose)?;
+            if needs_physics {
+                statics.push((shape.shape.clone(), shape.pose));
+            }
         }
         let mut link_poses = model.pose_buffer();
         model.forward_kinematics_from(&base, &q, &mut link_poses)?;
@@ -111,6 +117,14 @@ impl World {
             });
         }
         let first_obstacle_label = labels.len() as u16 + 1;
+        let dt = scenario.simulation.time_step;
+        let mut physics = needs_physics.then(|| {
+            let robot: Vec<_> = robot_bodies
+                .iter()
+                .map(|b| (b.shape.clone(), link_poses[b.link] * b.local))
+                .collect();
+            Physics::new(dt, &statics, &robot)
+        });
         let mut obstacles = Vec::new();
         for (i, o) in scenario.obstacles.iter().enumerate() {
             let at = format!("obstacles[{i}] '{}'", o.name);
@@ -130,24 +144,47 @@ impl World {
             let scene_id =
                 scene.add_dynamic(label, shape.visible_shape().clone(), Pose::identity())?;
             scene.set_visible(scene_id, false);
-            let flow = match &o.flow {
+            let motion = match &o.flow {
                 FlowSpec::Speed { waypoints, speed } => {
-                    Flow::with_speed(waypoints, *speed, o.looped)
+                    Motion::Flow(Flow::with_speed(waypoints, *speed, o.looped))
                 }
-                FlowSpec::Timed { points } => Flow::with_times(
+                FlowSpec::Timed { points } => Motion::Flow(Flow::with_times(
                     &points.iter().map(|p| (p.t, p.xyz)).collect::<Vec<_>>(),
                     o.looped,
-                ),
+                )),
+                FlowSpec::Physics {
+                    xyz,
+                    velocity,
+                    angular_velocity_deg,
+                    density,
+                    friction,
+                    restitution,
+                } => {
+                    let physics = physics.as_mut().expect("built for physics obstacles");
+                    Motion::Physics(physics.add(
+                        shape.shape.clone(),
+                        shape.pose,
+                        PhysicsStart {
+                            xyz: *xyz,
+                            velocity: *velocity,
+                            angular_velocity_deg: *angular_velocity_deg,
+                            density: *density,
+                            friction: *friction,
+                            restitution: *restitution,
+                        },
+                    ))
+                }
             };
             obstacles.push(Obstacle {
                 name: o.name.clone(),
                 shape: shape.shape,
                 local: shape.pose,
                 start: o.start_time,
-                flow,
+                motion,
                 scene_id,
                 present: false,
                 pose: Pose::identity(),
+                velocity: nalgebra::Vector3::zeros(),
                 in_contact: false,
                 distance: None,
                 summary: ObstacleSummary {
@@ -167,8 +204,27 @@ impl World {
         let mut cameras = Vec::new();
         for (i, c) in scenario.cameras.iter().enumerate() {
             let at = format!("cameras[{i}] '{}'", c.name);
-            let (model, pose, rate) =
+            let (model, configured, rate) =
                 c.resolve(options.camera_size, options.max_camera_rate_hz, &at, source)?;
+            // A calibration error: the camera truly sits off its configured pose.
+            let error = scenario.camera_error(&c.name);
+            let pose = match error {
+                Some(e) => {
+                    configured
+                        * reflex_core::math::pose_from_xyz_rpy(
+                            e.xyz,
+                            e.rpy_deg.map(f64::to_radians),
+                        )
+                }
+                None => configured,
+            };
+            let transport = error
+                .filter(|e| e.latency > 0.0 || e.frame_drop > 0.0)
+                .map(|e| super::cameras::Transport {
+                    latency: e.latency,
+                    frame_drop: e.frame_drop,
+                    ..Default::default()
+                });
             let renderer = RayCastCamera::new(model, pose, c.noise_model())
                 .map_err(|e| source.invalid(format!("{at}.noise"), e.to_string()))?;
             cameras.push(SimCamera {
@@ -181,6 +237,7 @@ impl World {
                 frame: DepthFrame::new(&model),
                 frame_time: None,
                 last_delivered: None,
+                transport,
                 summary: CameraSummary {
                     name: c.name.clone(),
                     width: model.width(),
@@ -188,11 +245,11 @@ impl World {
                     rate_hz: rate,
                     frames: 0,
                     frames_with_obstacle: 0,
+                    frames_dropped: 0,
                 },
             });
         }
 
-        let dt = scenario.simulation.time_step;
         let duration = options.duration.unwrap_or(scenario.simulation.duration);
         let total_steps = ((duration / dt) - 1e-9).ceil().max(1.0) as u64;
         let seed = options.seed.unwrap_or(scenario.simulation.seed);
@@ -250,6 +307,7 @@ impl World {
             pending: vec![started],
             faults,
             deliveries: Vec::new(),
+            physics,
         };
         world.set_joints(&q)?;
         Ok(world)

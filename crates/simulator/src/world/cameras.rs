@@ -1,6 +1,8 @@
 //! Capturing: each camera at its own rate, with the scenario's injected faults applied to what
 //! it delivers; static baselines of the empty cell.
 
+use std::collections::VecDeque;
+
 use reflex_core::sensing::DepthFrame;
 use reflex_core::sensing::virtual_camera::noise::derive_seed;
 
@@ -17,6 +19,18 @@ pub enum DeliveryKind {
     Fresh,
     /// The last delivered frame again, with its old timestamp (a frozen camera).
     Frozen,
+}
+
+/// The way from a camera with errors ([`crate::scenario::CameraErrorSpec`]) to the
+/// controller: frames wait out the delay in a queue, some are lost.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Transport {
+    pub latency: f64,
+    pub frame_drop: f64,
+    /// Frames on their way: (due time, kind, (stamp, depth)).
+    pub queue: VecDeque<(f64, DeliveryKind, (f64, Vec<f32>))>,
+    /// The last frame sent (what a frozen camera repeats).
+    pub last_sent: Option<(f64, Vec<f32>)>,
 }
 
 /// A frame a camera delivers in this step.
@@ -53,46 +67,85 @@ impl World {
         }
         for i in 0..self.cameras.len() {
             let c = &self.cameras[i];
-            if t + 1e-9 < c.next_index as f64 / c.rate {
-                continue;
-            }
-            self.cameras[i].next_index = ((t + 1e-9) * c.rate).floor() as u64 + 1;
-            let fault = self
-                .faults
-                .iter()
-                .find(|f| f.active && f.camera == i)
-                .map(|f| f.kind);
-            let kind = match fault {
-                Some(FaultKind::CameraDropout) => continue,
-                Some(FaultKind::FrozenFrames) => {
-                    if self.cameras[i].last_delivered.is_none() {
-                        continue; // nothing to repeat yet
+            let due = t + 1e-9 >= c.next_index as f64 / c.rate;
+            let mut captured = None;
+            if due {
+                self.cameras[i].next_index = ((t + 1e-9) * c.rate).floor() as u64 + 1;
+                let fault = self
+                    .faults
+                    .iter()
+                    .find(|f| f.active && f.camera == i)
+                    .map(|f| f.kind);
+                captured = match fault {
+                    Some(FaultKind::CameraDropout) => None,
+                    Some(FaultKind::FrozenFrames) => {
+                        let c = &self.cameras[i];
+                        // Nothing to repeat yet: nothing delivered.
+                        let sent = match &c.transport {
+                            Some(tr) => tr.last_sent.is_some(),
+                            None => c.last_delivered.is_some(),
+                        };
+                        sent.then_some(DeliveryKind::Frozen)
                     }
-                    DeliveryKind::Frozen
-                }
-                Some(FaultKind::DepthGarbage) => {
-                    self.capture_camera(i, t)?;
-                    let seed = derive_seed(self.seed ^ 0x6a09_e667, i as u64, self.step);
-                    garbage(&mut self.cameras[i].frame.depth, seed);
-                    DeliveryKind::Fresh
-                }
+                    Some(FaultKind::DepthGarbage) => {
+                        self.capture_camera(i, t)?;
+                        let seed = derive_seed(self.seed ^ 0x6a09_e667, i as u64, self.step);
+                        garbage(&mut self.cameras[i].frame.depth, seed);
+                        Some(DeliveryKind::Fresh)
+                    }
+                    None => {
+                        self.capture_camera(i, t)?;
+                        Some(DeliveryKind::Fresh)
+                    }
+                };
+            }
+            let drop_draw = derive_seed(self.seed ^ 0x3c6e_f372, i as u64, self.step);
+            let c = &mut self.cameras[i];
+            let delivered = match &mut c.transport {
                 None => {
-                    self.capture_camera(i, t)?;
-                    DeliveryKind::Fresh
+                    if captured == Some(DeliveryKind::Fresh) {
+                        match &mut c.last_delivered {
+                            Some((stamp, buf)) => {
+                                *stamp = t;
+                                buf.clear();
+                                buf.extend_from_slice(&c.frame.depth);
+                            }
+                            slot => *slot = Some((t, c.frame.depth.clone())),
+                        }
+                    }
+                    captured
+                }
+                Some(tr) => {
+                    if let Some(kind) = captured {
+                        let frame = match kind {
+                            DeliveryKind::Fresh => {
+                                let f = (t, c.frame.depth.clone());
+                                tr.last_sent = Some(f.clone());
+                                f
+                            }
+                            DeliveryKind::Frozen => tr.last_sent.clone().expect("checked"),
+                        };
+                        let u = (drop_draw >> 11) as f64 / (1u64 << 53) as f64;
+                        if u < tr.frame_drop {
+                            c.summary.frames_dropped += 1;
+                        } else {
+                            tr.queue.push_back((t + tr.latency, kind, frame));
+                        }
+                    }
+                    // The newest frame whose delay has passed reaches the controller.
+                    let mut out = None;
+                    while tr.queue.front().is_some_and(|q| q.0 <= t + 1e-9) {
+                        out = tr.queue.pop_front();
+                    }
+                    out.map(|(_, kind, frame)| {
+                        c.last_delivered = Some(frame);
+                        kind
+                    })
                 }
             };
-            if kind == DeliveryKind::Fresh {
-                let c = &mut self.cameras[i];
-                match &mut c.last_delivered {
-                    Some((stamp, buf)) => {
-                        *stamp = t;
-                        buf.clear();
-                        buf.extend_from_slice(&c.frame.depth);
-                    }
-                    slot => *slot = Some((t, c.frame.depth.clone())),
-                }
+            if let Some(kind) = delivered {
+                self.deliveries.push(Delivery { camera: i, kind });
             }
-            self.deliveries.push(Delivery { camera: i, kind });
         }
         Ok(&self.deliveries)
     }

@@ -7,7 +7,7 @@ use nalgebra::Translation3;
 use reflex_core::Pose;
 use reflex_core::math::parry_seam::to_parry_pose;
 
-use super::World;
+use super::{Motion, World};
 use crate::error::{Result, SimError};
 use crate::events::Event;
 
@@ -32,6 +32,12 @@ impl World {
             if !o.present {
                 continue;
             }
+            // A physics obstacle also counts as touching when the physics step found it in
+            // contact with a robot body.
+            let physics_contact = match (&o.motion, &self.physics) {
+                (Motion::Physics(k), Some(p)) => p.touches_robot(*k),
+                _ => false,
+            };
             let obstacle_pose = to_parry_pose(&o.pose);
             let mut best = (f64::INFINITY, 0usize);
             for (k, (b, pose)) in self.robot_bodies.iter().zip(&self.robot_parry).enumerate() {
@@ -59,7 +65,7 @@ impl World {
                 o.summary.min_distance_time = Some(t);
                 o.summary.min_distance_link = Some(link.clone());
             }
-            let contact = d <= 0.0;
+            let contact = d <= 0.0 || physics_contact;
             if contact {
                 o.summary.contact_steps += 1;
             }
@@ -99,8 +105,11 @@ impl World {
                 .forward_kinematics_from(&self.base, q, &mut poses)?;
             for o in self.obstacles.iter().filter(|o| o.present) {
                 let at = t + ahead;
-                let pose =
-                    to_parry_pose(&(Translation3::from(o.flow.position(at - o.start)) * o.local));
+                let pose = to_parry_pose(&match &o.motion {
+                    Motion::Flow(flow) => Translation3::from(flow.position(at - o.start)) * o.local,
+                    // A body of the physics world: on at its velocity now.
+                    Motion::Physics(_) => Translation3::from(o.velocity * *ahead) * o.pose,
+                });
                 for b in &self.robot_bodies {
                     let body = to_parry_pose(&(poses[b.link] * b.local));
                     // A pair parry cannot measure was refused by the ground truth already.
@@ -114,13 +123,17 @@ impl World {
         Ok(best)
     }
 
-    /// An obstacle's true speed over the last step, m/s (from its flow).
+    /// An obstacle's true speed over the last step, m/s (from its flow or its body).
     pub(crate) fn obstacle_speeds(&self) -> impl Iterator<Item = (Option<f64>, f64)> + '_ {
         let (t, dt) = (self.time(), self.dt);
         self.obstacles.iter().map(move |o| {
             let d = if o.present { o.distance } else { None };
-            let speed =
-                (o.flow.position(t - o.start) - o.flow.position(t - dt - o.start)).norm() / dt;
+            let speed = match &o.motion {
+                Motion::Flow(flow) => {
+                    (flow.position(t - o.start) - flow.position(t - dt - o.start)).norm() / dt
+                }
+                Motion::Physics(_) => o.velocity.norm(),
+            };
             (d, speed)
         })
     }

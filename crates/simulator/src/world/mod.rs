@@ -14,10 +14,12 @@
 //! | [`build`] | the world from a scenario: labels, scene, robot bodies, obstacles, cameras |
 //! | [`cameras`] | capturing, baselines, fault delivery |
 //! | [`ground_truth`] | parry3d distances between the robot and each obstacle, contacts |
+//! | [`physics`] | obstacles with physics: a rapier3d world of the scene, the robot and them |
 
 pub mod build;
 pub mod cameras;
 pub mod ground_truth;
+pub mod physics;
 
 use parry3d::shape::SharedShape;
 use reflex_app::config::PairSource;
@@ -44,6 +46,14 @@ pub(crate) struct RobotBody {
     pub scene_id: DynamicId,
 }
 
+/// How an obstacle moves.
+pub(crate) enum Motion {
+    /// Along its flow.
+    Flow(Flow),
+    /// As a rigid body of the physics world (its index there).
+    Physics(usize),
+}
+
 /// An obstacle of the scenario.
 pub(crate) struct Obstacle {
     pub name: String,
@@ -51,10 +61,12 @@ pub(crate) struct Obstacle {
     /// Shape offset (cylinders turn from parry's Y to Z) after the fixed orientation.
     pub local: Pose,
     pub start: f64,
-    pub flow: Flow,
+    pub motion: Motion,
     pub scene_id: DynamicId,
     pub present: bool,
     pub pose: Pose,
+    /// Its centre's velocity over the last step, m/s.
+    pub velocity: nalgebra::Vector3<f64>,
     pub in_contact: bool,
     pub distance: Option<f64>,
     pub summary: ObstacleSummary,
@@ -72,6 +84,8 @@ pub(crate) struct SimCamera {
     pub frame_time: Option<f64>,
     /// The last frame delivered with its stamp (what a frozen camera repeats).
     pub last_delivered: Option<(f64, Vec<f32>)>,
+    /// Delay and losses between capture and delivery (a camera with errors only).
+    pub transport: Option<cameras::Transport>,
     pub summary: CameraSummary,
 }
 
@@ -113,6 +127,8 @@ pub struct World {
     pub(crate) pending: Vec<Event>,
     pub(crate) faults: Vec<InjectedFault>,
     pub(crate) deliveries: Vec<Delivery>,
+    /// The physics world, when an obstacle has physics.
+    pub(crate) physics: Option<physics::Physics>,
 }
 
 impl std::fmt::Debug for World {
@@ -263,6 +279,14 @@ impl World {
             .collect()
     }
 
+    /// Per obstacle: its name and world pose now (its shape's pose; `None` while absent).
+    pub fn obstacle_poses(&self) -> Vec<(&str, Option<Pose>)> {
+        self.obstacles
+            .iter()
+            .map(|o| (o.name.as_str(), o.present.then_some(o.pose)))
+            .collect()
+    }
+
     /// The smallest true distance between the robot and an obstacle present, metres.
     pub fn true_min_distance(&self) -> Option<f64> {
         self.obstacles
@@ -303,6 +327,12 @@ impl World {
         }
         self.step += 1;
         let t = self.time();
+        let dt = self.dt;
+        // The bodies present before this step move through one physics step; bodies that
+        // appear now are inserted after it, at their start.
+        if let Some(physics) = &mut self.physics {
+            physics.step();
+        }
         for o in &mut self.obstacles {
             if t + 1e-9 < o.start {
                 continue;
@@ -316,8 +346,20 @@ impl World {
                     obstacle: o.name.clone(),
                 });
             }
-            let centre = o.flow.position(t - o.start);
-            o.pose = nalgebra::Translation3::from(centre) * o.local;
+            match &o.motion {
+                Motion::Flow(flow) => {
+                    let centre = flow.position(t - o.start);
+                    o.velocity = (centre - flow.position(t - dt - o.start)) / dt;
+                    o.pose = nalgebra::Translation3::from(centre) * o.local;
+                }
+                Motion::Physics(k) => {
+                    let physics = self.physics.as_mut().expect("a physics world");
+                    physics.spawn(*k);
+                    let body = physics.body_pose(*k).expect("spawned");
+                    o.velocity = physics.velocity(*k);
+                    o.pose = body * physics.local(*k);
+                }
+            }
             self.scene.set_pose(o.scene_id, o.pose);
         }
         self.deliveries.clear();
@@ -345,6 +387,9 @@ impl World {
             self.scene.set_pose(b.scene_id, pose);
             self.robot_parry
                 .push(reflex_core::math::parry_seam::to_parry_pose(&pose));
+        }
+        if let Some(physics) = &mut self.physics {
+            physics.set_robot(&self.robot_parry);
         }
         Ok(())
     }
