@@ -297,6 +297,11 @@ pub struct PipelineTiming {
 /// at 30 Hz).
 pub const MAX_RETRY_FRAMES: u64 = 8;
 
+/// Joint states kept for delayed frames, at most.
+const JOINT_HISTORY: usize = 256;
+/// How far back joint states are kept for delayed frames, seconds.
+const JOINT_HISTORY_SPAN: f64 = 1.0;
+
 /// The reactive controller (see the module docs).
 pub struct Reactor {
     config: ReactorConfig,
@@ -309,6 +314,11 @@ pub struct Reactor {
     state: State,
     joints: Vec<f64>,
     joint_time: Option<f64>,
+    /// Recent joint states (time, joints), oldest first: a frame is filtered with the robot
+    /// where it was when the frame was captured, not where it is when the frame arrives.
+    joint_history: std::collections::VecDeque<(f64, Vec<f64>)>,
+    /// The joints of the frame being filtered (reused).
+    frame_joints: Vec<f64>,
     last_tick: Option<f64>,
     clear_for: f64,
     target: f64,
@@ -383,6 +393,8 @@ impl Reactor {
             state: State::Idle,
             joints,
             joint_time: None,
+            joint_history: std::collections::VecDeque::new(),
+            frame_joints: Vec::new(),
             last_tick: None,
             clear_for: 0.0,
             target: 0.0,
@@ -560,6 +572,23 @@ impl Reactor {
         self.joints.extend_from_slice(q);
         self.joint_time = Some(t);
         self.watchdog.joints(t);
+        // Keep a second of joint states (at least the newest) for delayed frames.
+        let mut slot = match self.joint_history.len() {
+            n if n >= JOINT_HISTORY => self.joint_history.pop_front().map(|(_, v)| v),
+            _ => None,
+        }
+        .unwrap_or_default();
+        slot.clear();
+        slot.extend_from_slice(q);
+        self.joint_history.push_back((t, slot));
+        while self.joint_history.len() > 1
+            && self
+                .joint_history
+                .front()
+                .is_some_and(|(t0, _)| *t0 < t - JOINT_HISTORY_SPAN)
+        {
+            self.joint_history.pop_front();
+        }
         Ok(())
     }
 
@@ -581,7 +610,18 @@ impl Reactor {
             c.clusters.clear();
             return Ok(Err(reason));
         }
-        let report = self.pipeline.process(camera, depth)?;
+        // The robot filter places the robot where it was at the frame's capture (joints
+        // interpolated at the stamp), so a delayed frame's robot points are the robot's; then
+        // back to the newest joints.
+        let delayed = self.joints_at(stamp);
+        if delayed {
+            self.pipeline.set_joint_positions(&self.frame_joints)?;
+        }
+        let report = self.pipeline.process(camera, depth);
+        if delayed {
+            self.pipeline.set_joint_positions(&self.joints)?;
+        }
+        let report = report?;
         self.timing.frames += 1;
         let t = &mut self.timing.total;
         t.generate += report.times.generate;
@@ -608,6 +648,37 @@ impl Reactor {
         self.tracker.update(camera, stamp, &c.clusters);
         self.frames_since_plan += 1;
         Ok(Ok(report))
+    }
+
+    /// Into `frame_joints`: the joints at time `stamp`, interpolated between the joint
+    /// states around it (the oldest kept before them); `false` when the newest joint state is
+    /// not older than `stamp` (the newest joints are the frame's).
+    fn joints_at(&mut self, stamp: f64) -> bool {
+        let Some((newest, _)) = self.joint_history.back() else {
+            return false;
+        };
+        if *newest <= stamp + 1e-9 {
+            return false;
+        }
+        let k = self
+            .joint_history
+            .partition_point(|(t, _)| *t <= stamp + 1e-9);
+        self.frame_joints.clear();
+        if k == 0 {
+            let (_, q) = &self.joint_history[0];
+            self.frame_joints.extend_from_slice(q);
+        } else {
+            let (t0, q0) = &self.joint_history[k - 1];
+            let (t1, q1) = &self.joint_history[k];
+            let f = if t1 > t0 {
+                ((stamp - t0) / (t1 - t0)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.frame_joints
+                .extend(q0.iter().zip(q1).map(|(a, b)| a + (b - a) * f));
+        }
+        true
     }
 
     /// One control step at time `t`: judge inputs and obstacles, step the state machine, and

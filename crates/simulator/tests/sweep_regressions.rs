@@ -1,0 +1,38 @@
+//! Defects that `reflex sweep` found, each kept as a scenario under `tests/scenarios/`.
+
+use std::path::PathBuf;
+
+use reflex_sim::{SimOptions, Simulation};
+
+fn scenario_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scenarios")
+        .join(name)
+}
+
+/// A camera 40 ms late in an empty cell: the robot filter must place the robot where it was
+/// when each frame was captured, or the moving robot's own points stop it (it stopped three
+/// times in these 6 s, for an obstacle 2 cm away that was not there).
+#[test]
+fn delayed_frames_do_not_show_the_robot_to_itself() {
+    let options = SimOptions {
+        react: true,
+        duration: Some(6.0),
+        camera_size: Some((256, 212)),
+        ..Default::default()
+    };
+    let mut sim = Simulation::open_with(&scenario_path("delayed_frames.ron"), &options).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let control = summary.control.expect("the controller ran");
+    // The frames did arrive late.
+    let ages: Vec<f64> = sim
+        .safety_log()
+        .iter()
+        .filter_map(|s| s.frame_age)
+        .collect();
+    assert!(ages.iter().any(|&a| a >= 0.04 - 1e-9), "{ages:?}");
+    assert_eq!(control.stops, 0, "{:?}", control.stop_records);
+    assert_eq!(control.fault_stops, 0);
+    assert_eq!(control.min_measured_distance, None);
+    assert_eq!(control.ssm_audit.violations, 0);
+}
