@@ -31,6 +31,7 @@ fn main() {
         cli::Command::Sim(args) => commands::sim::run(&args),
         #[cfg(feature = "transport")]
         cli::Command::Replay(args) => commands::replay::run(&args),
+        cli::Command::Sweep(args) => commands::sweep::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

@@ -18,6 +18,7 @@ pub mod run;
 pub mod serve;
 #[cfg(feature = "transport")]
 pub mod sim;
+pub mod sweep;
 
 use crate::error::CliError;
 
