@@ -87,8 +87,8 @@ pub struct ServeArgs {
     #[command(flatten)]
     pub net: NetArgs,
     /// Camera image size instead of the configuration's (must match the publishers').
-    #[arg(long, value_name = "WxH")]
-    pub size: Option<String>,
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     /// The planner's seed instead of the configuration's.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
@@ -140,8 +140,8 @@ pub struct SimArgs {
     #[command(flatten)]
     pub net: NetArgs,
     /// Camera image size instead of the scenario's (reflex serve needs the same --size).
-    #[arg(long, value_name = "WxH")]
-    pub size: Option<String>,
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
     #[arg(long, value_name = "S")]

@@ -12,21 +12,6 @@ use reflex_transport::{Clock, Engine, Keys, NetConfig};
 use crate::cli::{ClockArg, NetArgs, ServeArgs};
 use crate::error::CliError;
 
-/// Parses `WxH`.
-pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
-    let bad = || {
-        CliError::Input(format!(
-            "--size '{s}' is not WxH with W, H >= 1, e.g. 128x106"
-        ))
-    };
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    if w == 0 || h == 0 {
-        return Err(bad());
-    }
-    Ok((w, h))
-}
-
 /// The Zenoh settings of the network flags.
 pub fn net_config(net: &NetArgs) -> Result<(NetConfig, Keys), CliError> {
     let keys = Keys::new(&net.cell, &net.robot)?;
@@ -93,7 +78,7 @@ pub fn build_controller(setup: &EngineSetup, path: &Path) -> Result<Controller, 
 
 pub fn run(args: &ServeArgs) -> Result<(), CliError> {
     let (net, keys) = net_config(&args.net)?;
-    let camera_size = args.size.as_deref().map(parse_size).transpose()?;
+    let camera_size = args.size;
     let input_timeout = seconds("--input-timeout", args.input_timeout)?;
     let exit_idle = args
         .exit_idle

@@ -13,7 +13,7 @@ use reflex_transport::node::{Inlet, Outlet};
 use reflex_transport::wire::{Compression, DepthFormat, DepthMeta, Kind, NO_STEP};
 
 use crate::cli::{DepthFormatArg, SimArgs, SimRole};
-use crate::commands::serve::{net_config, parse_size};
+use crate::commands::serve::net_config;
 use crate::error::CliError;
 
 pub fn run(args: &SimArgs) -> Result<(), CliError> {
@@ -33,7 +33,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     let options = SimOptions {
         seed: args.seed,
         duration: args.duration,
-        camera_size: args.size.as_deref().map(parse_size).transpose()?,
+        camera_size: args.size,
         react: true,
         ..Default::default()
     };
