@@ -19,7 +19,7 @@ rust_host="$PWD/target/release/examples/host_loop"
 
 for scenario in bin_picking two_cameras; do
   file="scenarios/$scenario.ron"
-  target/release/reflex run "$file" --out "$out/run-$scenario" >/dev/null
+  target/release/reflex run "$file" --renderer cpu --out "$out/run-$scenario" >/dev/null
   expected="$out/run-$scenario/events.jsonl"
   for host in c cpp cs rust; do
     case $host in

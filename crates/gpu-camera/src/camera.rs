@@ -26,6 +26,7 @@ pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
     adapter: String,
+    software: bool,
     max_texture: u32,
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
@@ -152,6 +153,7 @@ impl GpuContext {
             device,
             queue,
             adapter: name,
+            software: info.device_type == wgpu::DeviceType::Cpu,
             max_texture: limits.max_texture_dimension_2d,
             pipeline,
             layout,
@@ -161,6 +163,12 @@ impl GpuContext {
     /// The adapter's name, backend and driver, for logs.
     pub fn adapter(&self) -> &str {
         &self.adapter
+    }
+
+    /// Whether the adapter is a software rasterizer on the CPU (lavapipe, llvmpipe, SwiftShader):
+    /// there the CPU ray caster is faster (see the crate's bench), so automatic choices skip it.
+    pub fn is_software(&self) -> bool {
+        self.software
     }
 }
 

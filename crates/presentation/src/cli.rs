@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+pub use crate::commands::renderer::RendererArg;
+
 /// Reflex: reactive collision avoidance for robot cells.
 #[derive(Debug, Parser)]
 #[command(name = "reflex", version, propagate_version = true)]
@@ -465,6 +467,12 @@ pub struct RunArgs {
     /// Image size instead of each camera's, `WxH` (intrinsics scale with it).
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
     pub camera_size: Option<(u32, u32)>,
+    /// What draws the cameras' frames: `auto` takes the GPU depth camera on a hardware
+    /// adapter and the CPU ray caster elsewhere (`RUST_LOG=info` shows the choice; summary.json
+    /// names it); `cpu` gives the same frames bit for bit on every machine; `gpu` takes any
+    /// Vulkan adapter, software ones included.
+    #[arg(long, value_enum, default_value_t = RendererArg::Auto)]
+    pub renderer: RendererArg,
 }
 
 #[derive(Debug, Args)]
@@ -491,4 +499,10 @@ pub struct RenderArgs {
     /// scenario's frame exactly.
     #[arg(long, value_name = "FILE")]
     pub camera_file: Option<PathBuf>,
+    /// What draws the cameras' frames: `auto` takes the GPU depth camera on a hardware
+    /// adapter and the CPU ray caster elsewhere (`RUST_LOG=info` shows the choice; summary.json
+    /// names it); `cpu` gives the same frames bit for bit on every machine; `gpu` takes any
+    /// Vulkan adapter, software ones included.
+    #[arg(long, value_enum, default_value_t = RendererArg::Auto)]
+    pub renderer: RendererArg,
 }

@@ -16,6 +16,7 @@ mod report;
 use clap::Parser;
 
 fn main() {
+    quiet_vulkan_device_select();
     let cli = cli::Cli::parse();
     init_tracing();
     let result = match cli.command {
@@ -42,6 +43,20 @@ fn main() {
         }
         eprintln!("error: {err}");
         std::process::exit(err.exit_code());
+    }
+}
+
+/// Mesa's implicit Vulkan layer `VK_LAYER_MESA_device_select` prints `error: XDG_RUNTIME_DIR
+/// is invalid` on every instance a process creates without a desktop session (`--renderer
+/// auto` probes for an adapter on every run), and would break the one-line error contract. It
+/// only reorders the adapters, which wgpu ranks itself, so it is switched off through its own
+/// documented variable unless the user set that variable.
+fn quiet_vulkan_device_select() {
+    const VAR: &str = "NODEVICE_SELECT";
+    if std::env::var_os(VAR).is_none() {
+        // SAFETY: the first statement of `main`, before any other thread exists, so nothing
+        // reads the environment concurrently.
+        unsafe { std::env::set_var(VAR, "1") };
     }
 }
 

@@ -204,6 +204,9 @@ pub struct Summary {
     pub waypoints_reached: u64,
     /// Per camera.
     pub cameras: Vec<CameraSummary>,
+    /// What drew the cameras' frames: `cpu ray caster` (the default, the same bit for bit
+    /// on every machine) or the GPU camera with its adapter.
+    pub camera_renderer: String,
     /// Per obstacle (ground truth).
     pub obstacles: Vec<ObstacleSummary>,
     /// Contact episodes over all obstacles.

@@ -35,4 +35,4 @@ pub use error::{Result, SimError};
 pub use events::{Event, Summary};
 pub use scenario::{LoadedScenario, Scenario};
 pub use simulation::{OwnPixels, SimOptions, Simulation, StepReport, scenario_controller};
-pub use world::{World, WorldOptions};
+pub use world::{CameraRenderer, RendererFactory, World, WorldOptions};

@@ -11,6 +11,7 @@ pub mod inspect;
 pub mod plan;
 pub mod process;
 pub mod render;
+pub mod renderer;
 #[cfg(feature = "transport")]
 pub mod replay;
 pub mod run;

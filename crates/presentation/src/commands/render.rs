@@ -28,6 +28,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         seed: args.seed,
         duration: Some(args.time.max(1e-6)),
         capture: false,
+        renderer: crate::commands::renderer::choose(args.renderer)?,
         ..Default::default()
     };
     let mut sim = Simulation::open_with(&args.scenario, &options)?;

@@ -40,6 +40,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         duration: args.duration,
         react: !args.no_react,
         camera_size: args.camera_size,
+        renderer: crate::commands::renderer::choose(args.renderer)?,
         ..Default::default()
     };
     let mut sim = match args.perturb {
@@ -374,7 +375,7 @@ fn print_summary(out: &mut impl Write, s: &Summary, wall: f64) -> std::io::Resul
         s.scenario, s.seed, s.simulated_time, s.steps, s.time_step
     )?;
     writeln!(out, "task: {} waypoint arrivals", s.waypoints_reached)?;
-    writeln!(out, "cameras:")?;
+    writeln!(out, "cameras (drawn by the {}):", s.camera_renderer)?;
     for c in &s.cameras {
         writeln!(
             out,

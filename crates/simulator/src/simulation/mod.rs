@@ -25,7 +25,7 @@ use reflex_app::{Controller, ControllerOptions};
 use crate::error::Result;
 use crate::events::{Event, Summary};
 use crate::scenario::{LoadedScenario, Scenario};
-use crate::world::{World, WorldOptions};
+use crate::world::{CameraRenderer, World, WorldOptions};
 use reflex_app::host::WaypointArrival;
 
 use scoring::Scoring;
@@ -50,6 +50,8 @@ pub struct SimOptions {
     /// A deliberately wrong controller setting, for tests of the safety audit only
     /// ([`reflex_app::control::ReactorConfig::retreat_ignores_ssm`]).
     pub retreat_ignores_ssm: bool,
+    /// What draws the cameras' frames (the CPU ray caster unless a host gives another).
+    pub renderer: CameraRenderer,
 }
 
 impl Default for SimOptions {
@@ -62,6 +64,7 @@ impl Default for SimOptions {
             max_camera_rate_hz: None,
             react: false,
             retreat_ignores_ssm: false,
+            renderer: CameraRenderer::RayCast,
         }
     }
 }
@@ -75,6 +78,7 @@ impl SimOptions {
             capture: self.capture,
             camera_size: self.camera_size,
             max_camera_rate_hz: self.max_camera_rate_hz,
+            renderer: self.renderer.clone(),
         }
     }
 
@@ -334,6 +338,7 @@ impl Simulation {
             simulated_time: w.time(),
             waypoints_reached,
             cameras: w.cameras.iter().map(|c| c.summary.clone()).collect(),
+            camera_renderer: w.renderer.clone(),
             obstacles: w.obstacles.iter().map(|o| o.summary.clone()).collect(),
             contacts: w.contacts,
             labels: w.labels.clone(),

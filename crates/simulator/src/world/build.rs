@@ -4,9 +4,10 @@
 use nalgebra::Translation3;
 use reflex_app::config::{Robot, Source, build_shape, pose_from_spec};
 use reflex_core::Pose;
-use reflex_core::sensing::{DepthFrame, RayCastCamera, RenderScene};
+use reflex_core::sensing::{DepthFrame, DepthProjector, RenderScene};
 
 use super::physics::{Physics, PhysicsStart};
+use super::renderer::CameraRenderer;
 use super::{InjectedFault, Motion, Obstacle, RobotBody, SimCamera, World};
 use crate::error::{Result, SimError};
 use crate::events::{CameraSummary, Event, LabelInfo, LabelKind, ObstacleSummary};
@@ -26,6 +27,8 @@ pub struct WorldOptions {
     pub camera_size: Option<(u32, u32)>,
     /// Upper bound on every camera's rate, Hz, for quick runs.
     pub max_camera_rate_hz: Option<f64>,
+    /// What draws the cameras' frames (the CPU ray caster unless a host gives another).
+    pub renderer: CameraRenderer,
 }
 
 impl Default for WorldOptions {
@@ -36,6 +39,7 @@ impl Default for WorldOptions {
             capture: true,
             camera_size: None,
             max_camera_rate_hz: None,
+            renderer: CameraRenderer::RayCast,
         }
     }
 }
@@ -225,13 +229,25 @@ impl World {
                     frame_drop: e.frame_drop,
                     ..Default::default()
                 });
-            let renderer = RayCastCamera::new(model, pose, c.noise_model())
-                .map_err(|e| source.invalid(format!("{at}.noise"), e.to_string()))?;
+            let renderer = options
+                .renderer
+                .make(model, pose, c.noise_model())
+                .map_err(|e| match options.renderer {
+                    // The ray caster refuses only a bad noise model.
+                    CameraRenderer::RayCast => source.invalid(format!("{at}.noise"), e),
+                    CameraRenderer::Custom(_) => source.invalid(
+                        at.clone(),
+                        format!(
+                            "{} cannot draw this camera: {e}",
+                            options.renderer.describe()
+                        ),
+                    ),
+                })?;
             cameras.push(SimCamera {
                 model,
                 pose,
-                projector: renderer.projector().clone(),
-                renderer: Box::new(renderer),
+                projector: DepthProjector::new(model, pose),
+                renderer,
                 rate,
                 next_index: 0,
                 frame: DepthFrame::new(&model),
@@ -308,6 +324,7 @@ impl World {
             faults,
             deliveries: Vec::new(),
             physics,
+            renderer: options.renderer.describe(),
         };
         world.set_joints(&q)?;
         Ok(world)

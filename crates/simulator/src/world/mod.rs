@@ -20,6 +20,7 @@ pub mod build;
 pub mod cameras;
 pub mod ground_truth;
 pub mod physics;
+pub mod renderer;
 
 use parry3d::shape::SharedShape;
 use reflex_app::config::PairSource;
@@ -36,6 +37,7 @@ use crate::scenario::{FaultKind, Scenario};
 
 pub use build::WorldOptions;
 pub use cameras::{Delivery, DeliveryKind};
+pub use renderer::{CameraRenderer, RendererFactory};
 
 /// A robot body (a link's collision shape, or the tool) as the cameras see it.
 pub(crate) struct RobotBody {
@@ -129,6 +131,8 @@ pub struct World {
     pub(crate) deliveries: Vec<Delivery>,
     /// The physics world, when an obstacle has physics.
     pub(crate) physics: Option<physics::Physics>,
+    /// What draws the cameras' frames ([`CameraRenderer::describe`]).
+    pub(crate) renderer: String,
 }
 
 impl std::fmt::Debug for World {
