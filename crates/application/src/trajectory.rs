@@ -478,7 +478,8 @@ impl Executor {
         } else {
             0.0
         };
-        let max_step = self.rate * dt;
+        // No time, no change: an unbounded rate (a task without motion) times 0 s is NaN.
+        let max_step = if dt > 0.0 { self.rate * dt } else { 0.0 };
         let next = if (target - self.scale).abs() <= max_step {
             target
         } else if target > self.scale {
@@ -602,6 +603,27 @@ mod tests {
         assert!((q[0] - 1.0).abs() < 1e-9, "{q:?}");
         let err = Trajectory::timed(&[0.0], &wps, &[None, Some(1.0)], &[1.0], 4.0, 0.0, true);
         assert_eq!(err.unwrap_err().0, 1);
+    }
+
+    #[test]
+    fn an_unbounded_scale_rate_stays_finite_when_no_time_passes() {
+        // A task without motion has no reference speed: its scale rate is unbounded.
+        let q = [0.0, 0.0];
+        let wps = [("rest".to_string(), q.to_vec())];
+        let traj = Trajectory::new(&q, &wps, &[1.0, 1.0], 1.0, 0.0, false);
+        let mut ex = Executor::new(traj, f64::INFINITY);
+        let mut out = [0.0; 2];
+        ex.advance(0.0, 0.0, &mut out);
+        assert_eq!(ex.speed_scale(), 0.0);
+        ex.advance(0.0, 1.0, &mut out);
+        assert_eq!(ex.speed_scale(), 0.0, "no time passed");
+        ex.advance(0.01, 1.0, &mut out);
+        assert_eq!(
+            ex.speed_scale(),
+            1.0,
+            "an unbounded rate reaches the target at once"
+        );
+        assert!(out.iter().all(|x| x.is_finite()));
     }
 
     #[test]

@@ -352,6 +352,10 @@ pub struct ContactRecord {
     pub t: f64,
     /// The obstacle.
     pub obstacle: String,
+    /// The robot body it touched (label name, e.g. `robot/link_1`, `tool/gripper`).
+    pub link: String,
+    /// Whether no joint moves that body (a base link): no motion of the robot clears it.
+    pub link_fixed: bool,
     /// The controller's state then.
     pub state: reflex_app::control::State,
     /// The robot's fastest point speed over the step that led into the contact, m/s.
@@ -361,4 +365,103 @@ pub struct ContactRecord {
     /// Whether the robot moved (above [`reflex_app::host::safety::SPEED_EPSILON`]) at the
     /// contact or during it.
     pub robot_moving: bool,
+    /// When a camera first captured a pixel of the obstacle, seconds (`None`: never before
+    /// the contact).
+    pub first_seen: Option<f64>,
+    /// The true separation at that step, metres.
+    pub separation_when_seen: Option<f64>,
+    /// Clearance + `S_p` at that step (ground truth: the obstacle's true speed), metres.
+    pub protective_when_seen: Option<f64>,
+    /// Why no controller could have avoided this contact; `None`: one could have.
+    pub unavoidable: Option<Unavoidable>,
+}
+
+/// Why a contact was beyond any controller's reach, judged on the ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unavoidable {
+    /// No camera had captured a pixel of the obstacle before it touched the robot
+    /// (occlusion, outside every field of view): nothing was there to react to.
+    NeverSeen,
+    /// It was first seen already inside clearance + `S_p` (ISO/TS 15066 assumes an intruder
+    /// is detected outside it): even a stop decided at once cannot keep the separation.
+    SeenInsideProtective,
+    /// The body touched is one no joint moves (a base link): no motion of the robot takes it
+    /// out of the way, whatever the rest of the arm was doing.
+    FixedLink,
+}
+
+impl Unavoidable {
+    /// The judgement of one contact record (its other fields set).
+    pub fn judge(c: &ContactRecord) -> Option<Self> {
+        match (c.separation_when_seen, c.protective_when_seen) {
+            (None, _) | (_, None) => Some(Unavoidable::NeverSeen),
+            (Some(d), Some(p)) if d < p => Some(Unavoidable::SeenInsideProtective),
+            _ if c.link_fixed => Some(Unavoidable::FixedLink),
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn contact(seen: Option<(f64, f64)>, fixed: bool, moving: bool) -> ContactRecord {
+        ContactRecord {
+            t: 2.0,
+            obstacle: "box".into(),
+            link: "robot/base_link".into(),
+            link_fixed: fixed,
+            state: reflex_app::control::State::Waiting,
+            speed_at_contact: if moving { 0.5 } else { 0.0 },
+            max_robot_speed: if moving { 0.5 } else { 0.0 },
+            robot_moving: moving,
+            first_seen: seen.map(|_| 1.0),
+            separation_when_seen: seen.map(|s| s.0),
+            protective_when_seen: seen.map(|s| s.1),
+            unavoidable: None,
+        }
+    }
+
+    #[test]
+    fn a_contact_is_unavoidable_only_for_a_stated_reason() {
+        use Unavoidable::*;
+        let cases = [
+            // (first seen at separation, protective), fixed link, moving -> judgement
+            (None, false, true, Some(NeverSeen)),
+            (None, true, false, Some(NeverSeen)),
+            (Some((0.3, 0.5)), false, true, Some(SeenInsideProtective)),
+            (Some((0.3, 0.5)), true, false, Some(SeenInsideProtective)),
+            (Some((0.8, 0.5)), true, false, Some(FixedLink)),
+            // The base does not move, whatever the arm does.
+            (Some((0.8, 0.5)), true, true, Some(FixedLink)),
+            (Some((0.8, 0.5)), false, false, None),
+            (Some((0.8, 0.5)), false, true, None),
+            // Exactly at the protective distance counts as seen in time.
+            (Some((0.5, 0.5)), false, true, None),
+        ];
+        for (seen, fixed, moving, expected) in cases {
+            let c = contact(seen, fixed, moving);
+            assert_eq!(
+                Unavoidable::judge(&c),
+                expected,
+                "{seen:?} {fixed} {moving}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_judgement_is_written_in_snake_case() {
+        let text = serde_json::to_string(&[
+            Unavoidable::NeverSeen,
+            Unavoidable::SeenInsideProtective,
+            Unavoidable::FixedLink,
+        ])
+        .unwrap();
+        assert_eq!(
+            text,
+            r#"["never_seen","seen_inside_protective","fixed_link"]"#
+        );
+    }
 }

@@ -218,8 +218,14 @@ fn print_control(
         (
             "contacts moving/stationary",
             format!(
-                "{} robot moving, {} robot stationary",
-                c.contacts_moving, c.contacts_stationary
+                "{} robot moving, {} robot stationary; {} of them avoidable (the others: never \
+                 seen, first seen inside clearance + S_p, or on a link no joint moves)",
+                c.contacts_moving,
+                c.contacts_stationary,
+                c.contact_records
+                    .iter()
+                    .filter(|r| r.unavoidable.is_none())
+                    .count()
             ),
         ),
         (

@@ -162,6 +162,7 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
         "scenario",
         "runs",
         "contacts mov/stat",
+        "avoidable mov/stat",
         "SSM viol.",
         "stops",
         "false stops",
@@ -172,8 +173,8 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
         "availability",
         "worst frame age",
     ];
-    let mut rows: Vec<[String; 12]> = Vec::new();
-    let line = |r: &TableRow| -> [String; 12] {
+    let mut rows: Vec<[String; 13]> = Vec::new();
+    let line = |r: &TableRow| -> [String; 13] {
         [
             r.scenario.clone(),
             if r.failed_runs > 0 {
@@ -182,6 +183,7 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
                 r.runs.to_string()
             },
             format!("{}/{}", r.contacts_moving, r.contacts_stationary),
+            format!("{}/{}", r.avoidable_moving, r.avoidable_stationary),
             format!("{} ({} runs)", r.ssm_violations, r.runs_with_violation),
             r.stops.to_string(),
             format!("{} ({})", r.false_stops, pct(r.false_stop_share)),
@@ -244,7 +246,7 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
         for c in &r.contacts {
             writeln!(
                 out,
-                "  {} seed {}: contact at {:.2} s, {} with {} ({}), robot {} ({:.3} m/s)",
+                "  {} seed {}: contact at {:.2} s, {} with {} ({}), robot {} ({:.3} m/s), {}",
                 r.scenario,
                 r.seed,
                 c.t,
@@ -256,7 +258,17 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
                 } else {
                     "stationary"
                 },
-                c.speed_at_contact
+                c.speed_at_contact,
+                match c.unavoidable {
+                    None => "avoidable",
+                    Some(reflex_sim::events::Unavoidable::NeverSeen) => "unavoidable: never seen",
+                    Some(reflex_sim::events::Unavoidable::SeenInsideProtective) => {
+                        "unavoidable: first seen inside clearance + S_p"
+                    }
+                    Some(reflex_sim::events::Unavoidable::FixedLink) => {
+                        "unavoidable: a link no joint moves"
+                    }
+                }
             )?;
         }
         if r.ssm_violations > 0 {

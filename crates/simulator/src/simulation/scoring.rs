@@ -11,7 +11,7 @@ use reflex_app::{ControlEvent, Controller};
 use crate::error::Result;
 use crate::events::{
     ContactRecord, ControlSummary, DETECTION_LATENCY, LatencyBudget, SensingBudgetRecord,
-    StopRecord,
+    StopRecord, Unavoidable,
 };
 use crate::world::World;
 
@@ -48,6 +48,17 @@ pub(super) struct Scoring {
     contacts: Vec<ContactRecord>,
     /// Per obstacle: the open contact episode's index in `contacts`.
     open_contacts: Vec<Option<usize>>,
+    /// Per obstacle: when a camera first saw it, its true separation and clearance + `S_p`
+    /// (true speed) at that step.
+    seen: Vec<Option<FirstSight>>,
+}
+
+/// An obstacle's first sight by a camera, against the ground truth.
+#[derive(Debug, Clone, Copy)]
+struct FirstSight {
+    t: f64,
+    separation: f64,
+    protective: f64,
 }
 
 impl Scoring {
@@ -63,6 +74,7 @@ impl Scoring {
             safety: Vec::new(),
             contacts: Vec::new(),
             open_contacts: Vec::new(),
+            seen: Vec::new(),
         }
     }
 
@@ -115,7 +127,8 @@ impl Scoring {
         let frame_period = world.slowest_frame_period();
         let mut true_min: Option<f64> = None;
         let mut inside = false;
-        for (d, speed) in world.obstacle_speeds() {
+        self.seen.resize(world.obstacles.len(), None);
+        for (k, (d, speed)) in world.obstacle_speeds().enumerate() {
             let Some(d) = d else { continue };
             true_min = Some(true_min.map_or(d, |m: f64| m.min(d)));
             let sep = protective_distance(
@@ -132,6 +145,13 @@ impl Scoring {
             );
             if d < self.clearance + sep.s_p {
                 inside = true;
+            }
+            if let (None, Some(seen)) = (self.seen[k], world.obstacles[k].first_seen) {
+                self.seen[k] = Some(FirstSight {
+                    t: seen,
+                    separation: d,
+                    protective: self.clearance + sep.s_p,
+                });
             }
         }
         let state = controller.state();
@@ -169,20 +189,33 @@ impl Scoring {
             match (o.in_contact && o.present, self.open_contacts[k]) {
                 (true, None) => {
                     let speed = arrival_speed.max(speed_now);
-                    self.contacts.push(ContactRecord {
+                    let (link, link_fixed) = world
+                        .nearest_body(k)
+                        .map_or((String::new(), false), |(l, f)| (l.to_owned(), f));
+                    let seen = self.seen[k];
+                    let mut record = ContactRecord {
                         t,
                         obstacle: o.name.clone(),
+                        link,
+                        link_fixed,
                         state,
                         speed_at_contact: arrival_speed,
                         max_robot_speed: speed,
                         robot_moving: speed > SPEED_EPSILON,
-                    });
+                        first_seen: seen.map(|s| s.t),
+                        separation_when_seen: seen.map(|s| s.separation),
+                        protective_when_seen: seen.map(|s| s.protective),
+                        unavoidable: None,
+                    };
+                    record.unavoidable = Unavoidable::judge(&record);
+                    self.contacts.push(record);
                     self.open_contacts[k] = Some(self.contacts.len() - 1);
                 }
                 (true, Some(i)) => {
                     let c = &mut self.contacts[i];
                     c.max_robot_speed = c.max_robot_speed.max(arrival_speed).max(speed_now);
                     c.robot_moving = c.max_robot_speed > SPEED_EPSILON;
+                    c.unavoidable = Unavoidable::judge(c);
                 }
                 (false, Some(_)) => self.open_contacts[k] = None,
                 (false, None) => {}

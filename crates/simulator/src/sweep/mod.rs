@@ -35,7 +35,7 @@ use reflex_app::control::State;
 use serde::Serialize;
 
 use crate::error::{Result, SimError};
-use crate::events::Summary;
+use crate::events::{Summary, Unavoidable};
 use crate::randomize::{RandomizeConfig, Randomizer};
 use crate::scenario::Scenario;
 use crate::simulation::{SimOptions, Simulation};
@@ -92,6 +92,15 @@ pub struct ContactRow {
     pub robot_moving: bool,
     /// The robot's fastest point speed over the step into the contact, m/s.
     pub speed_at_contact: f64,
+    /// Why no controller could have avoided it (`None`: one could have).
+    pub unavoidable: Option<Unavoidable>,
+}
+
+impl ContactRow {
+    /// Whether some controller could have avoided it.
+    pub fn avoidable(&self) -> bool {
+        self.unavoidable.is_none()
+    }
 }
 
 /// One run's figures (see the module docs for their definitions).
@@ -153,6 +162,10 @@ pub struct TableRow {
     pub contacts_moving: u64,
     /// Contact episodes with the robot at rest.
     pub contacts_stationary: u64,
+    /// Of the contacts with the robot moving, those some controller could have avoided.
+    pub avoidable_moving: u64,
+    /// Of the contacts with the robot at rest, those some motion could have avoided.
+    pub avoidable_stationary: u64,
     /// Runs with a contact.
     pub runs_with_contact: u64,
     /// Steps that break the SSM invariant.
@@ -382,14 +395,11 @@ fn run_one(cell: &Cell, seed: u64, options: &SweepOptions) -> RunRow {
                     .map(|r| ContactRow {
                         t: r.t,
                         obstacle: r.obstacle.clone(),
-                        link: s
-                            .obstacles
-                            .iter()
-                            .find(|o| o.name == r.obstacle)
-                            .and_then(|o| o.first_contact_link.clone()),
+                        link: (!r.link.is_empty()).then(|| r.link.clone()),
                         state: r.state,
                         robot_moving: r.robot_moving,
                         speed_at_contact: r.speed_at_contact,
+                        unavoidable: r.unavoidable,
                     })
                     .collect();
                 row.ssm_violations = c.ssm_audit.violations;
@@ -432,6 +442,18 @@ impl TableRow {
             failed_runs: (rows.len() - ok.len()) as u64,
             contacts_moving: sum(&|r| r.contacts_moving),
             contacts_stationary: sum(&|r| r.contacts_stationary),
+            avoidable_moving: sum(&|r| {
+                r.contacts
+                    .iter()
+                    .filter(|c| c.robot_moving && c.avoidable())
+                    .count() as u64
+            }),
+            avoidable_stationary: sum(&|r| {
+                r.contacts
+                    .iter()
+                    .filter(|c| !c.robot_moving && c.avoidable())
+                    .count() as u64
+            }),
             runs_with_contact: count(&|r| !r.contacts.is_empty()),
             ssm_violations: sum(&|r| r.ssm_violations),
             runs_with_violation: count(&|r| r.ssm_violations > 0),

@@ -191,6 +191,8 @@ impl World {
                 velocity: nalgebra::Vector3::zeros(),
                 in_contact: false,
                 distance: None,
+                nearest_body: None,
+                first_seen: None,
                 summary: ObstacleSummary {
                     name: o.name.clone(),
                     appeared_at: None,

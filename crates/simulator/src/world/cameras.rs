@@ -235,6 +235,14 @@ impl World {
             .count();
         if obstacle_pixels > 0 {
             c.summary.frames_with_obstacle += 1;
+            // Obstacles carry consecutive labels from `first_obstacle`, in scenario order.
+            for &l in c.frame.labels.iter().filter(|&&l| l >= first_obstacle) {
+                if let Some(o) = self.obstacles.get_mut((l - first_obstacle) as usize)
+                    && o.first_seen.is_none()
+                {
+                    o.first_seen = Some(t);
+                }
+            }
         }
         self.pending.push(Event::Frame {
             t,

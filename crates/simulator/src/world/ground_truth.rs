@@ -60,6 +60,7 @@ impl World {
             let (d, k) = best;
             let link = &self.robot_bodies[k].label_name;
             o.distance = Some(d);
+            o.nearest_body = Some(k);
             if o.summary.min_distance.is_none_or(|m| d < m) {
                 o.summary.min_distance = Some(d);
                 o.summary.min_distance_time = Some(t);
@@ -136,6 +137,24 @@ impl World {
             };
             (d, speed)
         })
+    }
+
+    /// The robot body nearest to obstacle `k` at the last ground truth: its label name and
+    /// whether no joint moves it (a base link: no motion of the robot takes it away).
+    pub(crate) fn nearest_body(&self, k: usize) -> Option<(&str, bool)> {
+        let b = &self.robot_bodies[self.obstacles.get(k)?.nearest_body?];
+        let links = self.model.links();
+        let joints = self.model.joints();
+        let mut link = b.link;
+        let mut fixed = true;
+        while let Some(j) = links[link].parent_joint {
+            if joints[j].kind != reflex_core::robot::JointKind::Fixed {
+                fixed = false;
+                break;
+            }
+            link = joints[j].parent;
+        }
+        Some((&b.label_name, fixed))
     }
 
     /// The slowest camera's frame period, seconds.

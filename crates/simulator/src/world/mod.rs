@@ -71,6 +71,10 @@ pub(crate) struct Obstacle {
     pub velocity: nalgebra::Vector3<f64>,
     pub in_contact: bool,
     pub distance: Option<f64>,
+    /// The robot body nearest to it (index into `World::robot_bodies`), with `distance`.
+    pub nearest_body: Option<usize>,
+    /// When a camera first captured a pixel of it, seconds.
+    pub first_seen: Option<f64>,
     pub summary: ObstacleSummary,
 }
 
