@@ -338,6 +338,8 @@ pub struct SensingBudgetRecord {
     pub quantization: f64,
     /// Half a pixel diagonal at the range.
     pub footprint: f64,
+    /// What the calibration error bound (`safety.calibration`) moves a point at that range.
+    pub calibration: f64,
     /// The sum: the smallest `Z_d` the camera supports.
     pub z_d_model: f64,
     /// The `Z_d` the controller uses: `safety.sensing_uncertainty`, raised to the largest

@@ -97,3 +97,65 @@ fn a_coarse_camera_raises_z_d_to_its_noise_model_and_the_outputs_say_so() {
     assert_eq!(control.late_frames, 0);
     assert_eq!(control.worst_frame_age, Some(0.0));
 }
+
+/// The quiet cell (no intruder) with its camera 5 mm and 0.3 degrees per axis off the pose
+/// the controller is given: the robot's own points land up to about 2 cm beside where the
+/// controller places the robot, as far as the robot filter's padding.
+fn miscalibrated_quiet_cell(declared: bool) -> Simulation {
+    use reflex_sim::scenario::CameraErrorSpec;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/quiet_cell.ron");
+    let mut loaded = reflex_sim::Scenario::load(&path).unwrap();
+    let s = &mut loaded.scenario;
+    s.camera_errors.push(CameraErrorSpec {
+        camera: "kinect".into(),
+        xyz: [0.005, -0.005, 0.005],
+        rpy_deg: [0.3, -0.3, 0.3],
+        latency: 0.0,
+        frame_drop: 0.0,
+    });
+    if declared {
+        s.safety.calibration.position = 0.005 * 3f64.sqrt();
+        s.safety.calibration.rotation_deg = 0.3 * 3f64.sqrt();
+    }
+    let robot = s.robot.load(&loaded.source).unwrap();
+    let options = SimOptions {
+        react: true,
+        camera_size: Some((256, 212)),
+        ..Default::default()
+    };
+    Simulation::with_robot(loaded, robot, &options).unwrap()
+}
+
+#[test]
+fn a_declared_calibration_error_widens_the_padding_and_z_d_by_its_reach() {
+    let plain = miscalibrated_quiet_cell(false);
+    let declared = miscalibrated_quiet_cell(true);
+    let (p, d) = (plain.controller().unwrap(), declared.controller().unwrap());
+    let (bp, bd) = (p.sensing_budgets()[0], d.sensing_budgets()[0]);
+    assert_eq!(bp.calibration, 0.0);
+    let expected = 0.005 * 3f64.sqrt() + bd.range * (0.3 * 3f64.sqrt()).to_radians();
+    assert!((bd.calibration - expected).abs() < 1e-12, "{bd:?}");
+    assert!((bd.z_d - (bp.z_d + expected)).abs() < 1e-12);
+    let padding =
+        |c: &reflex_app::host::Controller| c.reactor().config().pipeline.robot_filter.padding;
+    assert_eq!(padding(p), 0.02);
+    assert!((padding(d) - (0.02 + expected)).abs() < 1e-12);
+}
+
+#[test]
+fn with_its_calibration_error_declared_a_miscalibrated_empty_cell_does_not_stop() {
+    let stops = |declared: bool| {
+        let mut sim = miscalibrated_quiet_cell(declared);
+        let control = sim.run_to_end().unwrap().control.unwrap();
+        (control.stops, control.false_stops, control.task_completed)
+    };
+    let (stops_plain, false_plain, _) = stops(false);
+    // Undeclared, the robot's own points beyond the padding are taken for an obstacle.
+    assert!(false_plain > 0, "{stops_plain} stops, {false_plain} false");
+    let (stops_declared, _, completed) = stops(true);
+    assert_eq!(
+        stops_declared, 0,
+        "an empty cell: every stop would be false"
+    );
+    assert!(completed);
+}

@@ -77,6 +77,25 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
     #[test]
+    fn a_perturbed_cell_declares_a_bound_on_every_camera_s_calibration_error(seed in any::<u64>(), cell in 0usize..9) {
+        let (loaded, r) = &cells()[cell % cells().len()];
+        let p = r.perturb(seed).unwrap().scenario;
+        let bound = p.safety.calibration;
+        prop_assert!(bound.position >= loaded.scenario.safety.calibration.position);
+        for e in &p.camera_errors {
+            let [a, b, c] = e.rpy_deg.map(f64::to_radians);
+            let angle = reflex_core::math::rotation_from_rpy(a, b, c).angle().to_degrees();
+            prop_assert!(Vector3::from(e.xyz).norm() <= bound.position, "{e:?} {bound:?}");
+            prop_assert!(angle <= bound.rotation_deg, "{e:?} {bound:?}");
+        }
+        // Told not to, it keeps the scenario's own statement.
+        let robot = loaded.scenario.robot.load(&loaded.source).unwrap();
+        let quiet = RandomizeConfig { declare_calibration: false, ..RandomizeConfig::default() };
+        let r = Randomizer::new(loaded.clone(), &robot, quiet).unwrap();
+        prop_assert_eq!(r.perturb(seed).unwrap().scenario.safety.calibration, loaded.scenario.safety.calibration);
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_scenario_bit_for_bit(seed in any::<u64>(), cell in 0usize..9) {
         let (loaded, r) = &cells()[cell % cells().len()];
         let a = r.perturb(seed).unwrap();

@@ -51,6 +51,27 @@ pub struct StoppingSpec {
     pub brake_delay: f64,
 }
 
+/// Bounds on every camera's extrinsic calibration error (where the camera truly sits against
+/// the pose it is configured with). They widen the robot filter's padding, so that the
+/// robot's own points stay filtered, and `Z_d`, so that obstacle points count as displaced.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationSpec {
+    /// Error of a camera's position, at most (the norm), metres.
+    #[serde(default)]
+    pub position: f64,
+    /// Error of a camera's orientation, at most (the rotation's angle), degrees.
+    #[serde(default)]
+    pub rotation_deg: f64,
+}
+
+impl CalibrationSpec {
+    /// How far the error can move a point `range` metres from the camera, metres.
+    pub fn displacement(&self, range: f64) -> f64 {
+        self.position + range * self.rotation_deg.to_radians()
+    }
+}
+
 /// Safety parameters of the reactive controller (see `reflex_app::control`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -112,6 +133,9 @@ pub struct SafetySpec {
     /// its tracked velocity, seconds (0: no retreats; the robot only stops).
     #[serde(default = "default_evade_horizon")]
     pub evade_horizon: f64,
+    /// Bounds on the cameras' calibration error (default: none).
+    #[serde(default)]
+    pub calibration: CalibrationSpec,
 }
 
 impl Default for SafetySpec {
@@ -133,6 +157,7 @@ impl Default for SafetySpec {
             frame_latency: 0.0,
             command_latency: 0.0,
             evade_horizon: default_evade_horizon(),
+            calibration: CalibrationSpec::default(),
         }
     }
 }
@@ -158,10 +183,25 @@ impl SafetySpec {
             ("safety.command_latency", s.command_latency),
             ("safety.depth_resolution", s.depth_resolution),
             ("safety.evade_horizon", s.evade_horizon),
+            ("safety.calibration.position", s.calibration.position),
+            (
+                "safety.calibration.rotation_deg",
+                s.calibration.rotation_deg,
+            ),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(source.invalid(name, format!("must be a finite number >= 0, got {v}")));
             }
+        }
+        if s.calibration.rotation_deg > 10.0 {
+            return Err(source.invalid(
+                "safety.calibration.rotation_deg",
+                format!(
+                    "{} degrees is not a calibration error but a wrong pose: give the camera's \
+                     pose (at most 10 degrees of error are taken)",
+                    s.calibration.rotation_deg
+                ),
+            ));
         }
         if !(s.lookahead.is_finite() && s.lookahead > 0.0) {
             return Err(source.invalid(
@@ -210,5 +250,62 @@ impl SafetySpec {
         cfg.ssm.command_latency = self.command_latency;
         cfg.evade_horizon = self.evade_horizon;
         cfg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_calibration(position: f64, rotation_deg: f64) -> SafetySpec {
+        SafetySpec {
+            calibration: CalibrationSpec {
+                position,
+                rotation_deg,
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn calibration_bounds_are_checked_by_name() {
+        assert!(with_calibration(0.005, 0.5).validate("cell.ron").is_ok());
+        for (spec, field) in [
+            (with_calibration(-0.001, 0.0), "safety.calibration.position"),
+            (
+                with_calibration(f64::NAN, 0.0),
+                "safety.calibration.position",
+            ),
+            (
+                with_calibration(0.0, -1.0),
+                "safety.calibration.rotation_deg",
+            ),
+            (
+                with_calibration(0.0, 45.0),
+                "safety.calibration.rotation_deg",
+            ),
+        ] {
+            let e = spec.validate("cell.ron").unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains("cell.ron"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_calibration_error_moves_a_point_by_its_position_and_its_arc() {
+        let c = CalibrationSpec {
+            position: 0.004,
+            rotation_deg: 0.5,
+        };
+        assert!((c.displacement(2.0) - (0.004 + 2.0 * 0.5f64.to_radians())).abs() < 1e-15);
+        assert_eq!(CalibrationSpec::default().displacement(3.0), 0.0);
+    }
+
+    #[test]
+    fn calibration_is_read_from_a_scenario_s_safety_block() {
+        let spec: SafetySpec =
+            ron::from_str("(calibration: (position: 0.003, rotation_deg: 0.2))").unwrap();
+        assert_eq!(spec.calibration.position, 0.003);
+        assert_eq!(spec.calibration.rotation_deg, 0.2);
+        assert!(ron::from_str::<SafetySpec>("(calibration: (angle: 1.0))").is_err());
     }
 }

@@ -474,6 +474,16 @@ impl Reactor {
         Ok(far)
     }
 
+    /// Sets the robot filter's padding, metres (the host widens it by the cameras'
+    /// calibration error); `Z_r`, which counts the padding, follows.
+    pub fn set_robot_padding(&mut self, padding: f64) -> Result<()> {
+        self.pipeline.robot_filter_mut().set_padding(padding)?;
+        self.config.pipeline.robot_filter.padding = padding;
+        let joints = self.joints.clone();
+        self.pipeline.set_joint_positions(&joints)?;
+        Ok(())
+    }
+
     /// Sets `Z_d` (the host raises it to what the cameras' noise models give).
     pub fn set_sensing_uncertainty(&mut self, z_d: f64) {
         if z_d.is_finite() && z_d >= 0.0 {

@@ -189,12 +189,16 @@ pub fn sensing_budgets(
     for (c, cs) in cameras.iter().zip(&spec.cameras) {
         let eye = nalgebra::Point3::from(c.pose.translation.vector);
         let range = reactor.farthest_robot_point(eye, &qs)? + spec.safety.clearance;
-        out.push(sensing_budget(
-            &c.model,
-            &cs.noise_model(),
-            range,
-            spec.safety.depth_resolution,
-        ));
+        let calibration = &spec.safety.calibration;
+        out.push(
+            sensing_budget(
+                &c.model,
+                &cs.noise_model(),
+                range,
+                spec.safety.depth_resolution,
+            )
+            .with_calibration(calibration.position, calibration.rotation_deg.to_radians()),
+        );
     }
     Ok(out)
 }
@@ -212,13 +216,14 @@ fn effective_sensing_uncertainty(
     for (b, c) in budgets.iter().zip(cameras) {
         if b.z_d > z_d {
             tracing::warn!(
-                "{origin}: safety.sensing_uncertainty Z_d = {configured} m is below what camera '{}' gives at its working range of {:.2} m: {:.4} m (3 sigma depth noise {:.4} + quantization {:.4} + pixel footprint {:.4}); the controller uses {:.4} m",
+                "{origin}: safety.sensing_uncertainty Z_d = {configured} m is below what camera '{}' gives at its working range of {:.2} m: {:.4} m (3 sigma depth noise {:.4} + quantization {:.4} + pixel footprint {:.4} + calibration {:.4}); the controller uses {:.4} m",
                 c.name,
                 b.range,
                 b.z_d,
                 b.noise,
                 b.quantization,
                 b.footprint,
+                b.calibration,
                 b.z_d
             );
             z_d = b.z_d;
@@ -310,6 +315,12 @@ impl Controller {
             &source.origin,
         );
         reactor.set_sensing_uncertainty(z_d);
+        // The robot's own points move by up to the calibration error at the camera's working
+        // range: the padding grows by the largest, or they would be seen as an obstacle.
+        let widening = sensing.iter().map(|b| b.calibration).fold(0.0, f64::max);
+        if widening > 0.0 {
+            reactor.set_robot_padding(spec.safety.robot_padding + widening)?;
+        }
         let cfg = *reactor.config();
         let mut controller = Self::assemble(reactor, trajectory, cameras, cfg, &start);
         controller.sensing = sensing;

@@ -503,6 +503,19 @@ impl RobotFilter {
         &self.params
     }
 
+    /// Sets the constant padding, metres (takes effect at the next update).
+    pub fn set_padding(&mut self, padding: f64) -> Result<()> {
+        if !(padding.is_finite() && padding >= 0.0) {
+            return Err(CoreError::Parameter {
+                name: "padding",
+                value: padding,
+                message: "must be a finite number >= 0 (metres)".into(),
+            });
+        }
+        self.params.padding = padding;
+        Ok(())
+    }
+
     /// Attaches an object to link `link` of `model` (takes effect at the next update).
     pub fn attach(&mut self, model: &RobotModel, link: usize, shape: CollisionShape) -> Result<()> {
         if link >= model.links().len() {

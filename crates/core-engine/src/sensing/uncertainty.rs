@@ -30,8 +30,24 @@ pub struct SensingBudget {
     pub quantization: f64,
     /// Half a pixel diagonal at that range.
     pub footprint: f64,
+    /// How far the camera's extrinsic calibration error can move a point at that range
+    /// (0 until [`SensingBudget::with_calibration`] gives the error's bounds).
+    pub calibration: f64,
     /// The sum: the smallest `Z_d` this camera supports at that range.
     pub z_d: f64,
+}
+
+impl SensingBudget {
+    /// The budget with a calibration error of at most `position` metres (the norm of the
+    /// camera's position error) and `rotation` radians (the angle of its orientation error):
+    /// a point `range` away moves by at most `position + range * rotation` (a chord is
+    /// shorter than its arc).
+    pub fn with_calibration(mut self, position: f64, rotation: f64) -> Self {
+        self.z_d -= self.calibration;
+        self.calibration = position.max(0.0) + self.range * rotation.max(0.0);
+        self.z_d += self.calibration;
+        self
+    }
 }
 
 /// `Z_d` for a camera `model` with `noise` at working range `range` (metres from the camera),
@@ -72,6 +88,7 @@ pub fn sensing_budget(
         noise,
         quantization,
         footprint,
+        calibration: 0.0,
         z_d: noise + quantization + footprint,
     }
 }
@@ -106,6 +123,12 @@ mod tests {
             0.0,
         );
         assert_eq!(far.range, 4.5);
+        // A calibration error adds its displacement at the working range, once.
+        let c = b
+            .with_calibration(0.005, 0.01)
+            .with_calibration(0.005, 0.01);
+        assert!((c.calibration - (0.005 + 3.0 * 0.01)).abs() < 1e-15);
+        assert!((c.z_d - (b.z_d + c.calibration)).abs() < 1e-15);
         // Exact depth leaves only the footprint.
         let exact = sensing_budget(&cam, &NoiseModel::None, 2.0, 0.0);
         assert_eq!(exact.z_d, exact.footprint);

@@ -12,6 +12,7 @@
 //!     camera_xyz: 0.005,               // m, calibration error per axis, at most
 //!     latency: (0.0, 0.03),            // s, transport delay of each camera's frames
 //!     frame_drop: (0.0, 0.01),         // probability that a frame is lost
+//!     declare_calibration: true,       // the cell states its calibration error bound
 //! )
 //! ```
 
@@ -133,6 +134,10 @@ pub struct RandomizeConfig {
     pub latency: Range,
     /// Probability that a frame is lost, per camera.
     pub frame_drop: Range,
+    /// Whether the perturbed cell states the bound of its cameras' calibration errors in
+    /// `safety.calibration`, as an integrator states the accuracy of their calibration
+    /// (false: the controller is not told, a cell calibrated worse than it claims).
+    pub declare_calibration: bool,
 }
 
 impl Default for RandomizeConfig {
@@ -159,6 +164,7 @@ impl Default for RandomizeConfig {
             noise_scale: Range(0.5, 2.0),
             latency: Range(0.0, 0.03),
             frame_drop: Range(0.0, 0.01),
+            declare_calibration: true,
         }
     }
 }

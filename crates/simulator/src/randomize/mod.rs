@@ -176,6 +176,17 @@ impl Randomizer {
                 });
             }
         }
+        if c.declare_calibration {
+            // The bounds of every camera's error in the cell (drawn or the scenario's own):
+            // the norm of the position error, the angle of the orientation error.
+            let calibration = &mut s.safety.calibration;
+            for e in &s.camera_errors {
+                let [r, p, y] = e.rpy_deg.map(f64::to_radians);
+                let angle = reflex_core::math::rotation_from_rpy(r, p, y).angle();
+                calibration.position = calibration.position.max(Vector3::from(e.xyz).norm());
+                calibration.rotation_deg = calibration.rotation_deg.max(angle.to_degrees());
+            }
+        }
         s.description = format!(
             "{} (perturbed with seed {seed})",
             self.base.scenario.description

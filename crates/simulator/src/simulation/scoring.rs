@@ -266,6 +266,7 @@ impl Scoring {
                     noise: b.noise,
                     quantization: b.quantization,
                     footprint: b.footprint,
+                    calibration: b.calibration,
                     z_d_model: b.z_d,
                     z_d: controller.reactor().config().ssm.sensing_uncertainty,
                 })
