@@ -159,3 +159,35 @@ fn with_its_calibration_error_declared_a_miscalibrated_empty_cell_does_not_stop(
     );
     assert!(completed);
 }
+
+#[test]
+fn a_camera_twice_as_noisy_as_the_kinect_model_does_not_stop_an_empty_cell() {
+    use reflex_app::config::NoiseSpec;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/quiet_cell.ron");
+    let mut loaded = reflex_sim::Scenario::load(&path).unwrap();
+    for c in &mut loaded.scenario.cameras {
+        if let NoiseSpec::KinectV2 {
+            sigma_a, sigma_b, ..
+        } = &mut c.noise
+        {
+            *sigma_a *= 2.0;
+            *sigma_b *= 2.0;
+        }
+    }
+    let robot = loaded.scenario.robot.load(&loaded.source).unwrap();
+    let options = SimOptions {
+        react: true,
+        camera_size: Some((256, 212)),
+        ..Default::default()
+    };
+    let mut sim = Simulation::with_robot(loaded, robot, &options).unwrap();
+    // The padding covers the extra noise at the working range.
+    let c = sim.controller().unwrap();
+    let range = c.sensing_budgets()[0].range;
+    let extra = 3.0 * (0.0015 + 0.0010 * range * range);
+    let padding = c.reactor().config().pipeline.robot_filter.padding;
+    assert!((padding - (0.02 + extra)).abs() < 1e-9, "padding {padding}");
+    let control = sim.run_to_end().unwrap().control.unwrap();
+    assert_eq!(control.stops, 0, "an empty cell: every stop would be false");
+    assert!(control.task_completed);
+}

@@ -484,6 +484,19 @@ impl Reactor {
         Ok(())
     }
 
+    /// Sets a camera's static filter tolerances, pixel and 3D (the host widens them for a
+    /// camera noisier than the default Kinect model).
+    pub fn set_static_tolerance(
+        &mut self,
+        camera: usize,
+        tolerance: reflex_core::filtering::DepthNoiseModel,
+        radius: f32,
+    ) -> Result<()> {
+        self.pipeline
+            .set_static_tolerance(camera, tolerance, radius)?;
+        Ok(())
+    }
+
     /// Sets `Z_d` (the host raises it to what the cameras' noise models give).
     pub fn set_sensing_uncertainty(&mut self, z_d: f64) {
         if z_d.is_finite() && z_d >= 0.0 {

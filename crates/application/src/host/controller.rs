@@ -203,6 +203,17 @@ pub fn sensing_budgets(
     Ok(out)
 }
 
+/// 3 sigma of a Kinect-like camera's depth noise at `range` beyond the default Kinect v2
+/// model's (0 for a camera as quiet or quieter), metres.
+fn extra_noise(noise: &reflex_core::sensing::NoiseModel, range: f64) -> f64 {
+    let reflex_core::sensing::NoiseModel::KinectV2(k) = noise else {
+        return 0.0;
+    };
+    let d = reflex_core::sensing::KinectNoise::default();
+    let extra = (k.sigma_a - d.sigma_a).max(0.0) + (k.sigma_b - d.sigma_b).max(0.0) * range * range;
+    reflex_core::sensing::uncertainty::NOISE_SIGMAS * extra
+}
+
 /// The `Z_d` the controller uses: the configured one, raised to the largest of the
 /// cameras' budgets (see [`sensing_budgets`]) where it is below (a reduced resolution, a
 /// camera farther away); said so in the log, with every term.
@@ -299,7 +310,19 @@ impl Controller {
             let at = format!("cameras[{i}] '{}'", c.name);
             let (model, pose, rate_hz) =
                 c.resolve(options.camera_size, options.max_camera_rate_hz, &at, source)?;
-            reactor.add_camera(&c.name, model, pose, rate_hz)?;
+            let id = reactor.add_camera(&c.name, model, pose, rate_hz)?;
+            // The static filter's tolerances are set for the default Kinect noise: a noisier
+            // camera gets them widened (the pixel one in proportion, the radius by the extra
+            // 3 sigma at the farthest depth it reads), or its noise reads as obstacles.
+            let noise = c.noise_model();
+            if let reflex_core::sensing::NoiseModel::KinectV2(k) = noise {
+                let tolerance = reflex_core::filtering::DepthNoiseModel::covering(&k);
+                let far = model.range().1.min(k.max_range);
+                let radius = spec.safety.filter_radius + extra_noise(&noise, far);
+                if tolerance != reflex_core::filtering::DepthNoiseModel::KINECT_V2 {
+                    reactor.set_static_tolerance(id, tolerance, radius as f32)?;
+                }
+            }
             cameras.push(ControllerCamera {
                 name: c.name.clone(),
                 model,
@@ -316,8 +339,13 @@ impl Controller {
         );
         reactor.set_sensing_uncertainty(z_d);
         // The robot's own points move by up to the calibration error at the camera's working
-        // range: the padding grows by the largest, or they would be seen as an obstacle.
-        let widening = sensing.iter().map(|b| b.calibration).fold(0.0, f64::max);
+        // range, and by the depth noise beyond the default Kinect model's that the padding is
+        // set for: the padding grows by the largest, or they would be seen as an obstacle.
+        let widening = sensing
+            .iter()
+            .zip(&spec.cameras)
+            .map(|(b, c)| b.calibration + extra_noise(&c.noise_model(), b.range))
+            .fold(0.0, f64::max);
         if widening > 0.0 {
             reactor.set_robot_padding(spec.safety.robot_padding + widening)?;
         }

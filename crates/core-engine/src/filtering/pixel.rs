@@ -53,6 +53,20 @@ impl DepthNoiseModel {
     /// The defaults, fitted to a Kinect v2 (see the type's documentation).
     pub const KINECT_V2: Self = Self { a: 0.01, b: 0.0025 };
 
+    /// The tolerance for a camera with Kinect-like `noise`: [`Self::KINECT_V2`], fitted to the
+    /// default noise, widened in proportion where the camera is noisier (the larger of the
+    /// two ratios of its `sigma_a` and `sigma_b` to the default's), never narrowed.
+    pub fn covering(noise: &crate::sensing::KinectNoise) -> Self {
+        let reference = crate::sensing::KinectNoise::default();
+        let scale = (noise.sigma_a / reference.sigma_a)
+            .max(noise.sigma_b / reference.sigma_b)
+            .max(1.0);
+        Self {
+            a: (Self::KINECT_V2.a as f64 * scale) as f32,
+            b: (Self::KINECT_V2.b as f64 * scale) as f32,
+        }
+    }
+
     /// The tolerance at depth `d`, metres (NaN for a NaN depth, so comparisons fail).
     #[inline]
     pub fn tolerance(&self, d: f32) -> f32 {
@@ -528,6 +542,33 @@ mod tests {
     use crate::math::Pose;
     use crate::sensing::{DepthKind, FovAxis};
     use proptest::prelude::*;
+
+    #[test]
+    fn the_tolerance_covers_a_noisier_camera_in_proportion_and_never_narrows() {
+        use crate::sensing::KinectNoise;
+        let d = KinectNoise::default();
+        assert_eq!(DepthNoiseModel::covering(&d), DepthNoiseModel::KINECT_V2);
+        let quiet = KinectNoise {
+            sigma_a: d.sigma_a / 2.0,
+            sigma_b: d.sigma_b / 2.0,
+            ..d
+        };
+        assert_eq!(
+            DepthNoiseModel::covering(&quiet),
+            DepthNoiseModel::KINECT_V2
+        );
+        // The larger ratio (3x on sigma_b) scales both parts.
+        let noisy = KinectNoise {
+            sigma_a: d.sigma_a * 1.5,
+            sigma_b: d.sigma_b * 3.0,
+            ..d
+        };
+        let t = DepthNoiseModel::covering(&noisy);
+        assert!(
+            (t.a - 0.03).abs() < 1e-6 && (t.b - 0.0075).abs() < 1e-6,
+            "{t:?}"
+        );
+    }
 
     /// The rule as documented, written out plainly: the oracle of the fast image pass.
     fn oracle_static(bg: &PixelBackground, i: usize, d: f32) -> bool {

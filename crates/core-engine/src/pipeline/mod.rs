@@ -21,7 +21,7 @@ mod tests;
 use crate::collision::{ClusterFilter, ClusterParams, Detection, DetectionParams, PointDetector};
 use crate::error::{CoreError, Result};
 use crate::filtering::{
-    RobotFilter, RobotFilterParams, StaticFilter, StaticFilterConfig, StaticMethod,
+    DepthNoiseModel, RobotFilter, RobotFilterParams, StaticFilter, StaticFilterConfig, StaticMethod,
 };
 use crate::math::Pose;
 use crate::robot::RobotModel;
@@ -214,6 +214,45 @@ impl Pipeline {
         self.cameras
             .get(camera)
             .ok_or_else(|| unknown_camera(camera, self.cameras.len()))
+    }
+
+    /// Sets one camera's static filter tolerances: the pixel method's depth tolerance and the
+    /// 3D methods' radius (a camera noisier than a Kinect v2 needs wider ones, or its noise
+    /// passes the filter as obstacle points); a baseline already captured is rebuilt from its
+    /// frames.
+    pub fn set_static_tolerance(
+        &mut self,
+        camera: usize,
+        noise: DepthNoiseModel,
+        radius: f32,
+    ) -> Result<()> {
+        noise.validate()?;
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(CoreError::Parameter {
+                name: "static filter radius",
+                value: radius as f64,
+                message: "must be a positive number of metres".into(),
+            });
+        }
+        let count = self.cameras.len();
+        let config = StaticFilterConfig {
+            noise,
+            radius,
+            ..self.config.static_filter
+        };
+        let method = self.config.static_method;
+        let slot = self
+            .cameras
+            .get_mut(camera)
+            .ok_or_else(|| unknown_camera(camera, count))?;
+        slot.static_filter = StaticFilter::new(method, config)?;
+        let frames = std::mem::take(&mut slot.baseline_frames);
+        if frames.is_empty() {
+            slot.has_baseline = false;
+            Ok(())
+        } else {
+            rebuild_baseline(slot, frames)
+        }
     }
 
     /// Replaces the camera's baseline with these frames, all taken at the current joint state
