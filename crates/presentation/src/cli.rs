@@ -43,6 +43,50 @@ pub enum Command {
     /// Run randomized variants of scenarios in parallel and print one table of safety and
     /// productivity figures.
     Sweep(SweepArgs),
+    /// The interactive 3D viewer: a scenario simulated live, or a `reflex run --out` folder
+    /// replayed (re-simulated and checked against its event log).
+    #[cfg(feature = "viewer")]
+    View(ViewArgs),
+}
+
+/// `reflex view SCENARIO|DIR`.
+#[cfg(feature = "viewer")]
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// A scenario file (simulated live) or a run folder written by `reflex run --out DIR`
+    /// (replayed).
+    pub source: PathBuf,
+    /// The scenario of a run folder, where `scenarios/NAME.ron` does not find it.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Seed instead of the scenario's (live only).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Duration instead of the scenario's, seconds (live only).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Every camera's image size instead of its own (live only; intrinsics scale with it).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub camera_size: Option<(u32, u32)>,
+    /// Run the task blindly, without the reactive controller (live only).
+    #[arg(long)]
+    pub no_react: bool,
+    /// Simulate N steps before the first frame, then start paused.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u64>,
+    /// Take a screenshot (PNG) after a few frames, write the view's camera beside it as
+    /// FILE.json, and exit (for tests).
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Window size in points.
+    #[arg(long, value_name = "WxH", value_parser = parse_size, default_value = "1280x800")]
+    pub size: (u32, u32),
+    /// Start paused.
+    #[arg(long)]
+    pub paused: bool,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
 }
 
 /// How a node joins the network (Zenoh).

@@ -23,6 +23,10 @@ pub enum CliError {
     #[cfg(feature = "transport")]
     #[error("replay differs: {0}")]
     Replay(String),
+    /// The viewer failed: exit code 2 for bad input, 1 otherwise (no display, no GPU).
+    #[cfg(feature = "viewer")]
+    #[error(transparent)]
+    Viewer(#[from] reflex_viewer::ViewerError),
     /// Writing the output failed: exit code 1.
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
@@ -34,6 +38,15 @@ impl CliError {
         match self {
             CliError::Input(_) | CliError::Core(_) | CliError::App(_) | CliError::Sim(_) => 2,
             CliError::Output(_) => 1,
+            #[cfg(feature = "viewer")]
+            CliError::Viewer(e) => match e {
+                reflex_viewer::ViewerError::Input(_)
+                | reflex_viewer::ViewerError::Sim(_)
+                | reflex_viewer::ViewerError::App(_)
+                | reflex_viewer::ViewerError::Core(_)
+                | reflex_viewer::ViewerError::Read { .. } => 2,
+                reflex_viewer::ViewerError::Window(_) | reflex_viewer::ViewerError::Screenshot(_) => 1,
+            },
             #[cfg(feature = "transport")]
             CliError::Replay(_) => 1,
             #[cfg(feature = "transport")]

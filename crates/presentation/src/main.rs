@@ -1,7 +1,7 @@
 //! `reflex`: the command-line front end of Reflex.
 //!
 //! This crate owns presentation only: argument parsing, tables, JSON, progress and (later)
-//! reports and the viewer. Every computation it shows comes from `reflex-core` or
+//! reports and the viewer (a thin front over `reflex-viewer`). Every computation it shows comes from `reflex-core` or
 //! `reflex-app`, so a host linking the libraries gets the same answers.
 //!
 //! Exit codes: 0 success, 2 bad input (missing file, bad model, unknown joint, ...), 1 any
@@ -32,6 +32,8 @@ fn main() {
         #[cfg(feature = "transport")]
         cli::Command::Replay(args) => commands::replay::run(&args),
         cli::Command::Sweep(args) => commands::sweep::run(&args),
+        #[cfg(feature = "viewer")]
+        cli::Command::View(args) => commands::view::run(&args),
     };
     if let Err(err) = result {
         // A closed pipe (`reflex inspect ... | head`) is the reader's choice, not a failure.

@@ -19,6 +19,8 @@ pub mod serve;
 #[cfg(feature = "transport")]
 pub mod sim;
 pub mod sweep;
+#[cfg(feature = "viewer")]
+pub mod view;
 
 use crate::error::CliError;
 
