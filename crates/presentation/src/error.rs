@@ -45,7 +45,8 @@ impl CliError {
                 | reflex_viewer::ViewerError::App(_)
                 | reflex_viewer::ViewerError::Core(_)
                 | reflex_viewer::ViewerError::Read { .. } => 2,
-                reflex_viewer::ViewerError::Window(_) | reflex_viewer::ViewerError::Screenshot(_) => 1,
+                reflex_viewer::ViewerError::Window(_)
+                | reflex_viewer::ViewerError::Screenshot(_) => 1,
             },
             #[cfg(feature = "transport")]
             CliError::Replay(_) => 1,

@@ -72,7 +72,14 @@ impl Xvfb {
                 continue;
             }
             let child = Command::new("Xvfb")
-                .args([&format!(":{n}"), "-screen", "0", "1600x1200x24", "-nolisten", "tcp"])
+                .args([
+                    &format!(":{n}"),
+                    "-screen",
+                    "0",
+                    "1600x1200x24",
+                    "-nolisten",
+                    "tcp",
+                ])
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())
                 .spawn();
@@ -200,12 +207,13 @@ impl Shot {
     }
 }
 
-/// The robot's lit orange (any shade), or the yellow of points the robot filter dropped.
+/// The robot's lit orange (any shade, also seen through the rim of the cyan `S_p` shell), or
+/// the yellow of points the robot filter dropped: red above green above blue, well apart.
+/// Nothing else in the legend is so (greys, blue and magenta points, purple obstacles, cyan,
+/// green, the red of obstacle points has no green).
 fn robot_coloured([r, g, b]: [u8; 3]) -> bool {
     let (r, g, b) = (r as f32, g as f32, b as f32);
-    let lit = r > 60.0 && g > 0.35 * r && g < 0.75 * r && b < 0.35 * r;
-    let points = r > 200.0 && g > 180.0 && b < 90.0;
-    lit || points
+    r > 80.0 && g > 0.3 * r && r > g + 8.0 && g > b + 8.0 && r > b + 50.0
 }
 
 /// The obstacle points' red.
@@ -313,7 +321,10 @@ fn check(name: &str, shot: &Shot, want: &Expected) {
     assert!(area > 100_000, "{name}: the 3D view is {area} pixels");
     // Not blank: most of the view is not the background, in many colours.
     let drawn = shot.count_in_view(|p| !background(p));
-    assert!(drawn * 10 > area, "{name}: only {drawn} of {area} pixels drawn");
+    assert!(
+        drawn * 10 > area,
+        "{name}: only {drawn} of {area} pixels drawn"
+    );
     // The robot where its bodies project.
     let mut inside = 0;
     let mut hits = 0;
@@ -330,14 +341,21 @@ fn check(name: &str, shot: &Shot, want: &Expected) {
             misses.push((px, shot.pixel(px.0, px.1)));
         }
     }
-    assert!(inside >= 2, "{name}: only {inside} robot bodies project into the view");
     assert!(
-        hits * 4 >= inside * 3,
+        inside >= 2,
+        "{name}: only {inside} robot bodies project into the view"
+    );
+    // Two thirds: a thin link's centre seen edge-on can sit under the shell's rim.
+    assert!(
+        hits * 3 >= inside * 2,
         "{name}: robot colour at {hits} of {inside} robot bodies' centres; missed: {misses:?}"
     );
     // The robot's colour is where the robot is, not everywhere.
     let robot_pixels = shot.count_in_view(robot_coloured);
-    assert!(robot_pixels * 3 < area, "{name}: {robot_pixels} robot pixels of {area}");
+    assert!(
+        robot_pixels * 3 < area,
+        "{name}: {robot_pixels} robot pixels of {area}"
+    );
     let obstacle_points = shot.meta["points"]["obstacle"].as_u64().unwrap();
     let red = shot.count_in_view(obstacle_coloured);
     if want.obstacle_pixels >= 200 {
@@ -416,7 +434,11 @@ fn a_recorded_run_in_a_real_window() {
         "--out",
         run.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let want = expected(&scenario, 300, 800);
     let png = dir.join("recorded_run.png");
     let steps = want.steps.to_string();
@@ -432,7 +454,10 @@ fn a_recorded_run_in_a_real_window() {
     );
     let shot = Shot::read(&png);
     let replay = &shot.meta["replay"];
-    assert!(replay["divergence_line"].is_null(), "the replay differs: {replay}");
+    assert!(
+        replay["divergence_line"].is_null(),
+        "the replay differs: {replay}"
+    );
     assert!(replay["matched_lines"].as_u64().unwrap() > 10, "{replay}");
     check("recorded run", &shot, &want);
     std::fs::remove_dir_all(&run).ok();

@@ -48,9 +48,31 @@ fn step_until_obstacle_seen(session: &mut Session, pixels: usize) -> bool {
 }
 
 #[test]
-fn the_cloud_is_classified_as_the_pipeline_and_the_truth_agree() {
+fn obstacle_points_are_the_controllers_and_the_other_classes_mostly_the_truth() {
     let mut s = Session::open(&Source::Scenario(scenario("bin_picking")), &quick()).unwrap();
-    assert!(step_until_obstacle_seen(&mut s, 150), "the AGV's box is never seen");
+    assert!(
+        step_until_obstacle_seen(&mut s, 150),
+        "the AGV's box is never seen"
+    );
+    // The points drawn as obstacle points are exactly those the controller measured.
+    let controller = s.sim().controller().unwrap();
+    for (camera, cloud) in s.clouds().iter().enumerate() {
+        let mut ours: Vec<[u32; 3]> = cloud
+            .iter()
+            .filter(|p| p.class == PointClass::Obstacle)
+            .map(|p| p.position.map(f32::to_bits))
+            .collect();
+        let mut theirs: Vec<[u32; 3]> = controller
+            .reactor()
+            .obstacle_points(camera)
+            .iter()
+            .map(|p| p.map(f32::to_bits))
+            .collect();
+        ours.sort_unstable();
+        theirs.sort_unstable();
+        assert!(!theirs.is_empty());
+        assert_eq!(ours, theirs, "camera {camera}");
+    }
     let mut total = [0usize; 4];
     let mut agree = [0usize; 4];
     for cloud in s.clouds() {
@@ -61,12 +83,21 @@ fn the_cloud_is_classified_as_the_pipeline_and_the_truth_agree() {
             }
         }
     }
-    // Most points the pipeline keeps as obstacle points hit the obstacle; most the static
-    // filter drops hit the static scene; most the robot filter drops hit the robot.
-    for class in [PointClass::Obstacle, PointClass::Static, PointClass::Robot] {
+    // Most points the robot filter drops hit the robot, most the static filter drops hit the
+    // static scene, and most obstacle points hit the obstacle (not all: in this frame about a
+    // third of them hit the static scene yet pass both filters; the pipeline's doing, shown
+    // as it is).
+    for (class, share) in [
+        (PointClass::Robot, 0.8),
+        (PointClass::Static, 0.8),
+        (PointClass::Obstacle, 0.5),
+    ] {
         let (n, a) = (total[class as usize], agree[class as usize]);
         assert!(n > 0, "no {class:?} points: {total:?}");
-        assert!(a * 10 >= n * 8, "{class:?}: {a} of {n} agree with the ground truth");
+        assert!(
+            a as f64 >= share * n as f64,
+            "{class:?}: {a} of {n} agree with the ground truth"
+        );
     }
 }
 
@@ -177,12 +208,22 @@ fn a_changed_recording_is_found_at_its_line() {
     let k = lines.iter().position(|l| l.contains("\"digest\"")).unwrap();
     // Another digest for the first frame: the replay must notice at that line.
     let at = lines[k].find("\"digest\":\"").unwrap() + 10;
-    let c = if &lines[k][at..at + 1] == "0" { "1" } else { "0" };
+    let c = if &lines[k][at..at + 1] == "0" {
+        "1"
+    } else {
+        "0"
+    };
     lines[k].replace_range(at..at + 1, c);
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
     let mut s = Session::open_run(&dir, Some(&scenario("bin_picking"))).unwrap();
     while s.step().unwrap() {}
-    let d = s.replay().unwrap().1.divergence().cloned().expect("a divergence");
+    let d = s
+        .replay()
+        .unwrap()
+        .1
+        .divergence()
+        .cloned()
+        .expect("a divergence");
     assert_eq!(d.line, k + 1);
     assert_eq!(d.recorded.as_deref(), Some(lines[k].as_str()));
     std::fs::remove_dir_all(&dir).ok();
@@ -191,7 +232,10 @@ fn a_changed_recording_is_found_at_its_line() {
 #[test]
 fn bad_sources_give_clear_errors() {
     let missing = Source::from_path(Path::new("/no/such/place.ron")).unwrap_err();
-    assert!(missing.to_string().contains("no such file or folder"), "{missing}");
+    assert!(
+        missing.to_string().contains("no such file or folder"),
+        "{missing}"
+    );
 
     let empty = temp("empty");
     std::fs::create_dir_all(&empty).unwrap();
@@ -211,12 +255,18 @@ fn bad_sources_give_clear_errors() {
     .unwrap();
     std::fs::write(empty.join("events.jsonl"), "{\"event\":\"started\"}\n").unwrap();
     let e = RunFolder::open(&empty, None).unwrap_err().to_string();
-    assert!(e.contains("no_such_cell") && e.contains("--scenario"), "{e}");
+    assert!(
+        e.contains("no_such_cell") && e.contains("--scenario"),
+        "{e}"
+    );
     // The wrong scenario for the run is refused, not replayed.
     let e = RunFolder::open(&empty, Some(&scenario("quiet_cell")))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("no_such_cell") && e.contains("quiet_cell"), "{e}");
+    assert!(
+        e.contains("no_such_cell") && e.contains("quiet_cell"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&empty).ok();
 
     let bad = temp("bad.ron");
@@ -237,9 +287,15 @@ fn every_shipped_scenario_opens_and_its_bodies_tessellate() {
         let meshes = reflex_viewer::meshes(&s).unwrap();
         let scene = s.sim().world().render_scene();
         assert_eq!(meshes.len(), scene.statics().len() + scene.dynamics().len());
-        assert!(meshes.iter().all(|m| !m.is_empty() && m.len() % 3 == 0), "{}", path.display());
         assert!(
-            s.bodies().iter().any(|b| b.kind == Some(LabelKind::Robot) && b.link.is_some()),
+            meshes.iter().all(|m| !m.is_empty() && m.len() % 3 == 0),
+            "{}",
+            path.display()
+        );
+        assert!(
+            s.bodies()
+                .iter()
+                .any(|b| b.kind == Some(LabelKind::Robot) && b.link.is_some()),
             "{}: no robot bodies",
             path.display()
         );

@@ -23,7 +23,8 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
         }
     } else if args.scenario.is_some() {
         return Err(CliError::Input(
-            "--scenario names the scenario of a run folder; give the scenario itself instead".into(),
+            "--scenario names the scenario of a run folder; give the scenario itself instead"
+                .into(),
         ));
     }
     if let Some(d) = args.duration
@@ -48,7 +49,10 @@ pub fn run(args: &ViewArgs) -> Result<(), CliError> {
     options.sim.camera_size = args.camera_size;
     options.sim.react = !args.no_react;
     options.frames = args.frames;
-    options.screenshot = args.screenshot.clone().map(|path| ScreenshotRequest { path });
+    options.screenshot = args
+        .screenshot
+        .clone()
+        .map(|path| ScreenshotRequest { path });
     options.size = args.size;
     options.paused = args.paused;
     options.speed = args.speed;

@@ -91,7 +91,10 @@ pub fn bodies(
         });
     }
     let first_ghost = out.len();
-    out.extend(std::iter::repeat_n(BodyInstance::HIDDEN, record.bodies.len()));
+    out.extend(std::iter::repeat_n(
+        BodyInstance::HIDDEN,
+        record.bodies.len(),
+    ));
     if layers.path {
         for &(i, m) in &record.ghost {
             if let Some(slot) = out.get_mut(first_ghost + i) {
@@ -163,15 +166,24 @@ pub fn segments(session: &Session, record: &StepRecord, layers: &Layers, out: &m
             let (w, h) = (model.width() as f64, model.height() as f64);
             let length = model.range().1.min(1.0);
             let origin = pose * Point3::origin();
-            let corners = [(0.0, 0.0), (w - 1.0, 0.0), (w - 1.0, h - 1.0), (0.0, h - 1.0)].map(
-                |(u, v)| {
-                    let ray: Vector3<f64> = model.pixel_ray(u, v);
-                    let ray = ray / ray.norm().max(1e-12);
-                    pose * Point3::from(ray * length)
-                },
-            );
+            let corners = [
+                (0.0, 0.0),
+                (w - 1.0, 0.0),
+                (w - 1.0, h - 1.0),
+                (0.0, h - 1.0),
+            ]
+            .map(|(u, v)| {
+                let ray: Vector3<f64> = model.pixel_ray(u, v);
+                let ray = ray / ray.norm().max(1e-12);
+                pose * Point3::from(ray * length)
+            });
             for k in 0..4 {
-                out.push(seg(f32x3(&origin), f32x3(&corners[k]), legend::FRUSTUM, 1.5));
+                out.push(seg(
+                    f32x3(&origin),
+                    f32x3(&corners[k]),
+                    legend::FRUSTUM,
+                    1.5,
+                ));
                 out.push(seg(
                     f32x3(&corners[k]),
                     f32x3(&corners[(k + 1) % 4]),

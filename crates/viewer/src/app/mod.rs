@@ -30,7 +30,11 @@ const WARMUP_FRAMES: u32 = 10;
 const STEP_BUDGET: f64 = 0.05;
 
 /// Opens the window and runs until it closes (or the screenshot is written).
-pub fn run(mut session: Session, bodies: Vec<Vec<crate::scene::mesh::MeshVertex>>, options: &ViewerOptions) -> Result<()> {
+pub fn run(
+    mut session: Session,
+    bodies: Vec<Vec<crate::scene::mesh::MeshVertex>>,
+    options: &ViewerOptions,
+) -> Result<()> {
     for _ in 0..options.frames.unwrap_or(0) {
         if !session.step()? {
             break;
@@ -273,11 +277,24 @@ impl ViewerApp {
         painter.rect_filled(rect, 0.0, egui::Color32::from_rgb(r, g, b));
 
         let history = self.session.history();
-        let index = self.shown.unwrap_or(history.len() - 1).min(history.len() - 1);
+        let index = self
+            .shown
+            .unwrap_or(history.len() - 1)
+            .min(history.len() - 1);
         let live = index == history.len() - 1;
         let record = &history[index];
-        frame::bodies(&self.session, record, &self.layers, &mut self.bodies_scratch);
-        frame::segments(&self.session, record, &self.layers, &mut self.segments_scratch);
+        frame::bodies(
+            &self.session,
+            record,
+            &self.layers,
+            &mut self.bodies_scratch,
+        );
+        frame::segments(
+            &self.session,
+            record,
+            &self.layers,
+            &mut self.segments_scratch,
+        );
         // The cloud belongs to the newest frames: drawn only there.
         let revision = (self.session.cloud_revision(), self.layers);
         if self.uploaded_revision != Some(revision) {
@@ -294,9 +311,19 @@ impl ViewerApp {
             view_proj: vp.into(),
             eye: [eye.x, eye.y, eye.z, 1.0],
             light: [0.3, -0.5, 1.0, 0.0],
-            viewport: [w, h, self.point_size * ppp, if self.gpu.srgb() { 1.0 } else { 0.0 }],
+            viewport: [
+                w,
+                h,
+                self.point_size * ppp,
+                if self.gpu.srgb() { 1.0 } else { 0.0 },
+            ],
         };
-        self.gpu.upload_frame(&self.queue, &globals, &self.bodies_scratch, &self.segments_scratch);
+        self.gpu.upload_frame(
+            &self.queue,
+            &globals,
+            &self.bodies_scratch,
+            &self.segments_scratch,
+        );
         let dynamics = record.bodies.len() as u32;
         let opaque = self.statics + dynamics;
         let draw = DrawList {
@@ -382,8 +409,8 @@ fn home(session: &Session) -> (Point3<f32>, f32) {
         0.5 * (lo[1] + hi[1]) as f32,
         0.5 * (lo[2] + hi[2]) as f32,
     );
-    let r = 0.5
-        * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+    let r =
+        0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
     (c, (r as f32).clamp(0.3, 6.0) * 0.8)
 }
 

@@ -41,7 +41,11 @@ pub(super) fn top(app: &mut ViewerApp, ui: &mut egui::Ui) {
                 world.total_steps()
             ));
             ui.separator();
-            let play = if app.paused { "play (Space)" } else { "pause (Space)" };
+            let play = if app.paused {
+                "play (Space)"
+            } else {
+                "pause (Space)"
+            };
             if ui.button(play).clicked() {
                 app.paused = !app.paused;
             }
@@ -104,7 +108,10 @@ pub(super) fn side(app: &mut ViewerApp, ui: &mut egui::Ui) {
 
 fn side_contents(app: &mut ViewerApp, ui: &mut egui::Ui) {
     let history = app.session.history();
-    let record = &history[app.shown.unwrap_or(history.len() - 1).min(history.len() - 1)];
+    let record = &history[app
+        .shown
+        .unwrap_or(history.len() - 1)
+        .min(history.len() - 1)];
     ui.heading("controller");
     match record.state {
         Some(state) => {
@@ -124,7 +131,10 @@ fn side_contents(app: &mut ViewerApp, ui: &mut egui::Ui) {
             metres(s.measured_separation)
         ));
     }
-    ui.label(format!("true separation: {}", metres(record.true_separation)));
+    ui.label(format!(
+        "true separation: {}",
+        metres(record.true_separation)
+    ));
     if let Some(c) = &record.closest {
         ui.label(format!("closest pair: {} at {:.3} m", c.link, c.distance));
     }
@@ -195,7 +205,12 @@ fn side_contents(app: &mut ViewerApp, ui: &mut egui::Ui) {
     let l = &mut app.layers;
     layer(ui, &mut l.robot, legend::ROBOT, "robot");
     layer(ui, &mut l.statics, legend::STATIC_BODY, "static scene");
-    layer(ui, &mut l.obstacles, legend::OBSTACLE_BODY, "obstacles (true bodies)");
+    layer(
+        ui,
+        &mut l.obstacles,
+        legend::OBSTACLE_BODY,
+        "obstacles (true bodies)",
+    );
     layer(ui, &mut l.cloud, legend::OBSTACLE_POINTS, "cloud");
     layer(ui, &mut l.shell, legend::SHELL, "S_p shell");
     layer(ui, &mut l.closest, legend::CLOSEST, "closest pair");
@@ -203,7 +218,9 @@ fn side_contents(app: &mut ViewerApp, ui: &mut egui::Ui) {
     layer(ui, &mut l.frusta, legend::FRUSTUM, "camera frusta");
     ui.separator();
     ui.label("mouse: left drag orbit, right or middle drag pan, wheel zoom");
-    ui.label("keys: Space pause, . or N step, + / - speed, F frame all, Left / Right scrub, End newest");
+    ui.label(
+        "keys: Space pause, . or N step, + / - speed, F frame all, Left / Right scrub, End newest",
+    );
 }
 
 fn layer(ui: &mut egui::Ui, on: &mut bool, c: Rgba, text: &str) {

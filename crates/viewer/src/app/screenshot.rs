@@ -56,7 +56,13 @@ impl Pending {
     }
 
     /// Notes the 3D view of this frame (the one the screenshot will show, until it is asked).
-    pub(super) fn set_view(&mut self, rect: egui::Rect, ppp: f32, camera: &OrbitCamera, aspect: f32) {
+    pub(super) fn set_view(
+        &mut self,
+        rect: egui::Rect,
+        ppp: f32,
+        camera: &OrbitCamera,
+        aspect: f32,
+    ) {
         if self.requested {
             return;
         }
@@ -117,9 +123,15 @@ impl ViewerApp {
             return Some(e);
         }
         // Frame intervals of the warm-up frames (the first interval includes start-up).
-        let times: Vec<f64> = self.frame_times.iter().take(frames).skip(1).copied().collect();
-        let mean_ms = (!times.is_empty())
-            .then(|| 1e3 * times.iter().sum::<f64>() / times.len() as f64);
+        let times: Vec<f64> = self
+            .frame_times
+            .iter()
+            .take(frames)
+            .skip(1)
+            .copied()
+            .collect();
+        let mean_ms =
+            (!times.is_empty()).then(|| 1e3 * times.iter().sum::<f64>() / times.len() as f64);
         let record = self.session.history().last();
         let replay = self.session.replay().map(|(folder, check)| {
             serde_json::json!({

@@ -175,8 +175,13 @@ impl GpuScene {
                     compilation_options: Default::default(),
                     buffers,
                 },
-                // No culling: meshes from files do not all wind their triangles one way.
-                primitive: wgpu::PrimitiveState::default(),
+                // No culling of opaque meshes: meshes from files do not all wind their
+                // triangles one way. The translucent layers show their front faces only, so
+                // that a shell is one layer thick and the robot inside stays visible.
+                primitive: wgpu::PrimitiveState {
+                    cull_mode: translucent.then_some(wgpu::Face::Back),
+                    ..Default::default()
+                },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
                     depth_write_enabled: Some(!translucent),
@@ -204,8 +209,7 @@ impl GpuScene {
             })
         };
         let mesh_opaque = pipeline("meshes", "vs_mesh", "fs_mesh", &mesh_buffers, false);
-        let mesh_translucent =
-            pipeline("shells", "vs_mesh", "fs_mesh", &mesh_buffers, true);
+        let mesh_translucent = pipeline("shells", "vs_mesh", "fs_mesh", &mesh_buffers, true);
         let points_pipeline = pipeline("points", "vs_point", "fs_flat", &point_buffers, false);
         let lines_pipeline = pipeline("lines", "vs_line", "fs_flat", &line_buffers, false);
 
@@ -247,9 +251,15 @@ impl GpuScene {
             lines_pipeline,
             vertices,
             ranges,
-            bodies: buffer("body instances", body_capacity * std::mem::size_of::<BodyInstance>()),
+            bodies: buffer(
+                "body instances",
+                body_capacity * std::mem::size_of::<BodyInstance>(),
+            ),
             body_capacity,
-            points: buffer("points", point_capacity * std::mem::size_of::<PointInstance>()),
+            points: buffer(
+                "points",
+                point_capacity * std::mem::size_of::<PointInstance>(),
+            ),
             point_capacity,
             segments: buffer("segments", MAX_SEGMENTS * std::mem::size_of::<Segment>()),
             srgb: target.is_srgb(),
@@ -329,16 +339,17 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
         pass.set_pipeline(&s.mesh_opaque);
         pass.set_vertex_buffer(0, s.vertices.slice(..));
         pass.set_vertex_buffer(1, s.bodies.slice(..));
-        let layer = |pass: &mut wgpu::RenderPass<'static>, range: &Range<u32>, first: u32, per: u32| {
-            for instance in range.clone() {
-                let body = (first + (instance - range.start) % per.max(1)) as usize;
-                if let Some(r) = s.ranges.get(body)
-                    && !r.is_empty()
-                {
-                    pass.draw(r.clone(), instance..instance + 1);
+        let layer =
+            |pass: &mut wgpu::RenderPass<'static>, range: &Range<u32>, first: u32, per: u32| {
+                for instance in range.clone() {
+                    let body = (first + (instance - range.start) % per.max(1)) as usize;
+                    if let Some(r) = s.ranges.get(body)
+                        && !r.is_empty()
+                    {
+                        pass.draw(r.clone(), instance..instance + 1);
+                    }
                 }
-            }
-        };
+            };
         layer(pass, &self.draw.opaque, 0, u32::MAX);
         if self.draw.points > 0 {
             pass.set_pipeline(&s.points_pipeline);

@@ -74,10 +74,10 @@ fn fs_mesh(in: MeshOut) -> @location(0) vec4<f32> {
     let shade = 0.40 + 0.35 * diffuse + 0.25 * head;
     var alpha = in.colour.a;
     if in.rim > 0.5 {
-        // Translucent layers (S_p shell, ghost) fade where they face the eye and show at their
-        // rims, so that what is inside stays visible.
+        // Translucent layers (S_p shell, ghost) vanish where they face the eye and show at
+        // their rims, so that what is inside stays visible.
         let edge = 1.0 - head;
-        alpha = alpha * (0.05 + 0.95 * edge * edge * edge);
+        alpha = alpha * edge * edge * edge * edge;
         return vec4(to_target(in.colour.rgb), alpha);
     }
     return vec4(to_target(in.colour.rgb * shade), alpha);

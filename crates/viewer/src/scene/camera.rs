@@ -59,10 +59,22 @@ impl OrbitCamera {
         let a = aspect.max(1e-3);
         let (n, fa) = (NEAR, FAR);
         Matrix4::new(
-            f / a, 0.0, 0.0, 0.0, //
-            0.0, f, 0.0, 0.0, //
-            0.0, 0.0, fa / (n - fa), fa * n / (n - fa), //
-            0.0, 0.0, -1.0, 0.0,
+            f / a,
+            0.0,
+            0.0,
+            0.0, //
+            0.0,
+            f,
+            0.0,
+            0.0, //
+            0.0,
+            0.0,
+            fa / (n - fa),
+            fa * n / (n - fa), //
+            0.0,
+            0.0,
+            -1.0,
+            0.0,
         )
     }
 
@@ -119,7 +131,10 @@ mod tests {
             Point3::new(0.0, 0.0, 1.0),
         ] {
             let q = m * p.to_homogeneous();
-            assert!((q.x / q.w).abs() <= 1.0 && (q.y / q.w).abs() <= 1.0, "{p:?}");
+            assert!(
+                (q.x / q.w).abs() <= 1.0 && (q.y / q.w).abs() <= 1.0,
+                "{p:?}"
+            );
         }
     }
 

@@ -8,6 +8,10 @@ use std::collections::HashMap;
 
 use parry3d::shape::SharedShape;
 
+/// The most a vertex moves along its offset direction per unit of growth (a box's corner
+/// needs `sqrt 3`).
+const MAX_GROWTH: f32 = 1.75;
+
 /// One vertex of a drawn mesh.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -71,11 +75,14 @@ fn offset_direction(normals: &[[f32; 3]]) -> [f32; 3] {
     let Some(mean) = normalize(sum) else {
         return normals.first().copied().unwrap_or([0.0; 3]);
     };
+    // Where faces meet at up to a right angle (a box's corner: 1 / cos = sqrt 3 along the
+    // diagonal) every face moves out by one unit; sharper folds of meshes are capped, so that
+    // the shell shows no spikes (it is drawn, not queried).
     let min_cos = normals
         .iter()
         .map(|n| dot(*n, mean))
         .fold(1.0f32, f32::min)
-        .max(0.25);
+        .max(1.0 / MAX_GROWTH);
     mean.map(|c| c / min_cos)
 }
 

@@ -85,7 +85,12 @@ impl Classifier {
             kinds[id] = Some(l.kind);
         }
         let cameras: Vec<_> = (0..world.camera_count())
-            .map(|i| (world.camera_model(i).copied(), world.camera_pose(i).copied()))
+            .map(|i| {
+                (
+                    world.camera_model(i).copied(),
+                    world.camera_pose(i).copied(),
+                )
+            })
             .collect();
         for (i, camera) in cameras.into_iter().enumerate() {
             let (Some(model), Some(pose)) = camera else {

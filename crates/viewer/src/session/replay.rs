@@ -73,11 +73,21 @@ impl RunFolder {
         }
         let name = field(&summary, "scenario", &summary_path)?
             .as_str()
-            .ok_or_else(|| ViewerError::Input(format!("{}: `scenario` is not a string", summary_path.display())))?
+            .ok_or_else(|| {
+                ViewerError::Input(format!(
+                    "{}: `scenario` is not a string",
+                    summary_path.display()
+                ))
+            })?
             .to_string();
-        let seed = field(&summary, "seed", &summary_path)?.as_u64().ok_or_else(|| {
-            ViewerError::Input(format!("{}: `seed` is not an integer", summary_path.display()))
-        })?;
+        let seed = field(&summary, "seed", &summary_path)?
+            .as_u64()
+            .ok_or_else(|| {
+                ViewerError::Input(format!(
+                    "{}: `seed` is not an integer",
+                    summary_path.display()
+                ))
+            })?;
         let react = summary.get("control").is_some_and(|c| !c.is_null());
         let events: Vec<String> = read(&events_path)?
             .lines()
