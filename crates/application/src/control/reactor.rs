@@ -484,6 +484,14 @@ impl Reactor {
         Ok(())
     }
 
+    /// A camera's static filter configuration, as the host set its tolerances.
+    pub fn static_config(
+        &self,
+        camera: usize,
+    ) -> Result<reflex_core::filtering::StaticFilterConfig> {
+        Ok(*self.pipeline.static_config(camera)?)
+    }
+
     /// Sets a camera's static filter tolerances, pixel and 3D (the host widens them for a
     /// camera noisier than the default Kinect model).
     pub fn set_static_tolerance(

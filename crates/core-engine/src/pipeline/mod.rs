@@ -216,6 +216,12 @@ impl Pipeline {
             .ok_or_else(|| unknown_camera(camera, self.cameras.len()))
     }
 
+    /// One camera's static filter configuration (its tolerances may differ from
+    /// [`PipelineConfig::static_filter`], see [`Pipeline::set_static_tolerance`]).
+    pub fn static_config(&self, camera: usize) -> Result<&StaticFilterConfig> {
+        Ok(self.slot(camera)?.static_filter.config())
+    }
+
     /// Sets one camera's static filter tolerances: the pixel method's depth tolerance and the
     /// 3D methods' radius (a camera noisier than a Kinect v2 needs wider ones, or its noise
     /// passes the filter as obstacle points); a baseline already captured is rebuilt from its

@@ -6,9 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use reflex_core::pipeline::{Pipeline, PipelineConfig};
+use reflex_core::pipeline::Pipeline;
 use reflex_sim::Simulation;
-use reflex_sim::simulation::BASELINE_FRAMES;
 
 use super::stage_clouds::{Labels, write_stages};
 use crate::error::CliError;
@@ -23,29 +22,7 @@ pub struct StagePipeline {
 impl StagePipeline {
     /// Built from the simulation at its start (before any step).
     pub fn new(sim: &mut Simulation) -> Result<Self, CliError> {
-        let config = sim
-            .controller()
-            .map_or_else(PipelineConfig::default, |c| c.reactor().config().pipeline);
-        let world = sim.world();
-        let mut pipeline = Pipeline::new(world.robot().clone(), *world.robot_base(), config)?;
-        pipeline.set_joint_positions(world.start_joints())?;
-        let cameras: Vec<_> = (0..world.camera_count())
-            .map(|i| {
-                (
-                    world.camera_model(i).copied(),
-                    world.camera_pose(i).copied(),
-                )
-            })
-            .collect();
-        for (i, camera) in cameras.into_iter().enumerate() {
-            let (Some(model), Some(pose)) = camera else {
-                continue;
-            };
-            let id = pipeline.add_camera(model, pose)?;
-            let frames = sim.world_mut().baseline_frames(i, BASELINE_FRAMES)?;
-            let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
-            pipeline.capture_baseline(id, &refs)?;
-        }
+        let pipeline = sim.pipeline_like_controller()?;
         Ok(Self { pipeline })
     }
 

@@ -323,6 +323,37 @@ impl Simulation {
         Ok(self.summary())
     }
 
+    /// A perception pipeline built as the controller's, at the start (before any step): the
+    /// same robot, base, configuration and per-camera static filter tolerances, and the
+    /// empty cell's baselines; a default configuration without the controller. Reports and
+    /// viewers run a frame through it to show what each stage kept.
+    pub fn pipeline_like_controller(&mut self) -> Result<reflex_core::pipeline::Pipeline> {
+        use reflex_core::pipeline::{Pipeline, PipelineConfig};
+        let config = self
+            .controller()
+            .map_or_else(PipelineConfig::default, |c| c.reactor().config().pipeline);
+        let world = &self.world;
+        let mut pipeline = Pipeline::new(world.robot().clone(), *world.robot_base(), config)?;
+        pipeline.set_joint_positions(world.start_joints())?;
+        for i in 0..world.camera_count() {
+            let (Some(model), Some(pose)) = (
+                self.world.camera_model(i).copied(),
+                self.world.camera_pose(i).copied(),
+            ) else {
+                continue;
+            };
+            let id = pipeline.add_camera(model, pose)?;
+            if let Some(c) = self.controller() {
+                let s = c.reactor().static_config(i)?;
+                pipeline.set_static_tolerance(id, s.noise, s.radius)?;
+            }
+            let frames = self.world.baseline_frames(i, BASELINE_FRAMES)?;
+            let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+            pipeline.capture_baseline(id, &refs)?;
+        }
+        Ok(pipeline)
+    }
+
     /// The summary so far.
     pub fn summary(&self) -> Summary {
         let w = &self.world;
