@@ -87,6 +87,7 @@ namespace Reflex
     {
         StateChanged = 0,
         WaypointReached = 1,
+        Task = 2,
     }
 
     /// <summary>Clear, near miss or collision (reflex_detection).</summary>

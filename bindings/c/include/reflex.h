@@ -254,6 +254,11 @@ typedef enum reflex_event_kind {
    * The setpoint reached a task waypoint (`waypoint`, `count`).
    */
   REFLEX_EVENT_KIND_WAYPOINT_REACHED = 1,
+  /**
+   * A new task was accepted, refused or started (a Rust host's `Controller::set_task`;
+   * the details are in `reflex_controller_event_json`).
+   */
+  REFLEX_EVENT_KIND_TASK = 2,
 } reflex_event_kind;
 
 /**

@@ -537,3 +537,168 @@ fn frames_older_than_the_frame_age_bound_are_counted() {
     assert_eq!(late, 5);
     assert!((worst.unwrap() - 0.005).abs() < 1e-12);
 }
+
+fn task(ron: &str) -> reflex_app::config::TaskSpec {
+    reflex_app::config::parse_ron(ron, "<task>").unwrap()
+}
+
+/// One period with the robot at its setpoint and the empty floor in view: `(state, speed
+/// scale, target scale, setpoint)`.
+fn step(c: &mut Controller, k: usize, q: &mut [f64]) -> (State, f64, f64, Vec<f64>) {
+    let t = k as f64 * c.control_period();
+    c.push_joints(t, q).unwrap();
+    if k % 2 == 1 {
+        c.push_frame(0, t, t, &[3.0f32; 1200]).unwrap();
+    }
+    let cmd = c.tick(t).unwrap();
+    q.copy_from_slice(cmd.setpoint);
+    (cmd.state, cmd.speed_scale, cmd.target_scale, q.to_vec())
+}
+
+/// A new task given while the robot moves: accepted, the robot ramps down along its current
+/// path (never a jump), then runs the new task from where it came to rest to its goal.
+#[test]
+fn a_new_task_starts_at_rest_and_the_setpoints_go_to_its_goal() {
+    let mut c = controller();
+    let mut q = c.setpoint().to_vec();
+    let mut k = 0;
+    while k < 60 {
+        k += 1;
+        step(&mut c, k, &mut q);
+    }
+    let (_, scale_before, _, _) = step(&mut c, 61, &mut q);
+    assert!(scale_before > 0.2, "the robot moves when the task comes: {scale_before}");
+    c.drain_events();
+    let goal_deg = [0.0, 30.0, 0.0, 0.0, 20.0, 0.0];
+    let t = 61.0 * c.control_period();
+    c.set_task(
+        t,
+        &task(
+            "(waypoints: [(name: \"c\", joints_deg: [0, 30, 0, 0, 20, 0])], velocity_scale: 0.3, acceleration: 2.0, repeat: false)",
+        ),
+        "<task>",
+    )
+    .unwrap();
+    assert!(c.task_pending());
+    let mut last_scale = scale_before;
+    let mut started_at = None;
+    let mut events = Vec::new();
+    for k in 62..=600 {
+        let (state, scale, target, sp) = step(&mut c, k, &mut q);
+        events.extend(c.drain_events());
+        if started_at.is_none() {
+            assert_eq!(target, 0.0, "step {k}: the target is 0 until the new task starts");
+            assert!(scale <= last_scale + 1e-12, "step {k}: {scale} after {last_scale}");
+            last_scale = scale;
+            if events
+                .iter()
+                .any(|e| matches!(e, ControlEvent::TaskStarted(_)))
+            {
+                assert_eq!(scale, 0.0, "the new task starts at rest");
+                started_at = Some((k, sp.clone()));
+            }
+        }
+        let _ = state;
+    }
+    let (k0, _) = started_at.expect("the new task started");
+    assert!(k0 > 62, "the robot needed time to come to rest: started at {k0}");
+    assert!(!c.task_pending());
+    let names: Vec<&str> = events
+        .iter()
+        .filter_map(|e| match e {
+            ControlEvent::TaskAccepted(_) => Some("accepted"),
+            ControlEvent::TaskStarted(_) => Some("started"),
+            ControlEvent::TaskRefused(_) => Some("refused"),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(names, ["accepted", "started"]);
+    let json = events
+        .iter()
+        .find(|e| matches!(e, ControlEvent::TaskAccepted(_)))
+        .unwrap()
+        .to_json_line();
+    assert!(
+        json.starts_with("{\"event\":\"task_accepted\"") && json.contains("\"waypoints\":[\"c\"]"),
+        "{json}"
+    );
+    // At the new goal, and the (non-repeating) task completed there.
+    for (x, g) in q.iter().zip(goal_deg) {
+        assert!((x - f64::to_radians(g)).abs() < 1e-9, "{q:?}");
+    }
+    assert_eq!(c.state(), State::Completed);
+    assert!(
+        events.iter().any(|e| matches!(e, ControlEvent::WaypointReached(w) if w.waypoint == "c")),
+        "{events:?}"
+    );
+}
+
+/// Bad tasks are refused with their reason (as an error and as a `task_refused` event), and
+/// nothing else changes: the setpoints are those of a controller that never got them, bit
+/// for bit.
+#[test]
+fn a_bad_task_is_refused_with_its_reason_and_nothing_else_changes() {
+    let bad = [
+        (
+            "(waypoints: [(name: \"x\", joints_deg: [0, 30, 0])], acceleration: 2.0)",
+            "3 values given",
+        ),
+        (
+            "(waypoints: [(name: \"x\", joints_deg: [0, 300, 0, 0, 0, 0])], acceleration: 2.0)",
+            "x",
+        ),
+        (
+            "(waypoints: [(name: \"x\", joints: [0, NaN, 0, 0, 0, 0])], acceleration: 2.0)",
+            "not a finite number",
+        ),
+        (
+            "(waypoints: [(name: \"x\", joints_deg: [-150, 30, 0, 0, 20, 0])], velocity_scale: 1.0, acceleration: 3.0)",
+            "stopping model",
+        ),
+        (
+            "(waypoints: [(name: \"x\", joints_deg: [0, 30, 0, 0, 20, 0])], velocity_scale: 0.3, acceleration: 30.0)",
+            "task.acceleration",
+        ),
+        ("(waypoints: [], acceleration: 2.0)", "at least one waypoint"),
+    ];
+    let mut a = controller();
+    let mut b = controller();
+    let (mut qa, mut qb) = (a.setpoint().to_vec(), b.setpoint().to_vec());
+    let mut refused = Vec::new();
+    for k in 1..=200 {
+        if k == 60 {
+            let t = 59.0 * a.control_period();
+            for (ron, needle) in bad {
+                let err = a.set_task(t, &task(ron), "<task>").unwrap_err().to_string();
+                assert!(err.contains(needle), "{ron}: {err}");
+                assert!(!a.task_pending());
+            }
+        }
+        let ra = step(&mut a, k, &mut qa);
+        let rb = step(&mut b, k, &mut qb);
+        assert_eq!(ra, rb, "step {k}: the refused tasks changed nothing");
+        let mut ea = a.drain_events();
+        let eb = b.drain_events();
+        refused.extend(
+            ea.iter()
+                .filter(|e| matches!(e, ControlEvent::TaskRefused(_)))
+                .cloned(),
+        );
+        ea.retain(|e| !matches!(e, ControlEvent::TaskRefused(_)));
+        assert_eq!(ea, eb, "step {k}");
+    }
+    assert_eq!(refused.len(), bad.len());
+    for (e, (_, needle)) in refused.iter().zip(bad) {
+        let line = e.to_json_line();
+        assert!(
+            line.starts_with("{\"event\":\"task_refused\"") && line.contains(needle),
+            "{line}"
+        );
+    }
+    // A task time before the last tick is the host's error: no event, nothing changes.
+    let err = a
+        .set_task(0.0, &task("(waypoints: [(name: \"x\", joints_deg: [0, 30, 0, 0, 20, 0])], acceleration: 2.0)"), "<task>")
+        .unwrap_err();
+    assert!(matches!(err, AppError::OutOfOrder(_)), "{err}");
+    assert!(a.drain_events().is_empty());
+}

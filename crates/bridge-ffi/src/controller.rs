@@ -280,6 +280,9 @@ pub enum reflex_event_kind {
     StateChanged = 0,
     /// The setpoint reached a task waypoint (`waypoint`, `count`).
     WaypointReached = 1,
+    /// A new task was accepted, refused or started (a Rust host's `Controller::set_task`;
+    /// the details are in `reflex_controller_event_json`).
+    Task = 2,
 }
 
 /// One controller event; `reflex_controller_event_json` gives it as the event log's JSON line.
@@ -775,6 +778,19 @@ pub unsafe extern "C" fn reflex_controller_next_event(
                     speed_scale: 0.0,
                     waypoint: w.index as u32,
                     count: w.count,
+                },
+                ControlEvent::TaskAccepted(n)
+                | ControlEvent::TaskRefused(n)
+                | ControlEvent::TaskStarted(n) => reflex_event {
+                    kind: reflex_event_kind::Task,
+                    t: n.t,
+                    from: c.inner.state().into(),
+                    to: c.inner.state().into(),
+                    reason: reflex_reason::Start,
+                    min_distance: f64::INFINITY,
+                    speed_scale: 0.0,
+                    waypoint: 0,
+                    count: 0,
                 },
             };
             Ok(())

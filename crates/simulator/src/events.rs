@@ -5,7 +5,7 @@
 use std::io::Write;
 
 use reflex_app::ControlEvent;
-use reflex_app::host::{StateChange, WaypointArrival, serialize_time};
+use reflex_app::host::{StateChange, TaskNote, WaypointArrival, serialize_time};
 use serde::Serialize;
 
 /// The schema name of the event log, on its first line (the `started` event).
@@ -75,6 +75,12 @@ pub enum Event {
     },
     /// The controller changed state.
     StateChanged(StateChange),
+    /// The controller accepted a new task (see `reflex_app::Controller::set_task`).
+    TaskAccepted(TaskNote),
+    /// The controller refused a new task.
+    TaskRefused(TaskNote),
+    /// The accepted task started.
+    TaskStarted(TaskNote),
     /// An injected fault began (`active`) or ended.
     FaultInjected {
         #[serde(serialize_with = "serialize_time")]
@@ -97,6 +103,9 @@ impl From<ControlEvent> for Event {
         match e {
             ControlEvent::StateChanged(s) => Event::StateChanged(s),
             ControlEvent::WaypointReached(w) => Event::WaypointReached(w),
+            ControlEvent::TaskAccepted(n) => Event::TaskAccepted(n),
+            ControlEvent::TaskRefused(n) => Event::TaskRefused(n),
+            ControlEvent::TaskStarted(n) => Event::TaskStarted(n),
         }
     }
 }

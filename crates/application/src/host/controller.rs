@@ -24,13 +24,15 @@ use reflex_core::Pose;
 use reflex_core::pipeline::FrameReport;
 use reflex_core::sensing::{CameraModel, SensingBudget, sensing_budget};
 
-use crate::config::{ControllerSpec, Robot, Source, StaticSpec};
+use reflex_core::robot::RobotModel;
+
+use crate::config::{ControllerSpec, Robot, Source, StaticSpec, TaskSpec};
 use crate::control::ssm::Separation;
 use crate::control::{
     Motion, PlanningReplanner, Reactor, ReactorConfig, Reason, ReplanConfig, ReplanStats, State,
 };
 use crate::error::{AppError, Result};
-use crate::host::events::{ControlEvent, ControlStats, WaypointArrival};
+use crate::host::events::{ControlEvent, ControlStats, TaskNote, WaypointArrival};
 use crate::host::latency::LatencyStats;
 use crate::host::safety::SafetySample;
 use crate::trajectory::{Executor, Trajectory};
@@ -149,6 +151,15 @@ pub struct Controller {
     late_frames: u64,
     /// The oldest frame at arrival so far, seconds.
     worst_frame_age: Option<f64>,
+    /// The robot model and the specification the controller was built from (a new task is
+    /// checked against them).
+    model: RobotModel,
+    spec: ControllerSpec,
+    /// A new task accepted by [`Controller::set_task`], waiting for the robot to come to rest
+    /// on the current one.
+    pending_task: Option<TaskSpec>,
+    /// Waypoint arrivals of the tasks before the current one.
+    arrival_base: u64,
 }
 
 impl std::fmt::Debug for Controller {
@@ -311,7 +322,14 @@ impl Controller {
         );
         reactor.set_sensing_uncertainty(z_d);
         let cfg = *reactor.config();
-        let mut controller = Self::assemble(reactor, trajectory, cameras, cfg, &start);
+        let mut controller = Self::assemble(
+            reactor,
+            trajectory,
+            cameras,
+            cfg,
+            &start,
+            (model, spec.clone()),
+        );
         controller.sensing = sensing;
         controller.enforce_processing_bound = options.enforce_processing_bound;
         Ok(controller)
@@ -323,6 +341,7 @@ impl Controller {
         cameras: Vec<ControllerCamera>,
         cfg: ReactorConfig,
         start: &[f64],
+        (model, spec): (RobotModel, ControllerSpec),
     ) -> Self {
         let horizon = cfg.lookahead.horizon;
         let preview_step = cfg.lookahead.step;
@@ -367,6 +386,10 @@ impl Controller {
             enforce_processing_bound: false,
             late_frames: 0,
             worst_frame_age: None,
+            model,
+            spec,
+            pending_task: None,
+            arrival_base: 0,
         }
     }
 
@@ -573,6 +596,136 @@ impl Controller {
         })
     }
 
+    /// A new task for the robot at host time `t` (not before the last tick), in the form a
+    /// configuration's `task` takes. It is checked first: the task's own values
+    /// ([`TaskSpec::validate`]), each waypoint's joint count and the URDF's joint limits, the
+    /// durations against the velocity and acceleration limits, and the stopping model the
+    /// safety settings were built for (the new task's fastest joint speed and its
+    /// acceleration may not exceed the configured task's, or `S_p` would be too short). A
+    /// task that fails is refused: an `AppError` says why, a `task_refused` event says so in
+    /// the log, and nothing else changes (the current task goes on). An accepted task
+    /// (`task_accepted`) replaces any task still waiting: the robot comes to rest along its
+    /// current path within the stopping model (the speed target is 0 meanwhile, never a
+    /// jump), and at rest the new task starts from the setpoint there (`task_started`), the
+    /// state machine going on as it is (a stop, a fault, a hazard still hold). Refused while
+    /// the task is `Completed` (the state machine's end).
+    pub fn set_task(&mut self, t: f64, task: &TaskSpec, origin: &str) -> Result<()> {
+        if !t.is_finite() {
+            return Err(request(format!("task time {t} is not finite")));
+        }
+        if let Some(last) = self.last_tick
+            && t < last
+        {
+            return Err(AppError::OutOfOrder(format!(
+                "task time {t} is before the last tick ({last}): timestamps must not run backwards"
+            )));
+        }
+        let names: Vec<String> = task.waypoints.iter().map(|w| w.name.clone()).collect();
+        match self.check_task(task, origin) {
+            Ok(_) => {
+                self.pending_task = Some(task.clone());
+                self.events.push_back(ControlEvent::TaskAccepted(TaskNote {
+                    t,
+                    waypoints: names,
+                    reason: None,
+                }));
+                Ok(())
+            }
+            Err(e) => {
+                self.events.push_back(ControlEvent::TaskRefused(TaskNote {
+                    t,
+                    waypoints: names,
+                    reason: Some(e.to_string()),
+                }));
+                Err(e)
+            }
+        }
+    }
+
+    /// Whether a task accepted by [`Controller::set_task`] waits for the robot to come to rest.
+    pub fn task_pending(&self) -> bool {
+        self.pending_task.is_some()
+    }
+
+    /// The trajectory of `task` from the setpoint now, if the controller can run it.
+    fn check_task(&self, task: &TaskSpec, origin: &str) -> Result<Trajectory> {
+        task.validate(origin)?;
+        let source = Source::text(origin, None);
+        let trajectory = task.trajectory(&self.model, &self.setpoint, &source)?;
+        let stopping = &self.reactor.config().stopping;
+        let peak = trajectory.peak_joint_speed();
+        if peak > stopping.reference_joint_speed * (1.0 + 1e-9) + 1e-12 {
+            return Err(source.invalid(
+                "task.velocity_scale",
+                format!(
+                    "the new task's fastest joint moves at {peak:.4} rad/s (from the setpoint now), above the {:.4} rad/s the stopping model and S_p were built for (the configured task's): lower velocity_scale or configure the controller for the faster task",
+                    stopping.reference_joint_speed
+                ),
+            ));
+        }
+        if task.acceleration > stopping.task_acceleration * (1.0 + 1e-9) {
+            return Err(source.invalid(
+                "task.acceleration",
+                format!(
+                    "{} is above the configured task's {} that the stopping model and S_p were built for: give at most that",
+                    task.acceleration, stopping.task_acceleration
+                ),
+            ));
+        }
+        if self.reactor.state() == State::Completed {
+            return Err(request(
+                "the task has completed and `completed` is the state machine's end: start a new controller for a new task".into(),
+            ));
+        }
+        Ok(trajectory)
+    }
+
+    /// At rest with a task waiting: the new task starts from the setpoint (at path time 0).
+    fn start_pending_task(&mut self, t: f64) -> Result<()> {
+        let Some(task) = self.pending_task.take() else {
+            return Ok(());
+        };
+        let names: Vec<String> = task.waypoints.iter().map(|w| w.name.clone()).collect();
+        let origin = "new task";
+        let trajectory = match self.check_task(&task, origin) {
+            Ok(tr) => tr,
+            Err(e) => {
+                // From where the robot came to rest the task no longer fits: said so, and
+                // the current task goes on.
+                self.events.push_back(ControlEvent::TaskRefused(TaskNote {
+                    t,
+                    waypoints: names,
+                    reason: Some(e.to_string()),
+                }));
+                return Ok(());
+            }
+        };
+        // The cameras' working range over the new task: Z_d only ever rises.
+        let budgets = sensing_budgets(&mut self.reactor, &trajectory, &self.cameras, &self.spec)?;
+        let now = self.reactor.config().ssm.sensing_uncertainty;
+        let z_d = effective_sensing_uncertainty(&budgets, &self.cameras, now, origin);
+        if z_d > now {
+            self.reactor.set_sensing_uncertainty(z_d);
+        }
+        self.sensing = budgets;
+        self.arrival_base = self.arrivals;
+        let mut executor = Executor::new(trajectory, self.reactor.config().stopping.scale_rate());
+        let mut at_start = self.setpoint.clone();
+        let (arrivals, start_arrival) = executor.advance(0.0, 0.0, &mut at_start);
+        self.executor = executor;
+        self.first_waypoint_arrivals.clear();
+        self.start_arrival = if arrivals > 0 { start_arrival } else { None };
+        if arrivals > 0 {
+            self.arrivals = self.arrival_base + arrivals;
+        }
+        self.events.push_back(ControlEvent::TaskStarted(TaskNote {
+            t,
+            waypoints: names,
+            reason: None,
+        }));
+        Ok(())
+    }
+
     /// One control step at host time `t` (later than the last tick): judge inputs and
     /// obstacles, step the state machine, follow a new path if one was planned, and advance
     /// the setpoint by one control period.
@@ -614,7 +767,12 @@ impl Controller {
         )?;
         self.last_tick = Some(t);
         self.measure_period(t, started.elapsed().as_secs_f64(), plans)?;
-        self.target = decision.speed_scale;
+        // A new task waits for the robot to come to rest on the current one.
+        self.target = if self.pending_task.is_some() {
+            0.0
+        } else {
+            decision.speed_scale
+        };
         self.new_path = false;
         if let Some(path) = &decision.new_path {
             self.new_path = self.executor.follow(&path.waypoints, path.rejoin);
@@ -636,11 +794,15 @@ impl Controller {
         let (arrivals, at) = self
             .executor
             .advance(self.period, self.target, &mut self.setpoint);
+        let arrivals = self.arrival_base + arrivals;
         if arrivals > self.arrivals {
             self.arrivals = arrivals;
             if let Some(k) = at {
                 self.arrival(t + self.period, k, arrivals);
             }
+        }
+        if self.pending_task.is_some() && self.executor.speed_scale() <= 0.0 && !self.new_path {
+            self.start_pending_task(t)?;
         }
         let ex = &self.executor;
         let report = self.reactor.report();

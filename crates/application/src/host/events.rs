@@ -37,6 +37,19 @@ pub struct WaypointArrival {
     pub count: u64,
 }
 
+/// A task given to the controller at run time ([`crate::Controller::set_task`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskNote {
+    /// Host time of the event.
+    #[serde(serialize_with = "serialize_time")]
+    pub t: f64,
+    /// The task's waypoint names.
+    pub waypoints: Vec<String>,
+    /// Why it was refused (refusals only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
 /// One event of the controller (one JSON object per line, tagged by `event`).
 // A state change carries S_p with its latency terms; events come per state change, not per
 // frame, so boxing it would only add an allocation.
@@ -48,6 +61,12 @@ pub enum ControlEvent {
     StateChanged(StateChange),
     /// The task reached a waypoint.
     WaypointReached(WaypointArrival),
+    /// A new task was accepted; it starts when the robot is at rest.
+    TaskAccepted(TaskNote),
+    /// A new task was refused (`reason`); the current one goes on.
+    TaskRefused(TaskNote),
+    /// The accepted task started, from the setpoint at rest.
+    TaskStarted(TaskNote),
 }
 
 impl ControlEvent {
@@ -61,6 +80,9 @@ impl ControlEvent {
         match self {
             ControlEvent::StateChanged(e) => e.t,
             ControlEvent::WaypointReached(e) => e.t,
+            ControlEvent::TaskAccepted(e)
+            | ControlEvent::TaskRefused(e)
+            | ControlEvent::TaskStarted(e) => e.t,
         }
     }
 }

@@ -8,7 +8,7 @@ pub mod safety;
 
 pub use controller::{Command, Controller, ControllerCamera, ControllerOptions, FrameVerdict};
 pub use events::{
-    ControlEvent, ControlStats, StateChange, WaypointArrival, round_time, serialize_time,
+    ControlEvent, ControlStats, StateChange, TaskNote, WaypointArrival, round_time, serialize_time,
 };
 pub use latency::{LatencyStats, LatencySummary};
 pub use safety::{SafetySample, SsmAudit, Violation};
