@@ -9,6 +9,11 @@
 //! whose frames stop (lost, vanished publisher) goes stale in the watchdog; joint states that
 //! run backwards (a clock jump) are refused and counted, and without fresh joint states the
 //! watchdog stops for stale joints. Each ends in the protective stop a camera fault gives.
+//!
+//! A task message becomes [`Call::Task`] at the engine's time (the last joint state or tick):
+//! the controller's [`Controller::set_task`] checks it, and its `task_accepted` or
+//! `task_refused` event goes out with the next tick's events; a task whose JSON does not
+//! parse is counted as malformed and named in the diagnostics, like any message.
 
 use std::collections::BTreeMap;
 
@@ -58,6 +63,14 @@ pub enum Call<'a> {
         stamp: f64,
         /// Metres.
         depth: &'a [f32],
+    },
+    /// `set_task(t, task)`, the task as its JSON text (parsed by the call, so that a replay
+    /// parses the same bytes).
+    Task {
+        /// Engine time.
+        t: f64,
+        /// The task message's JSON document.
+        text: &'a str,
     },
     /// `tick(t)`, with the step it answers.
     Tick {
@@ -110,6 +123,10 @@ pub struct Counters {
     pub frames_late: u64,
     /// Lockstep ticks before the baselines or of a step already ticked.
     pub ticks_refused: u64,
+    /// Tasks the controller accepted.
+    pub tasks: u64,
+    /// Tasks the controller refused (the reason is in the `task_refused` event).
+    pub tasks_refused: u64,
 }
 
 /// A lockstep frame waiting for its step's tick.
@@ -117,6 +134,7 @@ pub struct Counters {
 struct Pending {
     camera: usize,
     seq: u64,
+    sent_ns: u64,
     stamp: f64,
     step: u64,
     depth: Vec<f32>,
@@ -144,6 +162,11 @@ pub struct Engine {
     depth: Vec<f32>,
     scratch: Vec<u8>,
     q: Vec<f64>,
+    /// Wall-clock ns of the last frame's decoding and of the last tick (figures only).
+    decode_ns: u64,
+    tick_ns: u64,
+    /// Send times of the frames given to the controller by the last message (figures only).
+    pushed: Vec<u64>,
 }
 
 impl std::fmt::Debug for Engine {
@@ -166,6 +189,8 @@ pub enum Topic<'a> {
     Joints,
     /// The lockstep clock.
     Tick,
+    /// A new task.
+    Task,
 }
 
 impl Engine {
@@ -198,7 +223,27 @@ impl Engine {
             depth: Vec::new(),
             scratch: Vec::new(),
             q: Vec::new(),
+            decode_ns: 0,
+            tick_ns: 0,
+            pushed: Vec::new(),
         }
+    }
+
+    /// Wall-clock time the last depth message took to decode, ns (figures only).
+    pub fn last_decode_ns(&self) -> u64 {
+        self.decode_ns
+    }
+
+    /// The publishers' send times (ns since the Unix epoch) of the frames the last
+    /// [`Engine::on_message`] gave to the controller: a frame can wait for the robot's
+    /// clock or its lockstep tick, and then goes in with a later message (figures only).
+    pub fn pushed_frames(&self) -> &[u64] {
+        &self.pushed
+    }
+
+    /// Wall-clock time the last tick of the controller took, ns (figures only).
+    pub fn last_tick_ns(&self) -> u64 {
+        self.tick_ns
     }
 
     /// The controller.
@@ -263,6 +308,7 @@ impl Engine {
         bytes: &[u8],
         record: &mut dyn FnMut(&Call<'_>),
     ) -> Result<Option<TickOutput>> {
+        self.pushed.clear();
         let (header, body) = match wire::read_header(bytes) {
             Ok(x) => x,
             Err(e) => {
@@ -276,6 +322,7 @@ impl Engine {
             Topic::Baseline(_) => Kind::Baseline,
             Topic::Joints => Kind::Joints,
             Topic::Tick => Kind::Tick,
+            Topic::Task => Kind::Task,
         };
         if header.kind != expected {
             self.counters.malformed += 1;
@@ -290,7 +337,10 @@ impl Engine {
             Topic::Depth(name) | Topic::Baseline(name) => {
                 let mut depth = std::mem::take(&mut self.depth);
                 let mut scratch = std::mem::take(&mut self.scratch);
-                let out = match wire::decode_depth(body, header.kind, &mut depth, &mut scratch) {
+                let decoding = std::time::Instant::now();
+                let decoded = wire::decode_depth(body, header.kind, &mut depth, &mut scratch);
+                self.decode_ns = decoding.elapsed().as_nanos() as u64;
+                let out = match decoded {
                     Ok(meta) if meta.camera != name => {
                         self.counters.frames_foreign += 1;
                         self.note(format!(
@@ -330,6 +380,17 @@ impl Engine {
                 self.q = q;
                 out
             }
+            Topic::Task => match wire::task_text(body) {
+                Ok(text) => {
+                    let t = self.now.or(self.last_tick).unwrap_or(0.0);
+                    self.apply(&Call::Task { t, text }, record)
+                }
+                Err(e) => {
+                    self.counters.malformed += 1;
+                    self.note(&e);
+                    Ok(None)
+                }
+            },
             Topic::Tick => match wire::decode_tick(body) {
                 Ok((step, frames)) => {
                     if self.clock != Clock::Ticks {
@@ -459,20 +520,23 @@ impl Engine {
             self.pending.push(Pending {
                 camera: i,
                 seq: header.seq,
+                sent_ns: header.sent_ns,
                 stamp: header.stamp,
                 step: meta.step,
                 depth: buf,
             });
             return self.flush(record);
         }
-        self.push(i, header.seq, header.stamp, depth, record)?;
+        self.push(i, header.seq, header.sent_ns, header.stamp, depth, record)?;
         Ok(None)
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn push(
         &mut self,
         i: usize,
         seq: u64,
+        sent_ns: u64,
         stamp: f64,
         depth: &[f32],
         record: &mut dyn FnMut(&Call<'_>),
@@ -496,6 +560,7 @@ impl Engine {
             self.pending.push(Pending {
                 camera: i,
                 seq,
+                sent_ns,
                 stamp,
                 step: wire::NO_STEP,
                 depth: buf,
@@ -521,6 +586,7 @@ impl Engine {
             },
             record,
         )?;
+        self.pushed.push(sent_ns);
         Ok(())
     }
 
@@ -548,7 +614,7 @@ impl Engine {
         }
         due.sort_by(|a, b| a.stamp.total_cmp(&b.stamp).then(a.camera.cmp(&b.camera)));
         for p in due {
-            self.push(p.camera, p.seq, p.stamp, &p.depth, record)?;
+            self.push(p.camera, p.seq, p.sent_ns, p.stamp, &p.depth, record)?;
             self.spare.push(p.depth);
         }
         Ok(())
@@ -588,7 +654,7 @@ impl Engine {
         }
         mine.sort_by_key(|p| (p.camera, p.seq));
         for p in mine {
-            self.push(p.camera, p.seq, p.stamp, &p.depth, record)?;
+            self.push(p.camera, p.seq, p.sent_ns, p.stamp, &p.depth, record)?;
             self.spare.push(p.depth);
         }
         self.last_step = Some(step);
@@ -710,8 +776,27 @@ impl Engine {
                 }
                 Ok(None)
             }
+            Call::Task { t, text } => {
+                match wire::parse_task(text) {
+                    Ok(task) => match self.controller.set_task(*t, &task, "task message") {
+                        Ok(()) => self.counters.tasks += 1,
+                        Err(e) => {
+                            // Said in the `task_refused` event of the next tick too.
+                            self.counters.tasks_refused += 1;
+                            self.note(&e);
+                        }
+                    },
+                    Err(e) => {
+                        self.counters.malformed += 1;
+                        self.note(&e);
+                    }
+                }
+                Ok(None)
+            }
             Call::Tick { t, step } => {
+                let ticking = std::time::Instant::now();
                 let command = self.controller.tick(*t)?;
+                self.tick_ns = ticking.elapsed().as_nanos() as u64;
                 let mut msg = CommandMsg {
                     step: *step,
                     events: 0,

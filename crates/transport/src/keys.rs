@@ -7,6 +7,7 @@
 //! | `reflex/<cell>/camera/<camera>/baseline` | baseline | camera publisher (empty cell) |
 //! | `reflex/<cell>/robot/<robot>/joints` | joints | robot controller |
 //! | `reflex/<cell>/robot/<robot>/tick` | tick | lockstep clock (the simulator) |
+//! | `reflex/<cell>/robot/<robot>/task` | task | a cell controller (`reflex task`) |
 //! | `reflex/<cell>/robot/<robot>/engine/command` | command | `reflex serve` |
 //! | `reflex/<cell>/robot/<robot>/engine/events` | event | `reflex serve` |
 //! | `reflex/<cell>/robot/<robot>/engine/diagnostics` | diagnostics | `reflex serve` |
@@ -69,6 +70,10 @@ impl Keys {
     /// The lockstep clock.
     pub fn tick(&self) -> String {
         self.robot_key("tick")
+    }
+    /// A new task for the robot.
+    pub fn task(&self) -> String {
+        self.robot_key("task")
     }
     /// The engine's commands.
     pub fn command(&self) -> String {

@@ -17,7 +17,19 @@ pub struct NetConfig {
     pub multicast: bool,
     /// Connect as a client of a router instead of as a peer.
     pub client: bool,
+    /// Batches (64 KiB each) in a link's queue for data (frames): [`DATA_QUEUE`] holds a
+    /// whole 512 x 424 f32 frame; Zenoh's own default is 2, and a frame that finds the queue
+    /// full for 1 ms is dropped (live cameras) or waits (lockstep).
+    pub data_queue: usize,
 }
+
+/// Default of [`NetConfig::data_queue`] (Zenoh's maximum).
+pub const DATA_QUEUE: usize = 16;
+
+/// How long a live camera's frame may wait for room in a full queue before Zenoh drops it,
+/// microseconds (Zenoh's default: 1,000): a tenth of a 30 Hz camera's period, so a link
+/// that stalls for a moment (a busy core) delays the frame instead of losing it.
+pub const DROP_WAIT_US: u32 = 3_000;
 
 impl Default for NetConfig {
     fn default() -> Self {
@@ -26,6 +38,7 @@ impl Default for NetConfig {
             connect: Vec::new(),
             multicast: true,
             client: false,
+            data_queue: DATA_QUEUE,
         }
     }
 }
@@ -83,6 +96,22 @@ impl NetConfig {
             &mut c,
             "scouting/multicast/enabled",
             if self.multicast { "true" } else { "false" },
+        )?;
+        if !(1..=16).contains(&self.data_queue) {
+            return Err(TransportError::Request(format!(
+                "data queue of {} batches: give 1 to 16",
+                self.data_queue
+            )));
+        }
+        set(
+            &mut c,
+            "transport/link/tx/queue/size/data",
+            &self.data_queue.to_string(),
+        )?;
+        set(
+            &mut c,
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+            &DROP_WAIT_US.to_string(),
         )?;
         Ok(c)
     }

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use zenoh::Wait;
-use zenoh::qos::CongestionControl;
+use zenoh::qos::{CongestionControl, Priority};
 
 use crate::engine::{Call, Clock, Engine, Topic};
 use crate::error::{Result, TransportError};
@@ -37,20 +37,70 @@ pub struct ServeOptions {
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
-/// What a [`serve`] run did.
+/// What a [`serve`] run did. Latencies are wall clock from a frame's publication (its
+/// header's send time) to each stage, so each figure includes those before it.
 #[derive(Debug, Clone, Default)]
 pub struct ServeReport {
     /// Commands published.
     pub commands: u64,
     /// Messages received.
     pub messages: u64,
-    /// A frame's publication to its arrival at the engine (wall clock).
+    /// A frame's publication to its delivery by Zenoh to the node (the subscriber's callback).
+    pub to_delivery: crate::stats::Latency,
+    /// A frame's publication to the node loop taking it from the queue.
     pub to_arrival: crate::stats::Latency,
-    /// A frame's publication to the end of its processing by the controller.
+    /// A frame's publication to the end of its decoding.
+    pub to_decoded: crate::stats::Latency,
+    /// A frame's publication to the end of its processing by the controller (a frame
+    /// stamped after the robot's last joint state waits for the next one first).
     pub to_processed: crate::stats::Latency,
     /// A frame's publication to the command of the next tick (the command that used it).
     pub to_command: crate::stats::Latency,
+    /// Per frame: decoding alone (header, pixels to metres, LZ4), ns.
+    pub decode: crate::stats::Latency,
+    /// Per tick: the controller's tick alone, ns.
+    pub tick: crate::stats::Latency,
 }
+
+/// The node's sequence counter and send buffer: every message it publishes goes through
+/// [`Sender::send`] (header, encoding, put).
+struct Sender {
+    seq: u64,
+    out: Vec<u8>,
+}
+
+impl Sender {
+    /// Encodes a message of `kind` with `encode` after its header and publishes it; returns
+    /// the header.
+    fn send(
+        &mut self,
+        publisher: &zenoh::pubsub::Publisher<'_>,
+        kind: Kind,
+        stamp: f64,
+        encode: impl FnOnce(&mut Vec<u8>, &Header) -> Result<()>,
+    ) -> Result<Header> {
+        let h = Header {
+            kind,
+            seq: self.seq,
+            stamp,
+            sent_ns: wall_ns(),
+        };
+        self.seq += 1;
+        encode(&mut self.out, &h)?;
+        publisher
+            .put(self.out.as_slice())
+            .wait()
+            .map_err(|e| TransportError::Zenoh(format!("publish {}: {e}", kind.as_str())))?;
+        Ok(h)
+    }
+}
+
+/// A received message with the wall time of its delivery.
+type Delivered = (u64, zenoh::sample::Sample);
+
+/// Messages queued between Zenoh's delivery and the node loop at most (then Zenoh waits:
+/// nothing is dropped here).
+const INPUT_QUEUE: usize = 4096;
 
 /// Parses a received key into the engine's topic (`None`: not an input of this engine).
 pub fn topic_of<'k>(keys: &Keys, key: &'k str) -> Option<Topic<'k>> {
@@ -74,13 +124,14 @@ pub fn topic_of<'k>(keys: &Keys, key: &'k str) -> Option<Topic<'k>> {
     match what {
         "joints" => Some(Topic::Joints),
         "tick" => Some(Topic::Tick),
+        "task" => Some(Topic::Task),
         _ => None,
     }
 }
 
 /// Runs the engine on `session` until `exit_idle` or `max_run` ends it: every input message
 /// goes through [`Engine::on_message`] (and into `recorder`); each tick's events and command
-/// are published, events first.
+/// are published, events first, commands and events at Zenoh's real-time priority.
 pub fn serve(
     session: &zenoh::Session,
     engine: &mut Engine,
@@ -89,16 +140,21 @@ pub fn serve(
     mut recorder: Option<&mut Recorder>,
 ) -> Result<ServeReport> {
     let keys = &options.keys;
-    // One subscriber for everything: one publisher's messages stay in their order.
-    let sub = session
+    // One subscriber for everything: one publisher's messages stay in their order. Its
+    // callback only stamps the delivery and queues the sample (no copy).
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Delivered>(INPUT_QUEUE);
+    let _sub = session
         .declare_subscriber(keys.all())
-        .with(zenoh::handlers::FifoChannel::new(4096))
+        .callback(move |sample| {
+            let _ = tx.send((wall_ns(), sample));
+        })
         .wait()
         .map_err(zerr("subscribe"))?;
     let publisher = |key: String| {
         session
             .declare_publisher(key)
             .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
             .express(true)
             .wait()
             .map_err(zerr("declare publisher"))
@@ -114,8 +170,12 @@ pub fn serve(
     let mut last_input: Option<Instant> = None;
     let mut last_tick_wall = Instant::now();
     let mut last_diag: Option<Instant> = None;
-    let mut seq = 0u64;
-    let mut out = Vec::new();
+    let mut sender = Sender {
+        seq: 0,
+        out: Vec::new(),
+    };
+    // A fragmented payload is gathered here (reused), a contiguous one read in place.
+    let mut gather: Vec<u8> = Vec::new();
     let mut report = ServeReport::default();
     let mut record_error: Option<TransportError> = None;
     loop {
@@ -141,27 +201,33 @@ pub fn serve(
                 "frame_to_command_ms": report.to_command.summary_ms(),
             });
             let text = engine.diagnostics_json(&extra);
-            let h = Header {
-                kind: Kind::Diagnostics,
-                seq,
-                stamp: engine.last_tick().unwrap_or(0.0),
-                sent_ns: wall_ns(),
-            };
-            seq += 1;
-            wire::encode_text(&mut out, &h, 0, &text);
-            diag_pub
-                .put(out.clone())
-                .wait()
-                .map_err(zerr("publish diagnostics"))?;
+            sender.send(
+                &diag_pub,
+                Kind::Diagnostics,
+                engine.last_tick().unwrap_or(0.0),
+                |out, h| {
+                    wire::encode_text(out, h, 0, &text);
+                    Ok(())
+                },
+            )?;
         }
         let wait = options
             .diagnostics_period
             .min(Duration::from_millis(20))
             .max(Duration::from_millis(1));
-        let sample = sub.recv_timeout(wait).map_err(zerr("receive"))?;
+        let sample = match rx.recv_timeout(wait) {
+            Ok(s) => Some(s),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(TransportError::Zenoh(
+                    "the subscriber closed: the session ended".into(),
+                ));
+            }
+        };
         let mut ticked = None;
-        let mut frame_sent = None;
-        let received_ns = wall_ns();
+        let mut frame: Option<(u64, u64, u64)> = None;
+        let mut decode_ns = 0;
+        let mut handled = false;
         {
             let rec_ns = wall_ns();
             let mut record = |call: &Call<'_>| {
@@ -172,16 +238,30 @@ pub fn serve(
                     record_error = Some(e);
                 }
             };
-            if let Some(sample) = sample {
+            if let Some((delivered_ns, sample)) = sample {
                 let key = sample.key_expr().as_str();
                 if let Some(topic) = topic_of(keys, key) {
                     report.messages += 1;
                     last_input = Some(Instant::now());
-                    let bytes = sample.payload().to_bytes();
-                    if let (Topic::Depth(_), Ok((h, _))) = (topic, wire::read_header(&bytes)) {
-                        frame_sent = Some(h.sent_ns);
+                    let payload = sample.payload();
+                    let mut slices = payload.slices();
+                    let bytes: &[u8] = match (slices.next(), slices.next()) {
+                        (Some(one), None) => one,
+                        (None, _) => &[],
+                        _ => {
+                            gather.clear();
+                            for s in payload.slices() {
+                                gather.extend_from_slice(s);
+                            }
+                            &gather
+                        }
+                    };
+                    if let (Topic::Depth(_), Ok((h, _))) = (topic, wire::read_header(bytes)) {
+                        frame = Some((h.sent_ns, delivered_ns, rec_ns));
                     }
-                    ticked = engine.on_message(topic, &bytes, &mut record)?;
+                    ticked = engine.on_message(topic, bytes, &mut record)?;
+                    handled = true;
+                    decode_ns = engine.last_decode_ns();
                 }
             }
             // Inputs that stopped, or that come but never tick (a clock that jumped back).
@@ -197,48 +277,42 @@ pub fn serve(
         if let Some(e) = record_error.take() {
             return Err(e);
         }
-        if let Some(sent) = frame_sent {
-            let now = wall_ns();
-            report.to_arrival.pending(sent);
-            report.to_arrival.used(received_ns);
+        if let Some((sent, delivered, taken)) = frame {
+            for (l, at) in [
+                (&mut report.to_delivery, delivered),
+                (&mut report.to_arrival, taken),
+                (&mut report.to_decoded, taken + decode_ns),
+            ] {
+                l.pending(sent);
+                l.used(at);
+            }
+            report.decode.push(decode_ns);
+        }
+        let processed = wall_ns();
+        for &sent in engine.pushed_frames().iter().filter(|_| handled) {
             report.to_processed.pending(sent);
-            report.to_processed.used(now);
+            report.to_processed.used(processed);
             report.to_command.pending(sent);
         }
         if let Some(tick) = ticked {
             last_tick_wall = Instant::now();
+            report.tick.push(engine.last_tick_ns());
             let step = tick.command.step;
+            let stamp = engine.last_tick().unwrap_or(0.0);
             for line in &tick.events {
-                let h = Header {
-                    kind: Kind::Event,
-                    seq,
-                    stamp: engine.last_tick().unwrap_or(0.0),
-                    sent_ns: wall_ns(),
-                };
-                seq += 1;
-                wire::encode_text(&mut out, &h, step, line);
-                events_pub
-                    .put(out.clone())
-                    .wait()
-                    .map_err(zerr("publish event"))?;
+                sender.send(&events_pub, Kind::Event, stamp, |out, h| {
+                    wire::encode_text(out, h, step, line);
+                    Ok(())
+                })?;
             }
-            let h = Header {
-                kind: Kind::Command,
-                seq,
-                stamp: engine.last_tick().unwrap_or(0.0),
-                sent_ns: wall_ns(),
-            };
-            seq += 1;
-            wire::encode_command(&mut out, &h, &tick.command)?;
-            command_pub
-                .put(out.clone())
-                .wait()
-                .map_err(zerr("publish command"))?;
+            let h = sender.send(&command_pub, Kind::Command, stamp, |out, h| {
+                wire::encode_command(out, h, &tick.command)
+            })?;
             report.to_command.used(h.sent_ns);
             report.commands += 1;
             if let Some(r) = recorder.as_deref_mut() {
                 // The recorded command's sent time is not part of a replay's comparison.
-                r.command(&out, h.stamp, wall_ns())?;
+                r.command(&sender.out, h.stamp, wall_ns())?;
             }
         }
     }
@@ -283,6 +357,8 @@ impl<'s> Outlet<'s> {
             } else {
                 CongestionControl::Drop
             };
+            // One priority for all: a node's messages keep their order on its link (a joint
+            // state never overtakes the frame sent before it, so no run depends on timing).
             let p = self
                 .session
                 .declare_publisher(key.to_owned())
@@ -310,7 +386,11 @@ impl<'s> Outlet<'s> {
 
     fn put(&mut self, key: &str) -> Result<()> {
         let (p, _) = &self.publishers[key];
-        p.put(self.buf.clone()).wait().map_err(zerr("publish"))
+        // The encoded message goes to Zenoh as it is (no copy); the next one is encoded into
+        // a buffer of the same capacity (one allocation, no growth).
+        let cap = self.buf.capacity();
+        let msg = std::mem::replace(&mut self.buf, Vec::with_capacity(cap));
+        p.put(msg).wait().map_err(zerr("publish"))
     }
 
     /// Publishes raw bytes on `key` as they are (fault injection in tests).
@@ -353,6 +433,18 @@ impl<'s> Outlet<'s> {
     pub fn joints(&mut self, key: &str, t: f64, q: &[f64]) -> Result<()> {
         let h = self.header(key, Kind::Joints, t)?;
         wire::encode_joints(&mut self.buf, &h, q)?;
+        self.put(key)
+    }
+
+    /// Publishes a new task for the robot.
+    pub fn task(
+        &mut self,
+        key: &str,
+        stamp: f64,
+        task: &reflex_app::config::TaskSpec,
+    ) -> Result<()> {
+        let h = self.header(key, Kind::Task, stamp)?;
+        wire::encode_task(&mut self.buf, &h, task)?;
         self.put(key)
     }
 

@@ -4,9 +4,10 @@
 //! - `/reflex/session` (JSON, first message): what built the controller (`config`: its path,
 //!   `config_text`: its text, `camera_size`, `clock`, `cell`, `robot`);
 //! - `/reflex/call`: every [`Call`] of the controller, in order: tag u8 (1 baseline, 2 joints,
-//!   3 frame, 4 tick), then little-endian fields: baseline: camera u32, frames u32, pixels u32,
-//!   f32 each frame; joints: t f64, count u16, f64 each; frame: camera u32, t f64, stamp f64,
-//!   pixels u32, f32 each; tick: t f64, step u64;
+//!   3 frame, 4 tick, 5 task), then little-endian fields: baseline: camera u32, frames u32,
+//!   pixels u32, f32 each frame; joints: t f64, count u16, f64 each; frame: camera u32, t f64,
+//!   stamp f64, pixels u32, f32 each; tick: t f64, step u64; task: t f64, length u32, the
+//!   task message's JSON text (UTF-8);
 //! - `/reflex/command`: each command the node published, in its wire encoding.
 //!
 //! Log time is the node's wall clock when it received the input (ns since the Unix epoch, held
@@ -110,7 +111,7 @@ impl Recorder {
         encode_call(&mut b, call);
         let stamp = match call {
             Call::Baseline { .. } => 0.0,
-            Call::Joints { t, .. } | Call::Tick { t, .. } => *t,
+            Call::Joints { t, .. } | Call::Tick { t, .. } | Call::Task { t, .. } => *t,
             Call::Frame { stamp, .. } => *stamp,
         };
         self.write(self.call, log_ns, nanos(stamp), b)
@@ -180,6 +181,12 @@ pub fn encode_call(b: &mut Vec<u8>, call: &Call<'_>) {
             b.extend_from_slice(&t.to_le_bytes());
             b.extend_from_slice(&step.to_le_bytes());
         }
+        Call::Task { t, text } => {
+            b.push(5);
+            b.extend_from_slice(&t.to_le_bytes());
+            b.extend_from_slice(&(text.len() as u32).to_le_bytes());
+            b.extend_from_slice(text.as_bytes());
+        }
     }
 }
 
@@ -194,6 +201,8 @@ pub enum OwnedCall {
     Frame(usize, f64, f64, Vec<f32>),
     /// See [`Call::Tick`].
     Tick(f64, u64),
+    /// See [`Call::Task`].
+    Task(f64, String),
 }
 
 impl OwnedCall {
@@ -212,6 +221,7 @@ impl OwnedCall {
                 depth: d,
             },
             OwnedCall::Tick(t, s) => Call::Tick { t: *t, step: *s },
+            OwnedCall::Task(t, text) => Call::Task { t: *t, text },
         }
     }
 }
@@ -285,9 +295,17 @@ pub fn decode_call(mut b: &[u8]) -> Result<OwnedCall> {
             a.copy_from_slice(s);
             u64::from_le_bytes(a)
         }),
+        5 => {
+            let t = f64_(b, "time")?;
+            let n = u32_(b, "task length")? as usize;
+            let text = std::str::from_utf8(take(b, n, "task text")?)
+                .map_err(|_| TransportError::Recording("a recorded task is not UTF-8".into()))?
+                .to_owned();
+            OwnedCall::Task(t, text)
+        }
         t => {
             return Err(TransportError::Recording(format!(
-                "a recorded call has tag {t} (1 to 4 are defined): not a reflex.call.v1 recording"
+                "a recorded call has tag {t} (1 to 5 are defined): not a reflex.call.v1 recording"
             )));
         }
     };

@@ -20,7 +20,11 @@
 //!   u8 (1 stop, 2 new path, 4 on detour, 8 task done), measured separation f64 and `S_p` f64
 //!   (NaN: none), count u16 and the setpoint f64 each;
 //! - event, diagnostics: step u64, then one UTF-8 JSON document (the event log's line; the
-//!   diagnostics' counters and times).
+//!   diagnostics' counters and times);
+//! - task: one UTF-8 JSON document, a task in the form a configuration's or a scenario's
+//!   `task` takes (`reflex_app::config::TaskSpec`: `waypoints` with `name` and `joints`
+//!   (radians) or `joints_deg`, optional `duration`; `acceleration`; optional
+//!   `velocity_scale`, `dwell`, `repeat`); unknown fields are refused.
 
 use crate::error::{Result, TransportError};
 
@@ -50,11 +54,13 @@ pub enum Kind {
     Diagnostics = 6,
     /// A frame of the empty cell for a camera's static baseline.
     Baseline = 7,
+    /// A new task for the robot.
+    Task = 8,
 }
 
 impl Kind {
     /// Every kind.
-    pub const ALL: [Kind; 7] = [
+    pub const ALL: [Kind; 8] = [
         Kind::Depth,
         Kind::Joints,
         Kind::Tick,
@@ -62,6 +68,7 @@ impl Kind {
         Kind::Event,
         Kind::Diagnostics,
         Kind::Baseline,
+        Kind::Task,
     ];
 
     fn from_u16(v: u16) -> Option<Kind> {
@@ -78,6 +85,7 @@ impl Kind {
             Kind::Event => "event",
             Kind::Diagnostics => "diagnostics",
             Kind::Baseline => "baseline",
+            Kind::Task => "task",
         }
     }
 }
@@ -200,7 +208,7 @@ pub fn read_header(bytes: &[u8]) -> Result<(Header, &[u8])> {
     }
     let k = u16::from_le_bytes([bytes[6], bytes[7]]);
     let kind = Kind::from_u16(k).ok_or_else(|| {
-        TransportError::Malformed(format!("message kind {k} is unknown (1 to 7 are defined)"))
+        TransportError::Malformed(format!("message kind {k} is unknown (1 to 8 are defined)"))
     })?;
     let mut r = Reader::new(&bytes[8..HEADER_LEN], kind.as_str());
     let seq = r.u64("sequence")?;
@@ -624,4 +632,34 @@ pub fn decode_text(body: &[u8], kind: Kind) -> Result<(u64, &str)> {
     let text = std::str::from_utf8(r.rest())
         .map_err(|_| malformed(kind.as_str(), "the JSON text is not UTF-8".into()))?;
     Ok((step, text))
+}
+
+/// Encodes a task (its JSON document).
+pub fn encode_task(
+    out: &mut Vec<u8>,
+    header: &Header,
+    task: &reflex_app::config::TaskSpec,
+) -> Result<()> {
+    let text = serde_json::to_string(task)
+        .map_err(|e| TransportError::Request(format!("the task does not encode as JSON: {e}")))?;
+    write_header(out, header);
+    out.extend_from_slice(text.as_bytes());
+    Ok(())
+}
+
+/// The JSON text of a task body (UTF-8 checked; parse it with [`parse_task`]).
+pub fn task_text(body: &[u8]) -> Result<&str> {
+    std::str::from_utf8(body).map_err(|_| malformed("task", "the JSON text is not UTF-8".into()))
+}
+
+/// Parses a task's JSON text, naming what is wrong.
+pub fn parse_task(text: &str) -> Result<reflex_app::config::TaskSpec> {
+    serde_json::from_str(text).map_err(|e| {
+        malformed(
+            "task",
+            format!(
+                "{e}: give a task as a configuration's `task` (waypoints with name and joints or joints_deg, acceleration, optional velocity_scale, dwell, repeat)"
+            ),
+        )
+    })
 }

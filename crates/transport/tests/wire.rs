@@ -207,6 +207,29 @@ fn bad_depth_bodies_say_what_is_wrong() {
 }
 
 #[test]
+fn a_task_round_trips_as_its_json_and_bad_ones_say_what_is_wrong() {
+    let task: reflex_app::config::TaskSpec = reflex_app::config::parse_ron(
+        "(waypoints: [(name: \"home\", joints_deg: [0, 4.8, 20.4, 0, 64.9, 0.1], duration: 2.5)], velocity_scale: 0.25, acceleration: 3.0, dwell: 0.2, repeat: false)",
+        "<test>",
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    wire::encode_task(&mut out, &header(Kind::Task, 3, 1.5), &task).unwrap();
+    let (h, body) = read_header(&out).unwrap();
+    assert_eq!(h, header(Kind::Task, 3, 1.5));
+    let back = wire::parse_task(wire::task_text(body).unwrap()).unwrap();
+    assert_eq!(back, task);
+    // Not UTF-8, not JSON, an unknown field: each refused, saying what.
+    assert!(err_text(wire::task_text(&[0xff, 0xfe]).unwrap_err()).contains("not UTF-8"));
+    let e = err_text(wire::parse_task("{\"waypoints\": [").unwrap_err());
+    assert!(e.contains("task message") && e.contains("waypoints"), "{e}");
+    let e = err_text(
+        wire::parse_task("{\"waypoints\": [], \"acceleration\": 1.0, \"speed\": 2}").unwrap_err(),
+    );
+    assert!(e.contains("speed"), "{e}");
+}
+
+#[test]
 fn a_corrupt_lz4_block_is_refused() {
     let (mut out, mut s, mut d) = (Vec::new(), Vec::new(), Vec::new());
     let m = meta(64, 8, DepthFormat::U16Mm, Compression::Lz4);
