@@ -567,7 +567,10 @@ fn a_new_task_starts_at_rest_and_the_setpoints_go_to_its_goal() {
         step(&mut c, k, &mut q);
     }
     let (_, scale_before, _, _) = step(&mut c, 61, &mut q);
-    assert!(scale_before > 0.2, "the robot moves when the task comes: {scale_before}");
+    assert!(
+        scale_before > 0.2,
+        "the robot moves when the task comes: {scale_before}"
+    );
     c.drain_events();
     let goal_deg = [0.0, 30.0, 0.0, 0.0, 20.0, 0.0];
     let t = 61.0 * c.control_period();
@@ -587,8 +590,14 @@ fn a_new_task_starts_at_rest_and_the_setpoints_go_to_its_goal() {
         let (state, scale, target, sp) = step(&mut c, k, &mut q);
         events.extend(c.drain_events());
         if started_at.is_none() {
-            assert_eq!(target, 0.0, "step {k}: the target is 0 until the new task starts");
-            assert!(scale <= last_scale + 1e-12, "step {k}: {scale} after {last_scale}");
+            assert_eq!(
+                target, 0.0,
+                "step {k}: the target is 0 until the new task starts"
+            );
+            assert!(
+                scale <= last_scale + 1e-12,
+                "step {k}: {scale} after {last_scale}"
+            );
             last_scale = scale;
             if events
                 .iter()
@@ -601,7 +610,10 @@ fn a_new_task_starts_at_rest_and_the_setpoints_go_to_its_goal() {
         let _ = state;
     }
     let (k0, _) = started_at.expect("the new task started");
-    assert!(k0 > 62, "the robot needed time to come to rest: started at {k0}");
+    assert!(
+        k0 > 62,
+        "the robot needed time to come to rest: started at {k0}"
+    );
     assert!(!c.task_pending());
     let names: Vec<&str> = events
         .iter()
@@ -628,7 +640,9 @@ fn a_new_task_starts_at_rest_and_the_setpoints_go_to_its_goal() {
     }
     assert_eq!(c.state(), State::Completed);
     assert!(
-        events.iter().any(|e| matches!(e, ControlEvent::WaypointReached(w) if w.waypoint == "c")),
+        events
+            .iter()
+            .any(|e| matches!(e, ControlEvent::WaypointReached(w) if w.waypoint == "c")),
         "{events:?}"
     );
 }
@@ -645,7 +659,7 @@ fn a_bad_task_is_refused_with_its_reason_and_nothing_else_changes() {
         ),
         (
             "(waypoints: [(name: \"x\", joints_deg: [0, 300, 0, 0, 0, 0])], acceleration: 2.0)",
-            "x",
+            "outside [-1.92, 1.92]",
         ),
         (
             "(waypoints: [(name: \"x\", joints: [0, NaN, 0, 0, 0, 0])], acceleration: 2.0)",
@@ -659,7 +673,10 @@ fn a_bad_task_is_refused_with_its_reason_and_nothing_else_changes() {
             "(waypoints: [(name: \"x\", joints_deg: [0, 30, 0, 0, 20, 0])], velocity_scale: 0.3, acceleration: 30.0)",
             "task.acceleration",
         ),
-        ("(waypoints: [], acceleration: 2.0)", "at least one waypoint"),
+        (
+            "(waypoints: [], acceleration: 2.0)",
+            "at least one waypoint",
+        ),
     ];
     let mut a = controller();
     let mut b = controller();
@@ -697,7 +714,13 @@ fn a_bad_task_is_refused_with_its_reason_and_nothing_else_changes() {
     }
     // A task time before the last tick is the host's error: no event, nothing changes.
     let err = a
-        .set_task(0.0, &task("(waypoints: [(name: \"x\", joints_deg: [0, 30, 0, 0, 20, 0])], acceleration: 2.0)"), "<task>")
+        .set_task(
+            0.0,
+            &task(
+                "(waypoints: [(name: \"x\", joints_deg: [0, 30, 0, 0, 20, 0])], acceleration: 2.0)",
+            ),
+            "<task>",
+        )
         .unwrap_err();
     assert!(matches!(err, AppError::OutOfOrder(_)), "{err}");
     assert!(a.drain_events().is_empty());

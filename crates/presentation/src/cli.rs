@@ -27,9 +27,9 @@ pub enum Command {
     Bench(BenchArgs),
     /// Plan a collision-free, timed path for a scenario's robot in the scene at a time.
     Plan(PlanArgs),
-    /// The engine as a network node: subscribes to depth frames, joint states and the
-    /// lockstep clock of a cell over Zenoh, runs the controller, publishes commands, events
-    /// and diagnostics.
+    /// The engine as a network node: subscribes to depth frames, joint states, the task and
+    /// the lockstep clock of a cell over Zenoh, runs the controller, publishes commands,
+    /// events and diagnostics.
     #[cfg(feature = "transport")]
     Serve(ServeArgs),
     /// The simulator as a network node: `--publish` publishes a scenario's virtual cameras and
@@ -40,6 +40,10 @@ pub enum Command {
     /// gives the recorded commands, bit for bit.
     #[cfg(feature = "transport")]
     Replay(ReplayArgs),
+    /// Sends a new task to a running `reflex serve` and prints its answer (`task_accepted`,
+    /// exit 0, or `task_refused` with the reason, exit 2).
+    #[cfg(feature = "transport")]
+    Task(TaskArgs),
     /// Run randomized variants of scenarios in parallel and print one table of safety and
     /// productivity figures.
     Sweep(SweepArgs),
@@ -67,6 +71,22 @@ pub struct NetArgs {
     /// Join as a client of a router (given with --connect) instead of as a peer.
     #[arg(long)]
     pub client: bool,
+}
+
+#[cfg(feature = "transport")]
+#[derive(Debug, Args)]
+pub struct TaskArgs {
+    /// The task: a RON file holding a task as a configuration's `task: (...)` takes it, or a
+    /// controller configuration or scenario (its task).
+    pub task: PathBuf,
+    #[command(flatten)]
+    pub net: NetArgs,
+    /// Give up when the engine has not answered within this many seconds.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    pub timeout: f64,
+    /// Print the answer as the event's JSON line.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// When `reflex serve` ticks.

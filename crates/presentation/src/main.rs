@@ -31,6 +31,8 @@ fn main() {
         cli::Command::Sim(args) => commands::sim::run(&args),
         #[cfg(feature = "transport")]
         cli::Command::Replay(args) => commands::replay::run(&args),
+        #[cfg(feature = "transport")]
+        cli::Command::Task(args) => commands::task::run(&args),
         cli::Command::Sweep(args) => commands::sweep::run(&args),
     };
     if let Err(err) = result {

@@ -256,3 +256,92 @@ fn network_flags_that_cannot_work_are_refused_with_what_to_do() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_task_file_that_holds_no_task_is_refused_before_anything_is_sent() {
+    let bad = tmp("bad_task.ron");
+    std::fs::write(
+        &bad,
+        "(waypoints: [(name: \"x\", joints_deg: [0, NaN])], acceleration: 1.0)",
+    )
+    .unwrap();
+    let empty = tmp("empty_task.ron");
+    std::fs::write(&empty, "(hello: 1)").unwrap();
+    for (file, needle) in [(&bad, "not a finite number"), (&empty, "holds no task")] {
+        let o = reflex()
+            .arg("task")
+            .arg(file)
+            .args(["--no-multicast", "--timeout", "1"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{err}");
+    }
+    std::fs::remove_file(&bad).ok();
+    std::fs::remove_file(&empty).ok();
+}
+
+/// `reflex task` against a running cell: a good task is accepted, a bad one refused with its
+/// reason (exit 2), and the engine's recording, task messages included, replays bit for bit.
+#[test]
+fn reflex_task_sends_a_task_to_a_running_engine_and_the_recording_replays() {
+    let scenario = repo().join("scenarios/quiet_cell.ron");
+    let cell = Cell::new("task");
+    let recording = tmp("task.mcap");
+    let good = tmp("home_task.ron");
+    std::fs::write(
+        &good,
+        "(waypoints: [(name: \"home\", joints_deg: [0, 4.8, 20.4, 0, 64.9, 0])], velocity_scale: 0.15, acceleration: 4.0, repeat: false)",
+    )
+    .unwrap();
+    let bad = tmp("short_task.ron");
+    std::fs::write(
+        &bad,
+        "(waypoints: [(name: \"short\", joints: [0.1, 0.2, 0.3])], acceleration: 4.0)",
+    )
+    .unwrap();
+    let engine = cell.serve(&scenario, &["--record", recording.to_str().unwrap()]);
+    let sim = cell.sim(&scenario, &["--json"]);
+    let task = |file: &Path| {
+        reflex()
+            .arg("task")
+            .arg(file)
+            .args(["--no-multicast", "--timeout", "60", "--cell", &cell.cell])
+            .arg("--connect")
+            .arg(format!("tcp/127.0.0.1:{}", cell.port))
+            .output()
+            .unwrap()
+    };
+    let accepted = task(&good);
+    let refused = task(&bad);
+    let sim_out = wait_bounded(sim, Duration::from_secs(600), "reflex sim");
+    let engine_out = wait_bounded(engine, Duration::from_secs(120), "reflex serve");
+    std::fs::remove_file(&good).ok();
+    std::fs::remove_file(&bad).ok();
+    assert!(accepted.status.success(), "{}", text(&accepted));
+    assert!(
+        String::from_utf8_lossy(&accepted.stdout).contains("accepted"),
+        "{}",
+        text(&accepted)
+    );
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("3 values given"),
+        "{}",
+        text(&refused)
+    );
+    assert!(sim_out.status.success(), "sim: {}", text(&sim_out));
+    assert!(engine_out.status.success(), "serve: {}", text(&engine_out));
+    let replay = reflex()
+        .arg("replay")
+        .arg(&recording)
+        .arg("--json")
+        .output()
+        .unwrap();
+    std::fs::remove_file(&recording).ok();
+    assert!(replay.status.success(), "replay: {}", text(&replay));
+    let doc: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(doc["equal"], true, "{doc}");
+    assert_eq!(doc["recorded_commands"], doc["replayed_commands"], "{doc}");
+}

@@ -1,18 +1,22 @@
 //! `reflex bench --transport`: four 512 x 424 cameras at 30 Hz and joint states at 500 Hz,
 //! each from its own Zenoh session over localhost TCP, into one engine (`reflex serve`'s node
-//! loop, ticking on the joint states). Per case: the time from a frame's publication to its
-//! arrival, to the end of its processing, and to the command of the tick that used it (median,
-//! p99), frames lost, bytes per frame, and the process's CPU; the transport-only cases (a
+//! loop, ticking on the joint states: every joint state with the robot's 2 ms control period,
+//! and once with the scenario's 10 ms for comparison). Per case: the time from a frame's
+//! publication to its delivery by Zenoh, to the node loop taking it, to the end of its
+//! decoding, of its processing, and to the command of the tick that used it (median, p99,
+//! max), frames lost, bytes per frame, and CPU: the whole process, the receiving node's
+//! thread (decoding and the controller), the publishers' threads (encoding and `put`), and
+//! the rest (Zenoh's runtime: the links of every session). The decode-only cases (a
 //! subscriber that decodes and drops) give the CPU the transport itself costs.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use reflex_app::{Controller, ControllerOptions};
 use reflex_sim::simulation::BASELINE_FRAMES;
 use reflex_sim::{Scenario, SimOptions, World};
-use reflex_transport::node::{Inlet, Outlet, ServeOptions, serve};
+use reflex_transport::node::{Inlet, Outlet, ServeOptions, ServeReport, serve};
 use reflex_transport::stats::Latency;
 use reflex_transport::wire::{self, Compression, DepthFormat, DepthMeta, Kind, NO_STEP};
 use reflex_transport::{Clock, Engine, Keys, NetConfig, TransportError};
@@ -29,21 +33,45 @@ pub struct Case {
     pub format: &'static str,
     pub compression: &'static str,
     pub engine: bool,
+    /// The engine's control period, seconds (it ticks on the first joint state after each).
+    pub control_period: Option<f64>,
+    /// Batches of a link's data queue (Zenoh's default: 2).
+    pub data_queue: usize,
+    /// A frame's capture stamp is this much before its publication, seconds (0: stamped at
+    /// publication, so it waits for the robot's next joint state).
+    pub capture_lead: f64,
     pub seconds: f64,
     pub frames_sent: u64,
     pub frames_received: u64,
     pub frames_lost: u64,
     pub bytes_per_frame: usize,
+    pub to_delivery_ms: serde_json::Value,
     pub to_arrival_ms: serde_json::Value,
+    pub to_decoded_ms: serde_json::Value,
     pub to_processed_ms: serde_json::Value,
     pub to_command_ms: serde_json::Value,
+    /// `to_command_ms` of the frames published from the second second on (the steady state,
+    /// without the controller's first frames).
+    pub to_command_steady_ms: serde_json::Value,
+    /// Decoding of one frame alone.
+    pub decode_ms: serde_json::Value,
+    /// One tick of the controller alone.
+    pub tick_ms: serde_json::Value,
     /// Process CPU (all threads: publishers, Zenoh, engine) over the case, in cores.
     pub cpu_cores: f64,
+    /// The receiving node's thread (receive, decode, the controller), cores.
+    pub cpu_node: f64,
+    /// The publishers' threads (encode, put), cores.
+    pub cpu_publishers: f64,
+    /// The rest of the process: Zenoh's runtime threads (every session's links), cores.
+    pub cpu_zenoh: f64,
+    /// `uptime`'s 1-minute load average at the start of the case.
+    pub load_1min: Option<f64>,
 }
 
-fn cpu_seconds() -> f64 {
-    // utime + stime of this process, in clock ticks (fields 14 and 15 of /proc/self/stat).
-    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+/// utime + stime of a `/proc/.../stat` file, seconds (fields 14 and 15, in clock ticks).
+fn cpu_of(stat: &str) -> f64 {
+    let Ok(s) = std::fs::read_to_string(stat) else {
         return f64::NAN;
     };
     let after = s.rsplit_once(')').map_or("", |x| x.1);
@@ -54,6 +82,24 @@ fn cpu_seconds() -> f64 {
             .unwrap_or(f64::NAN)
     };
     (ticks(11) + ticks(12)) / 100.0
+}
+
+fn cpu_seconds() -> f64 {
+    cpu_of("/proc/self/stat")
+}
+
+/// The calling thread's CPU, seconds.
+fn thread_cpu_seconds() -> f64 {
+    cpu_of("/proc/thread-self/stat")
+}
+
+fn load_1min() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 struct Setup {
@@ -106,28 +152,69 @@ fn setup() -> Result<Setup, CliError> {
     })
 }
 
-fn net(endpoint: &str, listen: bool) -> NetConfig {
+fn net(endpoint: &str, listen: bool, data_queue: usize) -> NetConfig {
     let e = vec![endpoint.to_string()];
     NetConfig {
         listen: if listen { e.clone() } else { Vec::new() },
         connect: if listen { Vec::new() } else { e },
         multicast: false,
         client: false,
+        data_queue,
     }
 }
 
-fn case(
-    s: &Setup,
+/// What one case measures.
+#[derive(Debug, Clone, Copy)]
+struct CaseSpec {
     format: DepthFormat,
     compression: Compression,
     engine: bool,
-    seconds: f64,
-) -> Result<Case, CliError> {
+    control_period: f64,
+    data_queue: usize,
+    capture_lead: f64,
+}
+
+/// Publishes `send(k)` at `k / hz + phase` seconds after `start` for `k` while that is
+/// before `until`, each on its own Zenoh session; returns the thread's CPU seconds.
+fn periodic(
+    endpoint: String,
+    data_queue: usize,
+    key: String,
+    start: Instant,
+    (hz, phase, until): (f64, f64, f64),
+    mut send: impl FnMut(&mut Outlet, &str, f64) -> Result<(), TransportError> + Send + 'static,
+) -> std::thread::JoinHandle<Result<f64, TransportError>> {
+    std::thread::spawn(move || {
+        let session = net(&endpoint, false, data_queue).open()?;
+        let mut out = Outlet::new(&session, false);
+        out.declare(&key)?;
+        let cpu0 = thread_cpu_seconds();
+        let mut k = 0u64;
+        loop {
+            let due = k as f64 / hz + phase;
+            if due >= until {
+                break;
+            }
+            if let Some(wait) = Duration::from_secs_f64(due).checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            send(&mut out, &key, start.elapsed().as_secs_f64())?;
+            k += 1;
+        }
+        let cpu = thread_cpu_seconds() - cpu0;
+        // Let the last messages leave before the session closes.
+        std::thread::sleep(Duration::from_millis(300));
+        Ok(cpu)
+    })
+}
+
+fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
     let port = reflex_transport::net::free_local_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let keys = Keys::new(&format!("bench{port}"), "arm")?;
     let stop = Arc::new(AtomicBool::new(false));
-    let received = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let received = Arc::new(AtomicU64::new(0));
+    let load = load_1min();
 
     // The receiving side.
     let node = {
@@ -137,59 +224,67 @@ fn case(
             received.clone(),
             endpoint.clone(),
         );
-        let controller = if engine {
+        let controller = if c.engine {
+            let mut spec = s.spec.clone();
+            spec.control_period = c.control_period;
             Some(Controller::new(
-                &s.spec,
+                &spec,
                 &s.source,
                 ControllerOptions::default(),
             )?)
         } else {
             None
         };
-        std::thread::spawn(
-            move || -> Result<(Latency, Latency, Latency), TransportError> {
-                let session = net(&endpoint, true).open()?;
-                if let Some(controller) = controller {
-                    let mut engine = Engine::new(controller, Clock::Joints);
-                    let options = ServeOptions {
-                        keys,
-                        diagnostics_period: Duration::from_millis(100),
-                        input_timeout: Duration::from_secs(1_000_000),
-                        exit_idle: None,
-                        max_run: Some(Duration::from_secs(600)),
-                        stop: Some(stop),
+        std::thread::spawn(move || -> Result<(ServeReport, f64), TransportError> {
+            let session = net(&endpoint, true, c.data_queue).open()?;
+            if let Some(controller) = controller {
+                let mut engine = Engine::new(controller, Clock::Joints);
+                let options = ServeOptions {
+                    keys,
+                    diagnostics_period: Duration::from_millis(100),
+                    input_timeout: Duration::from_secs(1_000_000),
+                    exit_idle: None,
+                    max_run: Some(Duration::from_secs(600)),
+                    stop: Some(stop),
+                };
+                // The thread's CPU from the first frame on (baselines excluded): the serve
+                // loop runs in this thread.
+                let cpu0 = thread_cpu_seconds();
+                let r = serve(&session, &mut engine, Clock::Joints, &options, None)?;
+                let cpu = thread_cpu_seconds() - cpu0;
+                received.store(engine.counters().frames, Ordering::Relaxed);
+                Ok((r, cpu))
+            } else {
+                let sub = reflex_transport::node::Receiver::new(&session, keys.cameras())?;
+                let mut r = ServeReport::default();
+                let (mut depth, mut scratch) = (Vec::new(), Vec::new());
+                let cpu0 = thread_cpu_seconds();
+                while !stop.load(Ordering::Relaxed) {
+                    let Some(bytes) = sub.recv(Duration::from_millis(20))? else {
+                        continue;
                     };
-                    let r = serve(&session, &mut engine, Clock::Joints, &options, None)?;
-                    let c = engine.counters();
-                    received.store(c.frames, Ordering::Relaxed);
-                    Ok((r.to_arrival, r.to_processed, r.to_command))
-                } else {
-                    let sub = reflex_transport::node::Receiver::new(&session, keys.cameras())?;
-                    let (mut arrival, mut depth, mut scratch) =
-                        (Latency::default(), Vec::new(), Vec::new());
-                    while !stop.load(Ordering::Relaxed) {
-                        let Some(bytes) = sub.recv(Duration::from_millis(20))? else {
-                            continue;
-                        };
-                        let now = reflex_transport::net::wall_ns();
-                        let (h, body) = wire::read_header(&bytes)?;
-                        wire::decode_depth(body, h.kind, &mut depth, &mut scratch)?;
-                        if h.kind == Kind::Depth {
-                            arrival.pending(h.sent_ns);
-                            arrival.used(now);
-                            received.fetch_add(1, Ordering::Relaxed);
+                    let taken = reflex_transport::net::wall_ns();
+                    let (h, body) = wire::read_header(&bytes)?;
+                    wire::decode_depth(body, h.kind, &mut depth, &mut scratch)?;
+                    let decoded = reflex_transport::net::wall_ns();
+                    if h.kind == Kind::Depth {
+                        for (l, at) in [(&mut r.to_arrival, taken), (&mut r.to_decoded, decoded)] {
+                            l.pending(h.sent_ns);
+                            l.used(at);
                         }
+                        r.decode.push(decoded - taken);
+                        received.fetch_add(1, Ordering::Relaxed);
                     }
-                    Ok((arrival, Latency::default(), Latency::default()))
                 }
-            },
-        )
+                Ok((r, thread_cpu_seconds() - cpu0))
+            }
+        })
     };
 
     // Wait for the receiver; the engine also takes its baselines.
-    let session = net(&endpoint, false).open()?;
+    let session = net(&endpoint, false, c.data_queue).open()?;
     let mut out = Outlet::new(&session, false);
-    if engine {
+    if c.engine {
         let inlet = Inlet::new(&session, &keys)?;
         inlet.diagnostics_until(Duration::from_secs(30), |_| true)?;
         loop {
@@ -215,160 +310,219 @@ fn case(
     }
 
     let start = Instant::now();
+    let steady_ns = reflex_transport::net::wall_ns() + 1_000_000_000;
     let cpu0 = cpu_seconds();
-    let sent = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let sent = Arc::new(AtomicU64::new(0));
     let bytes = Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let mut threads = Vec::new();
     for i in 0..CAMERAS {
-        let (keys, endpoint, sent, bytes) =
-            (keys.clone(), endpoint.clone(), sent.clone(), bytes.clone());
+        let (sent, bytes) = (sent.clone(), bytes.clone());
         let meta = DepthMeta {
             camera: format!("cam{i}"),
-            format,
-            compression,
+            format: c.format,
+            compression: c.compression,
             ..s.meta.clone()
         };
         let frame = s.frame.clone();
-        threads.push(std::thread::spawn(move || -> Result<(), TransportError> {
-            let session = net(&endpoint, false).open()?;
-            let mut out = Outlet::new(&session, false);
-            let key = keys.depth(&meta.camera);
-            out.declare(&key)?;
-            let mut k = 0u64;
-            loop {
-                // Cameras out of phase, as free-running devices are.
-                let due =
-                    Duration::from_secs_f64((k as f64 + i as f64 / CAMERAS as f64) / CAMERA_HZ);
-                if due.as_secs_f64() >= seconds {
-                    break;
-                }
-                if let Some(wait) = due.checked_sub(start.elapsed()) {
-                    std::thread::sleep(wait);
-                }
-                let stamp = start.elapsed().as_secs_f64();
-                let n = out.depth(&key, Kind::Depth, stamp, &meta, &frame)?;
+        // Cameras out of phase, as free-running devices are.
+        let phase = i as f64 / CAMERAS as f64 / CAMERA_HZ;
+        threads.push(periodic(
+            endpoint.clone(),
+            c.data_queue,
+            keys.depth(&meta.camera),
+            start,
+            (CAMERA_HZ, phase, seconds),
+            move |out, key, now| {
+                let stamp = (now - c.capture_lead).max(0.0);
+                let n = out.depth(key, Kind::Depth, stamp, &meta, &frame)?;
                 bytes.store(n, Ordering::Relaxed);
                 sent.fetch_add(1, Ordering::Relaxed);
-                k += 1;
-            }
-            std::thread::sleep(Duration::from_millis(300));
-            Ok(())
-        }));
+                Ok(())
+            },
+        ));
     }
-    {
-        let (keys, endpoint, q) = (keys.clone(), endpoint.clone(), s.q.clone());
-        threads.push(std::thread::spawn(move || -> Result<(), TransportError> {
-            let session = net(&endpoint, false).open()?;
-            let mut out = Outlet::new(&session, false);
-            let key = keys.joints();
-            out.declare(&key)?;
-            let mut k = 0u64;
-            loop {
-                let due = Duration::from_secs_f64(k as f64 / JOINT_HZ);
-                if due.as_secs_f64() >= seconds + 0.2 {
-                    break;
-                }
-                if let Some(wait) = due.checked_sub(start.elapsed()) {
-                    std::thread::sleep(wait);
-                }
-                out.joints(&key, start.elapsed().as_secs_f64(), &q)?;
-                k += 1;
-            }
-            Ok(())
-        }));
-    }
+    let q = s.q.clone();
+    threads.push(periodic(
+        endpoint.clone(),
+        c.data_queue,
+        keys.joints(),
+        start,
+        (JOINT_HZ, 0.0, seconds + 0.2),
+        move |out, key, t| out.joints(key, t, &q),
+    ));
+    let mut cpu_publishers = 0.0;
     for t in threads {
-        t.join()
+        cpu_publishers += t
+            .join()
             .map_err(|_| CliError::Input("a publisher thread panicked".into()))??;
     }
     let cpu = cpu_seconds() - cpu0;
     let wall = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(500));
     stop.store(true, Ordering::Relaxed);
-    let (arrival, processed, command) = node
+    let (r, cpu_node) = node
         .join()
         .map_err(|_| CliError::Input("the receiving thread panicked".into()))??;
     let frames_sent = sent.load(Ordering::Relaxed);
     let frames_received = received.load(Ordering::Relaxed);
+    let ms = |l: &Latency| l.summary_ms();
     Ok(Case {
-        format: match format {
+        format: match c.format {
             DepthFormat::F32 => "f32",
             DepthFormat::U16Mm => "u16 mm",
         },
-        compression: match compression {
+        compression: match c.compression {
             Compression::None => "none",
             Compression::Lz4 => "lz4",
         },
-        engine,
+        engine: c.engine,
+        control_period: c.engine.then_some(c.control_period),
+        data_queue: c.data_queue,
+        capture_lead: c.capture_lead,
         seconds,
         frames_sent,
         frames_received,
         frames_lost: frames_sent.saturating_sub(frames_received),
         bytes_per_frame: bytes.load(Ordering::Relaxed),
-        to_arrival_ms: arrival.summary_ms(),
-        to_processed_ms: processed.summary_ms(),
-        to_command_ms: command.summary_ms(),
+        to_delivery_ms: ms(&r.to_delivery),
+        to_arrival_ms: ms(&r.to_arrival),
+        to_decoded_ms: ms(&r.to_decoded),
+        to_processed_ms: ms(&r.to_processed),
+        to_command_ms: ms(&r.to_command),
+        to_command_steady_ms: r.to_command.summary_from_ms(steady_ns),
+        decode_ms: ms(&r.decode),
+        tick_ms: ms(&r.tick),
         cpu_cores: cpu / wall,
+        cpu_node: cpu_node / wall,
+        cpu_publishers: cpu_publishers / wall,
+        cpu_zenoh: (cpu - cpu_node - cpu_publishers).max(0.0) / wall,
+        load_1min: load,
     })
 }
 
 /// Runs every case for `seconds` each.
 pub fn run(seconds: f64, json: bool) -> Result<(), CliError> {
     let s = setup()?;
-    let mut cases = Vec::new();
+    let robot_period = 1.0 / JOINT_HZ;
+    let scenario_period = s.spec.control_period;
+    let q = reflex_transport::net::DATA_QUEUE;
+    let mut specs = Vec::new();
     let formats = [
-        (DepthFormat::F32, Compression::None),
         (DepthFormat::U16Mm, Compression::None),
         (DepthFormat::U16Mm, Compression::Lz4),
+        (DepthFormat::F32, Compression::None),
+        (DepthFormat::F32, Compression::Lz4),
     ];
     for engine in [false, true] {
-        for (f, c) in formats {
-            eprintln!(
-                "bench --transport: {} {f:?} {c:?} for {seconds} s",
-                if engine { "engine" } else { "transport only" }
-            );
-            cases.push(case(&s, f, c, engine, seconds)?);
+        for (format, compression) in formats {
+            specs.push(CaseSpec {
+                format,
+                compression,
+                engine,
+                control_period: robot_period,
+                data_queue: q,
+                capture_lead: 0.0,
+            });
         }
+    }
+    // The scenario's control period, and Zenoh's default queue, for comparison.
+    let base = CaseSpec {
+        format: DepthFormat::U16Mm,
+        compression: Compression::None,
+        engine: true,
+        control_period: robot_period,
+        data_queue: q,
+        capture_lead: 0.0,
+    };
+    specs.push(CaseSpec {
+        control_period: scenario_period,
+        ..base
+    });
+    specs.push(CaseSpec {
+        data_queue: 2,
+        format: DepthFormat::F32,
+        ..base
+    });
+    // Stamped at capture, a joint period before publication (as a camera stamps its
+    // exposure): the frame needs no wait for the robot's clock.
+    specs.push(CaseSpec {
+        capture_lead: robot_period,
+        ..base
+    });
+    let mut cases = Vec::new();
+    for c in specs {
+        eprintln!(
+            "bench --transport: {} {:?} {:?}, control period {} ms, data queue {}, capture {} ms before publication, for {seconds} s",
+            if c.engine { "engine" } else { "decode only" },
+            c.format,
+            c.compression,
+            c.control_period * 1e3,
+            c.data_queue,
+            c.capture_lead * 1e3
+        );
+        cases.push(case(&s, c, seconds)?);
     }
     if json {
         let doc = serde_json::json!({
             "schema": "reflex.bench_transport",
-            "version": 1,
+            "version": 2,
             "cameras": CAMERAS,
             "camera_hz": CAMERA_HZ,
             "joint_hz": JOINT_HZ,
+            "profile": if cfg!(debug_assertions) { "debug" } else { "release" },
+            "cores": std::thread::available_parallelism().map_or(0, |n| n.get()),
             "cases": cases,
         });
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
         return Ok(());
     }
-    let ms = |v: &serde_json::Value, k: &str| {
-        v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"))
+    let ms = |v: &serde_json::Value| {
+        let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+        format!("{} / {} / {}", f("median"), f("p99"), f("max"))
     };
     println!(
-        "{CAMERAS} cameras {}x{} at {CAMERA_HZ} Hz + joints at {JOINT_HZ} Hz, localhost TCP, one process (a Zenoh session per publisher)",
-        s.meta.width, s.meta.height
+        "{CAMERAS} cameras {}x{} at {CAMERA_HZ} Hz + joints at {JOINT_HZ} Hz, localhost TCP, one process (a Zenoh session per publisher), {} build, {} core(s); latencies from a frame's publication, median / p99 / max ms",
+        s.meta.width,
+        s.meta.height,
+        if cfg!(debug_assertions) {
+            "debug"
+        } else {
+            "release"
+        },
+        std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     println!(
-        "| receiver | pixels | compression | bytes/frame | sent | lost | arrival median / p99 ms | processed median / p99 ms | command median / p99 ms | CPU cores |"
+        "| receiver | period ms | queue | stamp lead ms | pixels | lz4 | bytes/frame | sent | lost | delivered | taken | decoded | processed | command | command after 1 s | decode | tick | CPU cores: all / node / publishers / zenoh | load |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
     for c in &cases {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} / {} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} / {:.2} / {:.2} / {:.2} | {} |",
             if c.engine { "engine" } else { "decode only" },
+            c.control_period
+                .map_or("-".to_string(), |p| format!("{:.0}", p * 1e3)),
+            c.data_queue,
+            c.capture_lead * 1e3,
             c.format,
-            c.compression,
+            if c.compression == "lz4" { "yes" } else { "no" },
             c.bytes_per_frame,
             c.frames_sent,
             c.frames_lost,
-            ms(&c.to_arrival_ms, "median"),
-            ms(&c.to_arrival_ms, "p99"),
-            ms(&c.to_processed_ms, "median"),
-            ms(&c.to_processed_ms, "p99"),
-            ms(&c.to_command_ms, "median"),
-            ms(&c.to_command_ms, "p99"),
-            c.cpu_cores
+            ms(&c.to_delivery_ms),
+            ms(&c.to_arrival_ms),
+            ms(&c.to_decoded_ms),
+            ms(&c.to_processed_ms),
+            ms(&c.to_command_ms),
+            ms(&c.to_command_steady_ms),
+            ms(&c.decode_ms),
+            ms(&c.tick_ms),
+            c.cpu_cores,
+            c.cpu_node,
+            c.cpu_publishers,
+            c.cpu_zenoh,
+            c.load_1min.map_or("-".to_string(), |l| format!("{l:.2}"))
         );
     }
     Ok(())

@@ -19,6 +19,8 @@ pub mod serve;
 #[cfg(feature = "transport")]
 pub mod sim;
 pub mod sweep;
+#[cfg(feature = "transport")]
+pub mod task;
 
 use crate::error::CliError;
 

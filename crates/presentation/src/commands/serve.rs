@@ -21,6 +21,7 @@ pub fn net_config(net: &NetArgs) -> Result<(NetConfig, Keys), CliError> {
             connect: net.connect.clone(),
             multicast: !net.no_multicast,
             client: net.client,
+            ..Default::default()
         },
         keys,
     ))
