@@ -32,6 +32,8 @@ fn main() {
         cli::Command::Sim(args) => commands::sim::run(&args),
         #[cfg(feature = "transport")]
         cli::Command::Replay(args) => commands::replay::run(&args),
+        #[cfg(feature = "transport")]
+        cli::Command::Task(args) => commands::task::run(&args),
         cli::Command::Sweep(args) => commands::sweep::run(&args),
         #[cfg(feature = "viewer")]
         cli::Command::View(args) => commands::view::run(&args),
