@@ -132,6 +132,8 @@ fn options_of(o: &reflex_sim_options) -> Result<SimOptions, FfiError> {
         max_camera_rate_hz: (o.max_camera_rate_hz > 0.0).then_some(o.max_camera_rate_hz),
         react: false,
         retreat_ignores_ssm: false,
+        // The CPU ray caster: a host's frames are the same bit for bit on every machine.
+        renderer: ::reflex_sim::CameraRenderer::RayCast,
     })
 }
 
