@@ -140,6 +140,27 @@ pub struct DepthMeta {
     pub step: u64,
 }
 
+impl DepthMeta {
+    /// The description of frames of camera `camera` with this model, outside lockstep.
+    pub fn for_camera(
+        camera: &str,
+        model: &reflex_core::sensing::CameraModel,
+        format: DepthFormat,
+        compression: Compression,
+    ) -> Self {
+        let k = model.intrinsics();
+        Self {
+            camera: camera.to_string(),
+            width: model.width(),
+            height: model.height(),
+            intrinsics: [k.fx, k.fy, k.cx, k.cy],
+            format,
+            compression,
+            step: NO_STEP,
+        }
+    }
+}
+
 /// The engine's command of one tick, as it travels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommandMsg {

@@ -13,7 +13,7 @@ use reflex_sim::simulation::BASELINE_FRAMES;
 use reflex_sim::{Scenario, SimOptions, World};
 use reflex_transport::engine::Counters;
 use reflex_transport::node::{EngineOutput, Inlet, Outlet, ServeOptions, serve};
-use reflex_transport::wire::{CommandMsg, Compression, DepthFormat, DepthMeta, Kind, NO_STEP};
+use reflex_transport::wire::{CommandMsg, Compression, DepthFormat, DepthMeta, Kind};
 use reflex_transport::{Clock, Engine, Keys, NetConfig};
 
 const SIZE: (u32, u32) = (128, 106);
@@ -115,17 +115,12 @@ fn run(fault: Fault) -> Run {
     .unwrap();
     let inlet = Inlet::new(&session, &keys).unwrap();
     let mut out = Outlet::new(&session, true);
-    let m = world.camera_model(0).unwrap();
-    let k = m.intrinsics();
-    let meta = DepthMeta {
-        camera: world.camera_names()[0].to_string(),
-        width: m.width(),
-        height: m.height(),
-        intrinsics: [k.fx, k.fy, k.cx, k.cy],
-        format: DepthFormat::F32,
-        compression: Compression::None,
-        step: NO_STEP,
-    };
+    let meta = DepthMeta::for_camera(
+        world.camera_names()[0],
+        world.camera_model(0).unwrap(),
+        DepthFormat::F32,
+        Compression::None,
+    );
     let (depth_key, baseline_key) = (keys.depth(&meta.camera), keys.baseline(&meta.camera));
     out.declare(&depth_key).unwrap();
     out.declare(&baseline_key).unwrap();

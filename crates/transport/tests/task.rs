@@ -16,9 +16,7 @@ use reflex_sim::{Scenario, SimOptions, World};
 use reflex_transport::engine::Counters;
 use reflex_transport::node::{EngineOutput, Inlet, Outlet, ServeOptions, serve};
 use reflex_transport::record::{self, OwnedCall, Recorder};
-use reflex_transport::wire::{
-    self, CommandMsg, Compression, DepthFormat, DepthMeta, Header, Kind, NO_STEP,
-};
+use reflex_transport::wire::{self, CommandMsg, Compression, DepthFormat, DepthMeta, Header, Kind};
 use reflex_transport::{Clock, Engine, Keys, NetConfig};
 
 /// At 128 x 106 this cell has false stops (the robot's own points at that resolution); at
@@ -125,17 +123,12 @@ fn a_task_sent_over_zenoh_is_executed_a_bad_one_refused_and_the_recording_replay
     .unwrap();
     let inlet = Inlet::new(&session, &keys).unwrap();
     let mut out = Outlet::new(&session, true);
-    let m = world.camera_model(0).unwrap();
-    let k = m.intrinsics();
-    let meta = DepthMeta {
-        camera: world.camera_names()[0].to_string(),
-        width: m.width(),
-        height: m.height(),
-        intrinsics: [k.fx, k.fy, k.cx, k.cy],
-        format: DepthFormat::F32,
-        compression: Compression::None,
-        step: NO_STEP,
-    };
+    let meta = DepthMeta::for_camera(
+        world.camera_names()[0],
+        world.camera_model(0).unwrap(),
+        DepthFormat::F32,
+        Compression::None,
+    );
     let (depth_key, baseline_key) = (keys.depth(&meta.camera), keys.baseline(&meta.camera));
     for key in [&depth_key, &baseline_key, &keys.joints(), &keys.task()] {
         out.declare(key).unwrap();

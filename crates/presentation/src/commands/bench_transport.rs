@@ -18,7 +18,7 @@ use reflex_sim::simulation::BASELINE_FRAMES;
 use reflex_sim::{Scenario, SimOptions, World};
 use reflex_transport::node::{Inlet, Outlet, ServeOptions, ServeReport, serve};
 use reflex_transport::stats::Latency;
-use reflex_transport::wire::{self, Compression, DepthFormat, DepthMeta, Kind, NO_STEP};
+use reflex_transport::wire::{self, Compression, DepthFormat, DepthMeta, Kind};
 use reflex_transport::{Clock, Engine, Keys, NetConfig, TransportError};
 
 use crate::error::CliError;
@@ -122,17 +122,12 @@ fn setup() -> Result<Setup, CliError> {
     let baseline = world.baseline_frames(0, BASELINE_FRAMES)?;
     world.set_joints(&robot.start)?;
     let frame = world.capture_now(0)?.depth.clone();
-    let m = world.camera_model(0).expect("a camera");
-    let k = m.intrinsics();
-    let meta = DepthMeta {
-        camera: String::new(),
-        width: m.width(),
-        height: m.height(),
-        intrinsics: [k.fx, k.fy, k.cx, k.cy],
-        format: DepthFormat::F32,
-        compression: Compression::None,
-        step: NO_STEP,
-    };
+    let meta = DepthMeta::for_camera(
+        "",
+        world.camera_model(0).expect("a camera"),
+        DepthFormat::F32,
+        Compression::None,
+    );
     let mut spec = loaded.scenario.controller_spec(world.seed());
     let camera = spec.cameras[0].clone();
     spec.cameras = (0..CAMERAS)

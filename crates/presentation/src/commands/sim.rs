@@ -10,7 +10,7 @@ use std::time::Duration;
 use reflex_sim::simulation::BASELINE_FRAMES;
 use reflex_sim::{Scenario, SimOptions, World};
 use reflex_transport::node::{Inlet, Outlet};
-use reflex_transport::wire::{Compression, DepthFormat, DepthMeta, Kind, NO_STEP};
+use reflex_transport::wire::{Compression, DepthFormat, DepthMeta, Kind};
 
 use crate::cli::{DepthFormatArg, SimArgs, SimRole};
 use crate::commands::serve::net_config;
@@ -52,16 +52,7 @@ pub fn run(args: &SimArgs) -> Result<(), CliError> {
     let metas: Vec<DepthMeta> = (0..world.camera_count())
         .map(|i| {
             let m = world.camera_model(i).expect("index in range");
-            let k = m.intrinsics();
-            DepthMeta {
-                camera: world.camera_names()[i].to_string(),
-                width: m.width(),
-                height: m.height(),
-                intrinsics: [k.fx, k.fy, k.cx, k.cy],
-                format,
-                compression,
-                step: NO_STEP,
-            }
+            DepthMeta::for_camera(world.camera_names()[i], m, format, compression)
         })
         .collect();
 
