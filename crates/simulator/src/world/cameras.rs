@@ -227,22 +227,19 @@ impl World {
         c.renderer.render(&self.scene, frame_seed, &mut c.frame)?;
         c.frame_time = Some(t);
         c.summary.frames += 1;
-        let obstacle_pixels = c
-            .frame
-            .labels
-            .iter()
-            .filter(|&&l| l >= first_obstacle)
-            .count();
+        // One pass: count the obstacle pixels and mark every obstacle seen (obstacles carry
+        // consecutive labels from `first_obstacle`, in scenario order).
+        let mut obstacle_pixels = 0;
+        for &l in c.frame.labels.iter().filter(|&&l| l >= first_obstacle) {
+            obstacle_pixels += 1;
+            if let Some(o) = self.obstacles.get_mut((l - first_obstacle) as usize)
+                && o.first_seen.is_none()
+            {
+                o.first_seen = Some(t);
+            }
+        }
         if obstacle_pixels > 0 {
             c.summary.frames_with_obstacle += 1;
-            // Obstacles carry consecutive labels from `first_obstacle`, in scenario order.
-            for &l in c.frame.labels.iter().filter(|&&l| l >= first_obstacle) {
-                if let Some(o) = self.obstacles.get_mut((l - first_obstacle) as usize)
-                    && o.first_seen.is_none()
-                {
-                    o.first_seen = Some(t);
-                }
-            }
         }
         self.pending.push(Event::Frame {
             t,
