@@ -136,7 +136,47 @@ struct SceneEntity {
     /// Zero: until replaced by the next update of the same id.
     lifetime: Time,
     frame_locked: bool,
+    metadata: Vec<KeyValuePair>,
     cubes: Vec<Cube>,
+    /// The primitives Reflex does not draw: Foxglove's schema requires every list.
+    arrows: [(); 0],
+    spheres: [(); 0],
+    cylinders: [(); 0],
+    lines: [(); 0],
+    triangles: [(); 0],
+    texts: [(); 0],
+    models: [(); 0],
+}
+
+impl SceneEntity {
+    /// One box in the world frame, with `kind` as its metadata (for Foxglove's filters).
+    fn cube(ts: Time, id: String, kind: &'static str, cube: Cube) -> Self {
+        Self {
+            timestamp: ts,
+            frame_id: "world",
+            id,
+            lifetime: stamp(0.0),
+            frame_locked: false,
+            metadata: vec![KeyValuePair {
+                key: "kind",
+                value: kind,
+            }],
+            cubes: vec![cube],
+            arrows: [],
+            spheres: [],
+            cylinders: [],
+            lines: [],
+            triangles: [],
+            texts: [],
+            models: [],
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct KeyValuePair {
+    key: &'static str,
+    value: &'static str,
 }
 
 #[derive(Serialize)]
@@ -217,56 +257,40 @@ fn base64(bytes: &[u8]) -> String {
     out
 }
 
-/// The JSON Schema of each message type (their fields as written here; the names are
-/// Foxglove's well-known schema names, by which Foxglove recognises them).
-fn schema(name: &str) -> serde_json::Value {
+/// The JSON Schema written for each message type. Foxglove's four types carry Foxglove's own
+/// published schemas, copied verbatim from `@foxglove/schemas` 2.1.0 (MIT; `foxglove/NOTICE`),
+/// so the file describes its messages exactly as Foxglove defines them; `tests/foxglove`
+/// validates every message of a recording against them. `reflex.ControlState` is Reflex's.
+fn schema(name: &str) -> Vec<u8> {
+    let foxglove: Option<&str> = match name {
+        "foxglove.FrameTransforms" => Some(include_str!("foxglove/FrameTransforms.json")),
+        "foxglove.SceneUpdate" => Some(include_str!("foxglove/SceneUpdate.json")),
+        "foxglove.PointCloud" => Some(include_str!("foxglove/PointCloud.json")),
+        "foxglove.RawImage" => Some(include_str!("foxglove/RawImage.json")),
+        _ => None,
+    };
+    if let Some(text) = foxglove {
+        return text.trim_end().as_bytes().to_vec();
+    }
     let time = json!({"type": "object", "properties": {
         "sec": {"type": "integer", "minimum": 0},
-        "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}});
-    let vector3 = json!({"type": "object", "properties": {
-        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
-    let quaternion = json!({"type": "object", "properties": {
-        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"},
-        "w": {"type": "number"}}});
-    let pose = json!({"type": "object", "properties": {
-        "position": vector3, "orientation": quaternion}});
-    let properties = match name {
-        "foxglove.FrameTransforms" => json!({"transforms": {"type": "array", "items": {
-            "type": "object", "properties": {
-                "timestamp": time, "parent_frame_id": {"type": "string"},
-                "child_frame_id": {"type": "string"}, "translation": vector3,
-                "rotation": quaternion}}}}),
-        "foxglove.SceneUpdate" => json!({
-            "deletions": {"type": "array", "items": {"type": "object", "properties": {
-                "timestamp": time, "type": {"type": "integer"}, "id": {"type": "string"}}}},
-            "entities": {"type": "array", "items": {"type": "object", "properties": {
-                "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
-                "lifetime": time, "frame_locked": {"type": "boolean"},
-                "cubes": {"type": "array", "items": {"type": "object", "properties": {
-                    "pose": pose, "size": vector3,
-                    "color": {"type": "object", "properties": {
-                        "r": {"type": "number"}, "g": {"type": "number"},
-                        "b": {"type": "number"}, "a": {"type": "number"}}}}}}}}}}),
-        "foxglove.PointCloud" => json!({
-            "timestamp": time, "frame_id": {"type": "string"}, "pose": pose,
-            "point_stride": {"type": "integer", "minimum": 0},
-            "fields": {"type": "array", "items": {"type": "object", "properties": {
-                "name": {"type": "string"}, "offset": {"type": "integer", "minimum": 0},
-                "type": {"type": "integer"}}}},
-            "data": {"type": "string", "contentEncoding": "base64"}}),
-        "foxglove.RawImage" => json!({
-            "timestamp": time, "frame_id": {"type": "string"},
-            "width": {"type": "integer", "minimum": 0}, "height": {"type": "integer", "minimum": 0},
-            "encoding": {"type": "string"}, "step": {"type": "integer", "minimum": 0},
-            "data": {"type": "string", "contentEncoding": "base64"}}),
-        _ => json!({
-            "timestamp": time, "state": {"type": "string"},
-            "speed_scale": {"type": "number"},
-            "true_distance": {"type": ["number", "null"]},
-            "measured_distance": {"type": ["number", "null"]},
-            "threshold": {"type": ["number", "null"]}}),
-    };
-    json!({"title": name, "type": "object", "properties": properties})
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}},
+        "required": ["sec", "nsec"]});
+    let metres = json!({"type": ["number", "null"], "description": "metres, null when absent"});
+    let schema = json!({
+        "title": name,
+        "description": "Reflex's controller at one step: its state, speed scale and separations",
+        "type": "object",
+        "properties": {
+            "timestamp": time,
+            "state": {"type": "string"},
+            "speed_scale": {"type": "number", "minimum": 0, "maximum": 1},
+            "true_distance": metres,
+            "measured_distance": metres,
+            "threshold": metres},
+        "required": ["timestamp", "state", "speed_scale", "true_distance",
+            "measured_distance", "threshold"]});
+    serde_json::to_vec(&schema).expect("a JSON value serializes")
 }
 
 /// The recording being written.
@@ -308,8 +332,9 @@ impl Recorder {
             let id = match schema_ids.get(name) {
                 Some(&id) => id,
                 None => {
-                    let data = serde_json::to_vec(&schema(name)).map_err(std::io::Error::from)?;
-                    let id = writer.add_schema(name, "jsonschema", &data).map_err(&err)?;
+                    let id = writer
+                        .add_schema(name, "jsonschema", &schema(name))
+                        .map_err(&err)?;
                     schema_ids.insert(name.to_string(), id);
                     id
                 }
@@ -400,13 +425,11 @@ impl Recorder {
             .filter_map(|(link, pose)| {
                 let obb = link.obb?.transformed(pose);
                 let h = obb.half_extents;
-                Some(SceneEntity {
-                    timestamp: ts,
-                    frame_id: "world",
-                    id: format!("robot/{}", link.name),
-                    lifetime: stamp(0.0),
-                    frame_locked: false,
-                    cubes: vec![Cube {
+                Some(SceneEntity::cube(
+                    ts,
+                    format!("robot/{}", link.name),
+                    "robot_link",
+                    Cube {
                         pose: pose_json(&obb.pose),
                         size: Vector3 {
                             x: 2.0 * h.x,
@@ -419,8 +442,8 @@ impl Recorder {
                             b: 0.0,
                             a: 0.6,
                         },
-                    }],
-                })
+                    },
+                ))
             })
             .collect();
         self.write(
@@ -439,13 +462,11 @@ impl Recorder {
             .iter()
             .map(|o| {
                 let centre = [0, 1, 2].map(|k| 0.5 * (o.min[k] + o.max[k]));
-                SceneEntity {
-                    timestamp: ts,
-                    frame_id: "world",
-                    id: format!("obstacle/{}", o.id),
-                    lifetime: stamp(0.0),
-                    frame_locked: false,
-                    cubes: vec![Cube {
+                SceneEntity::cube(
+                    ts,
+                    format!("obstacle/{}", o.id),
+                    "tracked_obstacle",
+                    Cube {
                         pose: pose_json(&Pose::translation(centre[0], centre[1], centre[2])),
                         size: Vector3 {
                             x: o.max[0] - o.min[0],
@@ -458,8 +479,8 @@ impl Recorder {
                             b: 0.12,
                             a: 0.5,
                         },
-                    }],
-                }
+                    },
+                )
             })
             .collect();
         self.write(
