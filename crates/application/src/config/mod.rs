@@ -28,6 +28,6 @@ pub use camera::{CameraModelSpec, CameraSpec, DepthSpec, FovAxisSpec, FrameSpec,
 pub use cell::{ControllerSpec, StaticSpec};
 pub use pose::{PoseSpec, ShapeSpec, build_shape, pose_from_spec};
 pub use robot::{PairSource, Robot, RobotSpec, Tool, ToolSpec};
-pub use safety::{SafetySpec, StoppingSpec};
+pub use safety::{SafetySpec, StaticFilterSpec, StoppingSpec};
 pub use task::{TaskSpec, WaypointSpec};
 pub use text::{Source, parse_ron, resolve_path};

@@ -72,6 +72,29 @@ impl CalibrationSpec {
     }
 }
 
+/// The static-environment filter a controller runs on each camera's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum StaticFilterSpec {
+    /// Each pixel's depth against the camera's baseline depth at that pixel and its
+    /// neighbours, within the camera noise model's tolerance, before any point is made: only
+    /// the pixels that changed become points. About half the processing of `Voxel` per frame;
+    /// it needs what a controller has anyway, a fixed camera and its baseline frames.
+    #[default]
+    Pixel,
+    /// Each point against the baseline's points within `filter_radius`, on a voxel grid.
+    Voxel,
+}
+
+impl StaticFilterSpec {
+    /// The core's method.
+    pub fn method(self) -> reflex_core::filtering::StaticMethod {
+        match self {
+            Self::Pixel => reflex_core::filtering::StaticMethod::Pixel,
+            Self::Voxel => reflex_core::filtering::StaticMethod::Voxel,
+        }
+    }
+}
+
 /// Safety parameters of the reactive controller (see `reflex_app::control`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -82,9 +105,14 @@ pub struct SafetySpec {
     /// Padding of the robot's shapes in the robot filter, metres.
     #[serde(default = "default_padding")]
     pub robot_padding: f64,
-    /// Radius of the static-environment filter, metres.
+    /// Radius of the static-environment filter, metres (the `Voxel` method's; the `Pixel`
+    /// method compares each pixel's depth with its baseline within the noise model's
+    /// tolerance instead).
     #[serde(default = "default_filter_radius")]
     pub filter_radius: f64,
+    /// How the static filter drops the cell's static surfaces (default `Pixel`).
+    #[serde(default)]
+    pub static_filter: StaticFilterSpec,
     /// The robot's stopping model.
     #[serde(default)]
     pub stopping: StoppingSpec,
@@ -144,6 +172,7 @@ impl Default for SafetySpec {
             clearance: default_clearance(),
             robot_padding: default_padding(),
             filter_radius: default_filter_radius(),
+            static_filter: StaticFilterSpec::default(),
             stopping: StoppingSpec::default(),
             resume_hold: default_hold(),
             lookahead: default_hold(),
@@ -233,6 +262,7 @@ impl SafetySpec {
         cfg.clearance = self.clearance;
         cfg.pipeline.robot_filter.padding = self.robot_padding;
         cfg.pipeline.static_filter.radius = self.filter_radius as f32;
+        cfg.pipeline.static_method = self.static_filter.method();
         cfg.stopping.max_deceleration = self
             .stopping
             .max_deceleration

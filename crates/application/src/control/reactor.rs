@@ -76,7 +76,10 @@ impl ReactorConfig {
     pub fn new(reference_joint_speed: f64, task_acceleration: f64, control_period: f64) -> Self {
         Self {
             clearance: 0.10,
-            pipeline: PipelineConfig::default(),
+            pipeline: PipelineConfig {
+                static_method: reflex_core::filtering::StaticMethod::Pixel,
+                ..PipelineConfig::default()
+            },
             ssm: SsmParams::default(),
             stopping: StoppingModel {
                 max_deceleration: 2.0 * task_acceleration,
