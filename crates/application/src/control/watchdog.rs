@@ -124,7 +124,12 @@ impl Watchdog {
         } else if joints.is_some_and(|j| j - stamp > p.stamp_tolerance_periods * c.period) {
             Err(Reason::StaleFrame)
         } else {
-            let valid = depth.iter().filter(|d| d.is_finite() && **d > 0.0).count();
+            // Finite and positive, as one branch-free comparison per pixel (NaN compares
+            // false): the count vectorises, a pass over the frame costs a few microseconds.
+            let valid: usize = depth
+                .iter()
+                .map(|&d| usize::from(d > 0.0 && d < f32::INFINITY))
+                .sum();
             if (valid as f64) < p.min_valid_fraction * c.baseline_valid as f64 {
                 Err(Reason::DepthInvalid)
             } else {

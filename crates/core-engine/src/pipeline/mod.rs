@@ -108,6 +108,9 @@ pub struct Pipeline {
     base: Pose,
     joints: Vec<f64>,
     poses: Vec<Pose>,
+    /// Whether the robot filter and the detector hold the robot at `joints` (a repeated
+    /// joint vector then changes nothing).
+    poses_current: bool,
     cameras: Vec<CameraSlot>,
     robot_filter: RobotFilter,
     clusters: ClusterFilter,
@@ -129,6 +132,7 @@ impl Pipeline {
         let mut this = Self {
             joints: model.home_positions(),
             poses: model.pose_buffer(),
+            poses_current: false,
             robot_filter: RobotFilter::new(config.robot_filter)?,
             clusters: ClusterFilter::new(config.clusters)?,
             detector: PointDetector::new(config.detection)?,
@@ -174,6 +178,19 @@ impl Pipeline {
 
     /// Sets the joint state (checked: length, finite, limits) and places the robot.
     pub fn set_joint_positions(&mut self, q: &[f64]) -> Result<()> {
+        // A controller sets the joints at every joint state (hundreds a second) and again
+        // per frame: a robot at rest gives the same vector, bit for bit, and the same poses.
+        if self.poses_current
+            && self.joints.len() == q.len()
+            && self
+                .joints
+                .iter()
+                .zip(q)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            return Ok(());
+        }
+        self.poses_current = false;
         self.model.check_positions(q)?;
         self.model
             .forward_kinematics_from(&self.base, q, &mut self.poses)?;
@@ -181,11 +198,14 @@ impl Pipeline {
         self.joints.extend_from_slice(q);
         self.robot_filter.update(&self.model, &self.poses)?;
         self.detector.update(&self.model, &self.poses)?;
+        self.poses_current = true;
         Ok(())
     }
 
     /// The robot filter (to attach held objects; call [`Pipeline::set_joint_positions`] after).
     pub fn robot_filter_mut(&mut self) -> &mut RobotFilter {
+        // Whatever changes here is placed by the next `set_joint_positions`, same joints or not.
+        self.poses_current = false;
         &mut self.robot_filter
     }
 
