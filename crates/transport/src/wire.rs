@@ -381,15 +381,20 @@ pub fn encode_depth(
             &mut *scratch
         }
     };
+    // Sized once and written in place: a push per pixel costs a capacity check each.
     match meta.format {
         DepthFormat::F32 => {
-            for v in depth {
-                raw.extend_from_slice(&v.to_le_bytes());
+            let start = raw.len();
+            raw.resize(start + 4 * depth.len(), 0);
+            for (b, v) in raw[start..].chunks_exact_mut(4).zip(depth) {
+                b.copy_from_slice(&v.to_le_bytes());
             }
         }
         DepthFormat::U16Mm => {
-            for v in depth {
-                raw.extend_from_slice(&metres_to_mm(*v).to_le_bytes());
+            let start = raw.len();
+            raw.resize(start + 2 * depth.len(), 0);
+            for (b, v) in raw[start..].chunks_exact_mut(2).zip(depth) {
+                b.copy_from_slice(&metres_to_mm(*v).to_le_bytes());
             }
         }
     }
@@ -406,13 +411,22 @@ pub fn encode_depth(
 }
 
 /// Millimetres of a depth in metres; invalid depths and those past the range become 0.
+#[inline]
 pub fn metres_to_mm(v: f32) -> u16 {
-    if v.is_finite() && v > 0.0 {
-        let mm = (v * 1000.0).round();
-        if mm <= u16::MAX as f32 { mm as u16 } else { 0 }
+    // `(v * 1000.0).round()` without the libm call (x86-64's baseline has no rounding
+    // instruction: a call per pixel was most of a frame's encoding): the truncation plus one
+    // when the fraction is at least a half, which is exact below 2^16 (the fraction of an
+    // f32 that size is representable) and rounds halves away from zero as `round` does.
+    // Branch-free, so that a frame's loop vectorises: NaN fails `v > 0.0`, an infinite or
+    // too large depth fails the range test, and both select 0.
+    let mm = v * 1000.0;
+    let m = if v > 0.0 && mm < u16::MAX as f32 + 0.5 {
+        mm
     } else {
-        0
-    }
+        0.0
+    };
+    let t = m as i32;
+    (t + i32::from(m - t as f32 >= 0.5)) as u16
 }
 
 /// Decodes a depth or baseline body into `depth` (metres; resized, reused) and `scratch`

@@ -296,3 +296,52 @@ proptest! {
         let _ = wire::read_header(&o2).and_then(|(h, b)| wire::decode_depth(b, h.kind, &mut d, &mut s));
     }
 }
+
+/// The rounding `metres_to_mm` replaces: `round` (halves away from zero), 0 for what has no
+/// millimetre value.
+fn mm_by_round(v: f32) -> u16 {
+    if v.is_finite() && v > 0.0 {
+        let mm = (v * 1000.0).round();
+        if mm <= u16::MAX as f32 { mm as u16 } else { 0 }
+    } else {
+        0
+    }
+}
+
+#[test]
+fn millimetres_round_exactly_as_round_does_over_every_range() {
+    // Every f32 from 0 to 70 m at a stride of 61 bit patterns (about 18 million values, every
+    // binade), the exact halves of each millimetre, and the edges.
+    let end = 70.0f32.to_bits();
+    let mut checked = 0u64;
+    for bits in (0..=end).step_by(61) {
+        let v = f32::from_bits(bits);
+        assert_eq!(wire::metres_to_mm(v), mm_by_round(v), "{v:e} ({bits:#x})");
+        checked += 1;
+    }
+    for k in 0..=u16::MAX as u32 {
+        for v in [
+            (k as f32 + 0.5) / 1000.0,
+            k as f32 / 1000.0,
+            f32::from_bits(((k as f32 + 0.5) / 1000.0).to_bits() - 1),
+        ] {
+            assert_eq!(wire::metres_to_mm(v), mm_by_round(v), "{v:e}");
+        }
+    }
+    for v in [
+        0.0,
+        -0.0,
+        -1.0,
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MIN_POSITIVE,
+        65.5349,
+        65.535,
+        65.5351,
+        f32::MAX,
+    ] {
+        assert_eq!(wire::metres_to_mm(v), mm_by_round(v), "{v:e}");
+    }
+    assert!(checked > 10_000_000);
+}

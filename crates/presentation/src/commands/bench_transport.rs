@@ -147,14 +147,14 @@ fn setup() -> Result<Setup, CliError> {
     })
 }
 
-fn net(endpoint: &str, listen: bool, data_queue: usize) -> NetConfig {
+fn net(endpoint: &str, listen: bool, c: &CaseSpec) -> NetConfig {
     let e = vec![endpoint.to_string()];
     NetConfig {
         listen: if listen { e.clone() } else { Vec::new() },
         connect: if listen { Vec::new() } else { e },
         multicast: false,
         client: false,
-        data_queue,
+        data_queue: c.data_queue,
     }
 }
 
@@ -169,20 +169,67 @@ struct CaseSpec {
     capture_lead: f64,
 }
 
-/// Publishes `send(k)` at `k / hz + phase` seconds after `start` for `k` while that is
-/// before `until`, each on its own Zenoh session; returns the thread's CPU seconds.
+/// When the publishers start: every publisher connects and declares first, then all start
+/// together at one instant [`SETTLE`] later, as cameras that have been running do (a
+/// publisher that started on its own clock before its session was up would send the frames
+/// it missed in one burst).
+struct StartLine {
+    connected: std::sync::Barrier,
+    start: std::sync::OnceLock<Instant>,
+    go: std::sync::Barrier,
+}
+
+/// From the last publisher's connection to the first frame: Zenoh's routes to the
+/// subscriber are set up by then.
+const SETTLE: Duration = Duration::from_millis(500);
+
+impl StartLine {
+    fn new(publishers: usize) -> Arc<Self> {
+        Arc::new(Self {
+            connected: std::sync::Barrier::new(publishers + 1),
+            start: std::sync::OnceLock::new(),
+            go: std::sync::Barrier::new(publishers + 1),
+        })
+    }
+
+    /// A publisher: connected; returns the common start.
+    fn ready(&self) -> Instant {
+        self.connected.wait();
+        self.go.wait();
+        *self.start.get().expect("set before the second barrier")
+    }
+
+    /// The measuring thread: waits for every publisher and returns the start.
+    fn release(&self) -> Instant {
+        self.connected.wait();
+        let start = *self.start.get_or_init(|| Instant::now() + SETTLE);
+        self.go.wait();
+        start
+    }
+}
+
+/// Publishes `send(k)` at `k / hz + phase` seconds after the common start for `k` while
+/// that is before `until`, each on its own Zenoh session; returns the thread's CPU seconds.
 fn periodic(
     endpoint: String,
-    data_queue: usize,
+    c: CaseSpec,
     key: String,
-    start: Instant,
+    line: Arc<StartLine>,
     (hz, phase, until): (f64, f64, f64),
     mut send: impl FnMut(&mut Outlet, &str, f64) -> Result<(), TransportError> + Send + 'static,
 ) -> std::thread::JoinHandle<Result<f64, TransportError>> {
     std::thread::spawn(move || {
-        let session = net(&endpoint, false, data_queue).open()?;
-        let mut out = Outlet::new(&session, false);
-        out.declare(&key)?;
+        // A failed connection still reaches the start line, or the others would wait forever.
+        let session = net(&endpoint, false, &c).open();
+        let outlet = match &session {
+            Ok(session) => {
+                let mut out = Outlet::new(session, false);
+                out.declare(&key).map(|()| out)
+            }
+            Err(e) => Err(TransportError::Zenoh(e.to_string())),
+        };
+        let start = line.ready();
+        let mut out = outlet?;
         let cpu0 = thread_cpu_seconds();
         let mut k = 0u64;
         loop {
@@ -190,10 +237,10 @@ fn periodic(
             if due >= until {
                 break;
             }
-            if let Some(wait) = Duration::from_secs_f64(due).checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
-            }
-            send(&mut out, &key, start.elapsed().as_secs_f64())?;
+            let at = start + Duration::from_secs_f64(due);
+            std::thread::sleep(at.saturating_duration_since(Instant::now()));
+            let now = Instant::now().saturating_duration_since(start);
+            send(&mut out, &key, now.as_secs_f64())?;
             k += 1;
         }
         let cpu = thread_cpu_seconds() - cpu0;
@@ -231,7 +278,7 @@ fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
             None
         };
         std::thread::spawn(move || -> Result<(ServeReport, f64), TransportError> {
-            let session = net(&endpoint, true, c.data_queue).open()?;
+            let session = net(&endpoint, true, &c).open()?;
             if let Some(controller) = controller {
                 let mut engine = Engine::new(controller, Clock::Joints);
                 let options = ServeOptions {
@@ -277,7 +324,7 @@ fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
     };
 
     // Wait for the receiver; the engine also takes its baselines.
-    let session = net(&endpoint, false, c.data_queue).open()?;
+    let session = net(&endpoint, false, &c).open()?;
     let mut out = Outlet::new(&session, false);
     if c.engine {
         let inlet = Inlet::new(&session, &keys)?;
@@ -304,9 +351,7 @@ fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
         std::thread::sleep(Duration::from_millis(500));
     }
 
-    let start = Instant::now();
-    let steady_ns = reflex_transport::net::wall_ns() + 1_000_000_000;
-    let cpu0 = cpu_seconds();
+    let line = StartLine::new(CAMERAS + 1);
     let sent = Arc::new(AtomicU64::new(0));
     let bytes = Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let mut threads = Vec::new();
@@ -323,9 +368,9 @@ fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
         let phase = i as f64 / CAMERAS as f64 / CAMERA_HZ;
         threads.push(periodic(
             endpoint.clone(),
-            c.data_queue,
+            c,
             keys.depth(&meta.camera),
-            start,
+            line.clone(),
             (CAMERA_HZ, phase, seconds),
             move |out, key, now| {
                 let stamp = (now - c.capture_lead).max(0.0);
@@ -339,12 +384,17 @@ fn case(s: &Setup, c: CaseSpec, seconds: f64) -> Result<Case, CliError> {
     let q = s.q.clone();
     threads.push(periodic(
         endpoint.clone(),
-        c.data_queue,
+        c,
         keys.joints(),
-        start,
+        line.clone(),
         (JOINT_HZ, 0.0, seconds + 0.2),
         move |out, key, t| out.joints(key, t, &q),
     ));
+    let start = line.release();
+    let steady_ns = reflex_transport::net::wall_ns()
+        + start.saturating_duration_since(Instant::now()).as_nanos() as u64
+        + 1_000_000_000;
+    let cpu0 = cpu_seconds();
     let mut cpu_publishers = 0.0;
     for t in threads {
         cpu_publishers += t
