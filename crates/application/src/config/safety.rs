@@ -298,6 +298,21 @@ mod tests {
     }
 
     #[test]
+    fn the_static_filter_is_per_pixel_unless_the_cell_asks_for_voxels() {
+        let method = |s: &SafetySpec| s.reactor_config(1.0, 4.0, 0.01).pipeline.static_method;
+        use reflex_core::filtering::StaticMethod;
+        assert_eq!(method(&SafetySpec::default()), StaticMethod::Pixel);
+        let voxel: SafetySpec = ron::from_str("(static_filter: Voxel)").unwrap();
+        assert_eq!(method(&voxel), StaticMethod::Voxel);
+        let pixel: SafetySpec = ron::from_str("(clearance: 0.1)").unwrap();
+        assert_eq!(method(&pixel), StaticMethod::Pixel);
+        let bad = ron::from_str::<SafetySpec>("(static_filter: KdTree)")
+            .unwrap_err()
+            .to_string();
+        assert!(bad.contains("Pixel") && bad.contains("Voxel"), "{bad}");
+    }
+
+    #[test]
     fn calibration_bounds_are_checked_by_name() {
         assert!(with_calibration(0.005, 0.5).validate("cell.ron").is_ok());
         for (spec, field) in [

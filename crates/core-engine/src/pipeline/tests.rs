@@ -153,3 +153,31 @@ fn bad_calls_are_errors() {
         .to_string();
     assert!(err.contains("no static baseline"), "{err}");
 }
+
+#[test]
+fn the_same_joints_again_keep_the_answer_and_a_changed_filter_is_still_applied() {
+    let (_cell, mut pipeline, frame) = setup(StaticMethod::Voxel);
+    let before = pipeline.process(0, &frame.depth).unwrap();
+    // The same vector again (as a controller sets it per joint state): the same answer.
+    pipeline.set_joint_positions(&ARM_JOINTS).unwrap();
+    let again = pipeline.process(0, &frame.depth).unwrap();
+    assert_eq!(again.after_robot_filter, before.after_robot_filter);
+    assert_eq!(again.obstacle_points, before.obstacle_points);
+    // A wider padding through `robot_filter_mut`, then the same joints: the padding counts
+    // (more points fall inside the padded robot), though the joints did not change.
+    pipeline.robot_filter_mut().set_padding(0.15).unwrap();
+    pipeline.set_joint_positions(&ARM_JOINTS).unwrap();
+    let wider = pipeline.process(0, &frame.depth).unwrap();
+    assert!(
+        wider.after_robot_filter < before.after_robot_filter,
+        "padding 0.15 m keeps {} points, the default {}",
+        wider.after_robot_filter,
+        before.after_robot_filter
+    );
+    // Other joints still move the robot (nothing is stuck at the first vector).
+    let mut moved = ARM_JOINTS;
+    moved[0] += 0.5;
+    pipeline.set_joint_positions(&moved).unwrap();
+    let elsewhere = pipeline.process(0, &frame.depth).unwrap();
+    assert_ne!(elsewhere.after_robot_filter, wider.after_robot_filter);
+}
