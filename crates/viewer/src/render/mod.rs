@@ -75,12 +75,31 @@ pub fn rgba_f32(c: Rgba) -> [f32; 4] {
     c.map(|v| v as f32 / 255.0)
 }
 
+/// How a pipeline treats depth and colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    /// Depth tested and written, colour replaced.
+    Opaque,
+    /// Depth tested, not written; colour alpha-blended.
+    Blend,
+    /// Depth tested and written, no colour.
+    DepthOnly,
+    /// Colour alpha-blended where the depth equals the buffer's (after a `DepthOnly` pass of
+    /// the same bodies: their nearest surface only).
+    NearestOnly,
+}
+
 /// The GPU side of the view, made once per window.
 pub struct GpuScene {
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     mesh_opaque: wgpu::RenderPipeline,
     mesh_translucent: wgpu::RenderPipeline,
+    /// The shell's depth pre-pass, then its colour where it is the nearest shell surface:
+    /// the links' shells overlap (each link grown by `S_p`), and blended one over the other
+    /// they would hide the robot inside under as many layers; so the shell is one layer.
+    shell_depth: wgpu::RenderPipeline,
+    shell_colour: wgpu::RenderPipeline,
     points_pipeline: wgpu::RenderPipeline,
     lines_pipeline: wgpu::RenderPipeline,
     vertices: wgpu::Buffer,
@@ -165,7 +184,8 @@ impl GpuScene {
                         vs: &str,
                         fs: &str,
                         buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                        translucent: bool| {
+                        pass: Pass| {
+            let translucent = pass != Pass::Opaque;
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&pipeline_layout),
@@ -176,16 +196,19 @@ impl GpuScene {
                     buffers,
                 },
                 // No culling of opaque meshes: meshes from files do not all wind their
-                // triangles one way. The translucent layers show their front faces only, so
-                // that a shell is one layer thick and the robot inside stays visible.
+                // triangles one way. The translucent layers show their front faces only.
                 primitive: wgpu::PrimitiveState {
                     cull_mode: translucent.then_some(wgpu::Face::Back),
                     ..Default::default()
                 },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(!translucent),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    depth_write_enabled: Some(matches!(pass, Pass::Opaque | Pass::DepthOnly)),
+                    depth_compare: Some(if pass == Pass::NearestOnly {
+                        wgpu::CompareFunction::Equal
+                    } else {
+                        wgpu::CompareFunction::Less
+                    }),
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
@@ -201,17 +224,41 @@ impl GpuScene {
                         } else {
                             wgpu::BlendState::REPLACE
                         }),
-                        write_mask: wgpu::ColorWrites::ALL,
+                        write_mask: if pass == Pass::DepthOnly {
+                            wgpu::ColorWrites::empty()
+                        } else {
+                            wgpu::ColorWrites::ALL
+                        },
                     })],
                 }),
                 multiview_mask: None,
                 cache: None,
             })
         };
-        let mesh_opaque = pipeline("meshes", "vs_mesh", "fs_mesh", &mesh_buffers, false);
-        let mesh_translucent = pipeline("shells", "vs_mesh", "fs_mesh", &mesh_buffers, true);
-        let points_pipeline = pipeline("points", "vs_point", "fs_flat", &point_buffers, false);
-        let lines_pipeline = pipeline("lines", "vs_line", "fs_flat", &line_buffers, false);
+        let mesh_opaque = pipeline("meshes", "vs_mesh", "fs_mesh", &mesh_buffers, Pass::Opaque);
+        let mesh_translucent = pipeline("ghost", "vs_mesh", "fs_mesh", &mesh_buffers, Pass::Blend);
+        let shell_depth = pipeline(
+            "shell depth",
+            "vs_mesh",
+            "fs_mesh",
+            &mesh_buffers,
+            Pass::DepthOnly,
+        );
+        let shell_colour = pipeline(
+            "shell",
+            "vs_mesh",
+            "fs_mesh",
+            &mesh_buffers,
+            Pass::NearestOnly,
+        );
+        let points_pipeline = pipeline(
+            "points",
+            "vs_point",
+            "fs_flat",
+            &point_buffers,
+            Pass::Opaque,
+        );
+        let lines_pipeline = pipeline("lines", "vs_line", "fs_flat", &line_buffers, Pass::Opaque);
 
         let mut all = Vec::new();
         let mut ranges = Vec::with_capacity(bodies.len());
@@ -247,6 +294,8 @@ impl GpuScene {
             bind_group,
             mesh_opaque,
             mesh_translucent,
+            shell_depth,
+            shell_colour,
             points_pipeline,
             lines_pipeline,
             vertices,
@@ -362,15 +411,19 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             pass.draw(0..6, 0..self.draw.segments);
         }
         if !self.draw.translucent.is_empty() {
-            pass.set_pipeline(&s.mesh_translucent);
             pass.set_vertex_buffer(0, s.vertices.slice(..));
             pass.set_vertex_buffer(1, s.bodies.slice(..));
-            layer(
-                pass,
-                &self.draw.translucent,
-                self.draw.first_layered,
-                self.draw.layered,
-            );
+            // Ghost first (blended, layer over layer), then the shell (its nearest surface,
+            // once): the shell is last, so its depth pre-pass hides nothing drawn after it.
+            let t = &self.draw.translucent;
+            let split = (t.start + self.draw.layered).min(t.end);
+            let (first, per) = (self.draw.first_layered, self.draw.layered);
+            pass.set_pipeline(&s.mesh_translucent);
+            layer(pass, &(t.start..split), first, per);
+            pass.set_pipeline(&s.shell_depth);
+            layer(pass, &(split..t.end), first, per);
+            pass.set_pipeline(&s.shell_colour);
+            layer(pass, &(split..t.end), first, per);
         }
     }
 }

@@ -35,7 +35,8 @@ struct MeshIn {
 };
 
 struct MeshOut {
-    @builtin(position) clip: vec4<f32>,
+    // Invariant: the shell's colour pass tests its depth for equality with its pre-pass.
+    @builtin(position) @invariant clip: vec4<f32>,
     @location(0) normal: vec3<f32>,
     @location(1) world: vec3<f32>,
     @location(2) colour: vec4<f32>,
