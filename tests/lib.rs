@@ -20,6 +20,21 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
+/// Runs a workspace binary (`env!("CARGO_BIN_EXE_...")` of the calling test crate) from the
+/// workspace root with `args` and `envs` and waits for it: the CLI tests' one way to call
+/// `reflex`. ROS's package variables are removed, so `package://` lookups never depend on
+/// the machine the tests run on.
+pub fn run_in_workspace(bin: &str, args: &[&str], envs: &[(&str, &str)]) -> std::process::Output {
+    std::process::Command::new(bin)
+        .args(args)
+        .current_dir(workspace_root())
+        .env_remove("ROS_PACKAGE_PATH")
+        .env_remove("AMENT_PREFIX_PATH")
+        .envs(envs.iter().copied())
+        .output()
+        .unwrap_or_else(|e| panic!("{bin} does not run: {e}"))
+}
+
 /// `../shared` beside the checkout, or `REFLEX_SHARED_DIR`. Panics with a clear message when
 /// it is missing: a test that asked for it must not pass silently without it.
 pub fn shared_dir() -> PathBuf {

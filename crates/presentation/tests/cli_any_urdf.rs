@@ -2,21 +2,14 @@
 //! their own URDF runs it: `reflex inspect` prints them, `reflex plan` and `reflex run` work
 //! on a scenario of each.
 
-use std::process::{Command, Output};
+use std::process::Output;
 
 use reflex_core::robot::{LoadOptions, RobotModel};
 use reflex_tests::robot_fixtures::{TEST_ROBOTS, temp_dir};
-use reflex_tests::workspace_root;
 use serde_json::Value;
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(workspace_root())
-        .env_remove("ROS_PACKAGE_PATH")
-        .env_remove("AMENT_PREFIX_PATH")
-        .output()
-        .expect("reflex runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn success(out: &Output, what: &str) -> String {

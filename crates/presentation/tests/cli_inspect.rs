@@ -1,18 +1,12 @@
 //! `reflex inspect` as a user runs it: the real binary, its output and exit codes.
 
-use std::process::{Command, Output};
+use std::process::Output;
 
-use reflex_tests::{read_reference, shared_robots, shared_urdf, workspace_root};
+use reflex_tests::{read_reference, shared_robots, shared_urdf};
 use serde_json::Value;
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(workspace_root())
-        .env_remove("ROS_PACKAGE_PATH")
-        .env_remove("AMENT_PREFIX_PATH")
-        .output()
-        .expect("reflex runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn json_of(out: &Output) -> Value {

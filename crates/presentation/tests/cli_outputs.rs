@@ -4,7 +4,7 @@
 //! reproduces a scenario's frame exactly.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
@@ -13,11 +13,7 @@ fn repo() -> PathBuf {
 }
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn ok(o: &Output) -> String {

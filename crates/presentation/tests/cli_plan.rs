@@ -1,14 +1,9 @@
 //! `reflex plan`: paths for shipped scenarios, JSON output, one-line errors with exit code 2.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."))
-        .output()
-        .expect("the binary runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 #[test]

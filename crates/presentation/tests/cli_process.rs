@@ -1,17 +1,12 @@
 //! `reflex process` and `reflex bench` as a user runs them: files in, report out.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-use reflex_tests::workspace_root;
 use serde_json::Value;
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(workspace_root())
-        .output()
-        .expect("reflex runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn temp_dir(name: &str) -> PathBuf {

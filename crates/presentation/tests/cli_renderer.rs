@@ -1,21 +1,11 @@
 //! `--renderer`: which depth renderer draws a scenario's cameras, and that the run says which.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(repo())
-        .env("RUST_LOG", "info")
-        .output()
-        .expect("runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[("RUST_LOG", "info")])
 }
 
 /// The `--json` summary of a run that must succeed.

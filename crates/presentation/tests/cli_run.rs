@@ -1,18 +1,14 @@
 //! `reflex run` and `reflex render`: outputs and exit codes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn temp(name: &str) -> PathBuf {

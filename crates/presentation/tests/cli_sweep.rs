@@ -2,21 +2,12 @@
 //! document for any number of jobs, a row that `reflex run --perturb` reproduces, the files
 //! of `--out`, and bad input refused.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 fn stderr(o: &Output) -> String {

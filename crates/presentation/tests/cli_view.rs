@@ -23,11 +23,7 @@ const CAMERA_SIZE: (u32, u32) = (160, 132);
 const CAMERA_SIZE_ARG: &str = "160x132";
 
 fn reflex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_reflex"))
-        .args(args)
-        .current_dir(workspace_root())
-        .output()
-        .expect("reflex runs")
+    reflex_tests::run_in_workspace(env!("CARGO_BIN_EXE_reflex"), args, &[])
 }
 
 #[test]
