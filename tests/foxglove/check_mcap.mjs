@@ -56,7 +56,6 @@ const readable = {
 const reader = await McapIndexedReader.Initialize({ readable });
 
 const ajv = new Ajv({ strict: false, allErrors: false });
-ajv.addFormat?.("byte", true);
 const officialBySchema = new Map();
 const embeddedBySchema = new Map();
 for (const [id, schema] of reader.schemasById) {

@@ -77,8 +77,10 @@ impl CalibrationSpec {
 pub enum StaticFilterSpec {
     /// Each pixel's depth against the camera's baseline depth at that pixel and its
     /// neighbours, within the camera noise model's tolerance, before any point is made: only
-    /// the pixels that changed become points. About half the processing of `Voxel` per frame;
-    /// it needs what a controller has anyway, a fixed camera and its baseline frames.
+    /// the pixels that changed become points. Cheaper than `Voxel` (`reflex bench`, 512 x 424:
+    /// 0.58 / 0.75 / 1.01 ms per frame for the arm, the UR5 and the Panda against 1.61 /
+    /// 1.98 / 2.24 ms); it needs what a controller has anyway, a fixed camera and its baseline
+    /// frames.
     #[default]
     Pixel,
     /// Each point against the baseline's points within `filter_radius`, on a voxel grid.

@@ -125,7 +125,7 @@ impl Watchdog {
             Err(Reason::StaleFrame)
         } else {
             // Finite and positive, as one branch-free comparison per pixel (NaN compares
-            // false): the count vectorises, a pass over the frame costs a few microseconds.
+            // false), so that the count can vectorise.
             let valid: usize = depth
                 .iter()
                 .map(|&d| usize::from(d > 0.0 && d < f32::INFINITY))
