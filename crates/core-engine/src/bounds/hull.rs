@@ -13,9 +13,58 @@ pub struct HullPlanes {
     deviation: f32,
     /// Boundary triangles with their own plane (`[nx, ny, nz, d]`, outward).
     triangles: Vec<([[f32; 3]; 3], [f32; 4])>,
-    /// Per triangle, a bounding sphere `[x, y, z, r]`: `|p - c| - r` bounds the distance to
-    /// the triangle from below, which prunes the far side of the hull for distant points.
-    spheres: Vec<[f32; 4]>,
+    /// The triangles' planes and bounding spheres as lanes, what the distance query scans.
+    facets: Facets,
+}
+
+/// Lanes per block of [`Facets`]: one pass of the scans (8 `f32`, one AVX register or two
+/// SSE ones).
+const LANES: usize = 8;
+
+/// Per boundary triangle, in blocks of [`LANES`] (structure of arrays, so that the scans of
+/// [`HullPlanes::closest_within`] vectorise): its own plane `n . x = d` (outward unit
+/// normal) and a bounding sphere (`|p - c| - r` bounds the distance to the triangle from
+/// below, which prunes the far side of the hull for distant points). The last block is
+/// padded with planes no point is above (`d` infinite) and empty spheres.
+#[derive(Debug, Clone, PartialEq)]
+struct Facets {
+    nx: Vec<[f32; LANES]>,
+    ny: Vec<[f32; LANES]>,
+    nz: Vec<[f32; LANES]>,
+    d: Vec<[f32; LANES]>,
+    cx: Vec<[f32; LANES]>,
+    cy: Vec<[f32; LANES]>,
+    cz: Vec<[f32; LANES]>,
+    r: Vec<[f32; LANES]>,
+}
+
+impl Facets {
+    fn new(planes: impl ExactSizeIterator<Item = [f32; 4]>, spheres: &[[f32; 4]]) -> Self {
+        let blocks = planes.len().div_ceil(LANES);
+        let mut f = Self {
+            nx: vec![[0.0; LANES]; blocks],
+            ny: vec![[0.0; LANES]; blocks],
+            nz: vec![[0.0; LANES]; blocks],
+            d: vec![[f32::INFINITY; LANES]; blocks],
+            cx: vec![[0.0; LANES]; blocks],
+            cy: vec![[0.0; LANES]; blocks],
+            cz: vec![[0.0; LANES]; blocks],
+            r: vec![[0.0; LANES]; blocks],
+        };
+        for (k, (n, s)) in planes.zip(spheres).enumerate() {
+            let (b, l) = (k / LANES, k % LANES);
+            (f.nx[b][l], f.ny[b][l], f.nz[b][l], f.d[b][l]) = (n[0], n[1], n[2], n[3]);
+            (f.cx[b][l], f.cy[b][l], f.cz[b][l], f.r[b][l]) = (s[0], s[1], s[2], s[3]);
+        }
+        f
+    }
+
+    /// Block `b`'s heights of `p` above the planes.
+    #[inline(always)]
+    fn heights(&self, b: usize, p: [f32; 3]) -> [f32; LANES] {
+        let (nx, ny, nz, d) = (&self.nx[b], &self.ny[b], &self.nz[b], &self.d[b]);
+        std::array::from_fn(|l| nx[l] * p[0] + ny[l] * p[1] + nz[l] * p[2] - d[l])
+    }
 }
 
 impl HullPlanes {
@@ -67,7 +116,7 @@ impl HullPlanes {
                 ))
             })
             .collect();
-        let spheres = triangles
+        let spheres: Vec<[f32; 4]> = triangles
             .iter()
             .map(|(tri, _)| {
                 let c: [f32; 3] =
@@ -83,11 +132,12 @@ impl HullPlanes {
                 [c[0], c[1], c[2], r * (1.0 + 1e-5) + 1e-6]
             })
             .collect();
+        let facets = Facets::new(triangles.iter().map(|(_, n)| *n), &spheres);
         Self {
             planes,
             deviation,
             triangles,
-            spheres,
+            facets,
         }
     }
 
@@ -109,34 +159,60 @@ impl HullPlanes {
     /// `p` lies higher than `limit` above a facet's plane (then the distance exceeds it).
     pub fn closest_within(&self, p: [f32; 3], limit: f32) -> Option<([f32; 3], f32)> {
         // Inside: below every triangle's own plane (those are facets by construction, where
-        // a face plane of a hull with a deviation might not be).
-        let height = |n: &[f32; 4]| n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - n[3];
-        let (mut top, mut highest) = (0, f32::NEG_INFINITY);
-        for (k, (_, n)) in self.triangles.iter().enumerate() {
-            let h = height(n);
-            if h > highest {
-                (top, highest) = (k, h);
+        // a face plane of a hull with a deviation might not be). The greatest height lane by
+        // lane (a vector max), then the first triangle that has it (a plain scan's choice).
+        let f = &self.facets;
+        let mut highest = [f32::NEG_INFINITY; LANES];
+        for b in 0..f.d.len() {
+            let h = f.heights(b, p);
+            for l in 0..LANES {
+                highest[l] = if h[l] > highest[l] { h[l] } else { highest[l] };
             }
         }
-        if highest <= 0.0 {
+        let high = highest
+            .into_iter()
+            .fold(f32::NEG_INFINITY, |m, h| if h > m { h } else { m });
+        if high <= 0.0 {
             return Some((p, 0.0));
         }
-        if highest > limit {
+        if high > limit {
             return None;
         }
+        let top = (0..f.d.len())
+            .find_map(|b| {
+                let h = f.heights(b, p);
+                (0..LANES).find(|&l| h[l] == high).map(|l| b * LANES + l)
+            })
+            .unwrap_or(0);
         // The triangle p is highest above is usually the nearest; any other can only be
         // nearer if p lies above its plane by less than the best distance so far (the plane
-        // distance bounds the triangle's from below).
+        // distance bounds the triangle's from below) and within its sphere's reach. A block's
+        // candidates are found with the best at its start (the best only shrinks, so they
+        // include every triangle a plain scan would try) and tried in order against the best
+        // of the moment: the same triangles as a plain scan, the same answer.
         let mut best = closest_on_triangle(p, &self.triangles[top].0);
-        for (k, ((tri, n), s)) in self.triangles.iter().zip(&self.spheres).enumerate() {
-            let h = height(n);
-            if k == top || h < 0.0 || h >= best.1 {
-                continue;
+        for b in 0..f.d.len() {
+            let h = f.heights(b, p);
+            let (cx, cy, cz, r) = (&f.cx[b], &f.cy[b], &f.cz[b], &f.r[b]);
+            let mut dist2 = [0f32; LANES];
+            let mut mask = 0u32;
+            for l in 0..LANES {
+                let d = [p[0] - cx[l], p[1] - cy[l], p[2] - cz[l]];
+                let reach = best.1 + r[l];
+                let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                dist2[l] = d2;
+                let open = h[l] >= 0.0 && h[l] < best.1 && d2 < reach * reach;
+                mask |= (open as u32) << l;
             }
-            let d = [p[0] - s[0], p[1] - s[1], p[2] - s[2]];
-            let reach = best.1 + s[3];
-            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach * reach {
-                let candidate = closest_on_triangle(p, tri);
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let k = b * LANES + l;
+                let reach = best.1 + r[l];
+                if k == top || h[l] >= best.1 || dist2[l] >= reach * reach {
+                    continue;
+                }
+                let candidate = closest_on_triangle(p, &self.triangles[k].0);
                 if candidate.1 < best.1 {
                     best = candidate;
                 }
@@ -184,10 +260,16 @@ impl HullPlanes {
     /// inside (the least height below a facet's own plane; the facets' half-spaces meet in
     /// the hull exactly), negative outside.
     pub fn depth(&self, p: [f32; 3]) -> f32 {
-        self.triangles
-            .iter()
-            .map(|(_, n)| n[3] - (n[0] * p[0] + n[1] * p[1] + n[2] * p[2]))
-            .fold(f32::INFINITY, f32::min)
+        // The padding's heights are minus infinity: depths of infinity, never the least.
+        let f = &self.facets;
+        let mut deepest = [f32::INFINITY; LANES];
+        for b in 0..f.d.len() {
+            let h = f.heights(b, p);
+            for l in 0..LANES {
+                deepest[l] = deepest[l].min(-h[l]);
+            }
+        }
+        deepest.into_iter().fold(f32::INFINITY, f32::min)
     }
 
     /// A capsule inside the hull along the line `center + t axis`, `|t| <= half` (hull
