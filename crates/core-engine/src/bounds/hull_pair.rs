@@ -156,6 +156,47 @@ impl HullCloud {
         self.vertex(at[k] as usize)
     }
 
+    /// The hull placed in a box's frame by `to_box` against the box `[-half, half]`: a
+    /// lower bound of their distance (the largest gap between the two projections on the
+    /// box's three axes, negative where all three overlap), an upper bound (the nearest
+    /// vertex's distance to the box, 0 for a vertex inside), and the centre of the hull's
+    /// bounding box in the box's frame. One pass over the vertices, eight lanes at a time.
+    #[inline]
+    pub fn box_bounds(&self, to_box: &Affine32, half: [f32; 3]) -> (f32, f32, [f32; 3]) {
+        let (m, t) = (&to_box.r, &to_box.t);
+        let mut lo = [[f32::INFINITY; LANES]; 3];
+        let mut hi = [[f32::NEG_INFINITY; LANES]; 3];
+        let mut near = [f32::INFINITY; LANES];
+        for ((x, y), z) in self
+            .x
+            .chunks_exact(LANES)
+            .zip(self.y.chunks_exact(LANES))
+            .zip(self.z.chunks_exact(LANES))
+        {
+            for k in 0..LANES {
+                let mut d2 = 0.0f32;
+                for a in 0..3 {
+                    let c = m[3 * a] * x[k] + m[3 * a + 1] * y[k] + m[3 * a + 2] * z[k] + t[a];
+                    lo[a][k] = if c < lo[a][k] { c } else { lo[a][k] };
+                    hi[a][k] = if c > hi[a][k] { c } else { hi[a][k] };
+                    let out = (c.abs() - half[a]).max(0.0);
+                    d2 += out * out;
+                }
+                near[k] = if d2 < near[k] { d2 } else { near[k] };
+            }
+        }
+        let mut lower = f32::NEG_INFINITY;
+        let mut centre = [0.0; 3];
+        for a in 0..3 {
+            let least = lo[a].iter().fold(f32::INFINITY, |m, &v| m.min(v));
+            let most = hi[a].iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+            lower = lower.max(least - half[a]).max(-half[a] - most);
+            centre[a] = 0.5 * (least + most);
+        }
+        let upper = near.iter().fold(f32::INFINITY, |m, &v| m.min(v)).sqrt();
+        (lower, upper, centre)
+    }
+
     /// The support value `max_v d . v` (in the hull's frame).
     #[inline]
     pub fn support(&self, d: [f32; 3]) -> f32 {
@@ -193,6 +234,30 @@ pub fn separation(
     let down = pb.rotate_back([-n[0], -n[1], -n[2]]);
     let bottom_of_b = dot(n, pb.t) - b.support(down);
     bottom_of_b - top_of_a
+}
+
+/// Whether the segment `p q` meets the box `[-half, half]` (its own frame): the segment
+/// clipped by the three slabs (Liang and Barsky) keeps a part.
+#[inline]
+pub fn segment_meets_box(p: [f32; 3], q: [f32; 3], half: [f32; 3]) -> bool {
+    let (mut enter, mut exit) = (0f32, 1f32);
+    for a in 0..3 {
+        let d = q[a] - p[a];
+        if d == 0.0 {
+            if p[a].abs() > half[a] {
+                return false;
+            }
+            continue;
+        }
+        let (t0, t1) = ((-half[a] - p[a]) / d, (half[a] - p[a]) / d);
+        let (t0, t1) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+        enter = enter.max(t0);
+        exit = exit.min(t1);
+        if enter > exit {
+            return false;
+        }
+    }
+    true
 }
 
 /// What [`gjk_within`] proved of two hulls and a gap.

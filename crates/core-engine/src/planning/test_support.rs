@@ -10,6 +10,18 @@ pub(crate) fn arm() -> RobotModel {
     RobotModel::from_urdf_file(&path, &LoadOptions::default()).expect("the project's arm loads")
 }
 
+/// A robot vendored in `assets/robots` (the UR5 and the Panda, `relative` to
+/// `example-robot-data/robots`), its meshes found there.
+pub(crate) fn vendored_model(relative: &str) -> RobotModel {
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots");
+    let options = LoadOptions {
+        package_roots: PackageRoots::new([assets.clone()]),
+        ..Default::default()
+    };
+    let path = assets.join("example-robot-data/robots").join(relative);
+    RobotModel::from_urdf_file(&path, &options).expect("vendored model loads")
+}
+
 /// `../shared` beside the checkout (or `REFLEX_SHARED_DIR`); panics when missing, so an
 /// ignored test that asked for it never passes silently.
 pub(crate) fn shared_robots() -> PathBuf {

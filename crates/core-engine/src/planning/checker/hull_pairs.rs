@@ -10,9 +10,9 @@ use std::sync::Arc;
 
 use parry3d::query::ClosestPoints;
 
-use crate::bounds::hull_pair::{Proof, gjk_within, separation};
+use crate::bounds::hull_pair::{Proof, gjk_within, segment_meets_box, separation};
 use crate::bounds::segment;
-use crate::bounds::{Affine32, HullBounds};
+use crate::bounds::{Affine32, HullBounds, HullCloud};
 use crate::robot::RobotModel;
 
 use crate::bounds::proxy::{Inner, PROXY_SLACK, ShapeProxy};
@@ -129,6 +129,58 @@ impl HullPairs {
             self.axis[key] = p.pa.rotate_back(dir);
         }
         match proof {
+            Proof::Apart => Some(false),
+            Proof::Close => Some(true),
+            Proof::Open => None,
+        }
+    }
+
+    /// Whether hull shape `i` (of the link placed by `la`) and a box (`corners` in its own
+    /// frame, placed by `pose`, `to_box` its inverse, `half` its half extents) are closer
+    /// than `gap`: `Some(false)` proven apart, `Some(true)` proven close, `None` not settled
+    /// (ask parry), `None` too when shape `i` is no hull. First one pass over the hull's
+    /// vertices in the box's frame ([`HullCloud::box_bounds`]: the box's axes separate a
+    /// link above a table; a vertex near the box is a contact), then segments of the hull
+    /// through the box, then the boolean GJK. Exact up to the `f32` slack.
+    #[inline]
+    pub fn certify_box(
+        &self,
+        i: usize,
+        la: &Affine32,
+        (corners, pose, to_box, half): (&HullCloud, &Affine32, &Affine32, [f32; 3]),
+        gap: f32,
+    ) -> Option<bool> {
+        let hi = self.slot[i]? as usize;
+        let (hull, local) = &self.hulls[hi];
+        let pa = la.compose(local);
+        let into_box = to_box.compose(&pa);
+        let (lower, upper, centre) = hull.cloud.box_bounds(&into_box, half);
+        if lower > gap + PROXY_SLACK {
+            return Some(false);
+        }
+        if upper < gap - PROXY_SLACK {
+            return Some(true);
+        }
+        // A long link through a slab (a forearm through the floor) has no vertex inside
+        // it: the segment between its extreme vertices along a box axis lies in the hull
+        // (convex), and one that enters the box (shrunk by the slack) is a contact.
+        let inner = half.map(|h| h - PROXY_SLACK);
+        if inner.iter().all(|&h| h > 0.0) {
+            for a in 0..3 {
+                let r = &into_box.r;
+                let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
+                let (_, top) = hull.cloud.support_from(axis, 0);
+                let (_, bottom) = hull.cloud.support_from(axis.map(|c| -c), 0);
+                if segment_meets_box(into_box.apply(top), into_box.apply(bottom), inner) {
+                    return Some(true);
+                }
+            }
+        }
+        // GJK starts along the way from the hull's middle to the box point nearest it (box
+        // frame, turned into the world's; a middle inside the box gives any direction).
+        let way: [f32; 3] = std::array::from_fn(|a| centre[a].clamp(-half[a], half[a]) - centre[a]);
+        let start = pose.rotate(way);
+        match gjk_within((&hull.cloud, &pa), (corners, pose), start, gap, PROXY_SLACK).0 {
             Proof::Apart => Some(false),
             Proof::Close => Some(true),
             Proof::Open => None,

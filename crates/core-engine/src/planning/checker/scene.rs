@@ -4,6 +4,7 @@
 use crate::math::parry_seam::from_parry_vec;
 use parry3d::query;
 
+use crate::bounds::HullCloud;
 use crate::bounds::proxy::{Inner, WorldProxy, apart};
 use crate::collision::SceneShape;
 use crate::math::parry_seam::to_parry_pose;
@@ -25,6 +26,9 @@ pub(super) struct PlacedScene {
     /// meets their AABB.
     pub(super) cuboid: Option<(Affine32, [f32; 3])>,
     pub(super) proxy: Option<WorldProxy>,
+    /// For boxes: the corners (box frame), the box's pose and its inverse, and its half
+    /// extents (not grown), for mesh links' hulls before parry (`HullPairs::certify_box`).
+    pub(super) corners: Option<(HullCloud, Affine32, Affine32, [f32; 3])>,
 }
 
 /// Links per lane block of the scene's first test.
@@ -124,6 +128,22 @@ impl Checker {
                         cylinder: false,
                     }
                 });
+                let corners = s.shape.as_cuboid().and_then(|c| {
+                    let h = from_parry_vec(c.half_extents);
+                    let corners: Vec<[f32; 3]> = (0..8)
+                        .map(|k| {
+                            let sign = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
+                            [
+                                sign(0) * h.x as f32,
+                                sign(1) * h.y as f32,
+                                sign(2) * h.z as f32,
+                            ]
+                        })
+                        .collect();
+                    let pose = Affine32::from_pose(&s.pose);
+                    let half = [h.x as f32, h.y as f32, h.z as f32];
+                    Some((HullCloud::new(&corners)?, pose, pose.inverse(), half))
+                });
                 PlacedScene {
                     shape: s.clone(),
                     pose,
@@ -131,6 +151,7 @@ impl Checker {
                     hi: [aabb.maxs.x + grow, aabb.maxs.y + grow, aabb.maxs.z + grow],
                     cuboid,
                     proxy,
+                    corners,
                 }
             })
             .collect();
@@ -192,13 +213,31 @@ impl Checker {
             .all(|i| apart(&self.at.world_proxies[i], &bx, gap))
     }
 
-    /// Exact parry test of link `l`'s shapes against scene shape `si` (`padded`: within the
-    /// margin plus the padding; else within the margin).
+    /// Exact test of link `l`'s shapes against scene shape `si` (`padded`: within the
+    /// margin plus the padding; else within the margin): a mesh hull against a box by the
+    /// boolean GJK first (its proofs are exact up to the `f32` slack, as for the self
+    /// pairs), parry for what it leaves and for every other shape.
     pub(super) fn link_scene_exact(&mut self, l: usize, si: usize, padded: bool) -> bool {
-        self.ensure_poses();
         let margin = self.config.scene_margin + if padded { self.pad as f64 } else { 0.0 };
-        let s = &self.scene[si];
-        for shape in &self.model.links()[l].shapes {
+        let first = self.pairs.link_proxies[l].start;
+        let model = self.model.clone();
+        for (k, shape) in model.links()[l].shapes.iter().enumerate() {
+            let s = &self.scene[si];
+            if let Some((corners, pose, to_box, half)) = &s.corners
+                && let Some(answer) = self.pairs.hull_pairs.certify_box(
+                    first + k,
+                    &self.at.pose32[l],
+                    (corners, pose, to_box, *half),
+                    margin as f32,
+                )
+            {
+                if answer {
+                    return true;
+                }
+                continue;
+            }
+            self.ensure_poses();
+            let s = &self.scene[si];
             let p = shape.parry_pose(&self.at.poses[l]);
             let hit = if margin > 0.0 {
                 query::distance(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
@@ -333,5 +372,148 @@ mod tests {
             }
         }
         assert!(hits[1] > 10_000 && hits[0] > 10_000, "{hits:?}");
+    }
+
+    /// Mesh links against boxes, as the scene test settles them before parry
+    /// (`HullPairs::certify_box`: the box's axes, the nearest vertex, segments through the
+    /// box, the boolean GJK): on the UR5's and the Panda's hulls, against slabs, pillars and
+    /// small boxes at random poses, every proof must agree with parry's distance (up to the
+    /// slack and GJK's tolerance), and nearly every query must be settled without parry.
+    #[test]
+    fn mesh_links_against_boxes_answer_as_parry_on_the_real_robots() {
+        use crate::math::pose_from_xyz_rpy;
+        use crate::planning::test_support::vendored_model;
+        const TOLERANCE: f32 = 1e-3;
+        for urdf in [
+            "ur_description/urdf/ur5_robot.urdf",
+            "panda_description/urdf/panda.urdf",
+        ] {
+            let model = vendored_model(urdf);
+            let mut checker = Checker::new(
+                model.clone().into(),
+                &DisabledPairs::none(),
+                CheckerConfig::default(),
+            )
+            .unwrap();
+            let mut rng = crate::planning::Rng::new(31);
+            let mut poses = model.pose_buffer();
+            let (mut settled, mut queries, mut close) = (0usize, 0usize, 0usize);
+            for _ in 0..400 {
+                let q: Vec<f64> = model
+                    .independent_joints()
+                    .map(|j| rng.uniform(j.limits.lower.max(-3.2), j.limits.upper.min(3.2)))
+                    .collect();
+                // A slab (a floor or a table top), a pillar, or a small box.
+                let half = match rng.below(3) {
+                    0 => [
+                        rng.uniform(0.3, 1.0),
+                        rng.uniform(0.3, 1.0),
+                        rng.uniform(0.005, 0.06),
+                    ],
+                    1 => [
+                        rng.uniform(0.02, 0.1),
+                        rng.uniform(0.02, 0.1),
+                        rng.uniform(0.2, 0.6),
+                    ],
+                    _ => [0, 1, 2].map(|_| rng.uniform(0.01, 0.15)),
+                };
+                let xyz = [0, 1, 2].map(|_| rng.uniform(-0.7, 0.7));
+                let rpy = [0, 1, 2].map(|_| rng.uniform(-3.2, 3.2));
+                let pose = pose_from_xyz_rpy(xyz, rpy);
+                let gap = [0.0f32, 0.005, 0.02][rng.below(3)];
+                let shape = parry3d::shape::SharedShape::cuboid(
+                    half[0] as f32,
+                    half[1] as f32,
+                    half[2] as f32,
+                );
+                checker.set_scene(&[SceneShape {
+                    name: "box".into(),
+                    pose,
+                    shape: shape.clone(),
+                }]);
+                assert!(checker.update(&q));
+                model
+                    .forward_kinematics_from(&checker.config.base, &q, &mut poses)
+                    .unwrap();
+                let parry_box = to_parry_pose(&pose);
+                let (corners, placed, to_box, half32) =
+                    checker.scene[0].corners.clone().expect("a box has corners");
+                for (l, link) in model.links().iter().enumerate() {
+                    let first = checker.pairs.link_proxies[l].start;
+                    for (k, s) in link.shapes.iter().enumerate() {
+                        let Some(answer) = checker.pairs.hull_pairs.certify_box(
+                            first + k,
+                            &checker.at.pose32[l],
+                            (&corners, &placed, &to_box, half32),
+                            gap,
+                        ) else {
+                            queries += s.hull.is_some() as usize;
+                            continue;
+                        };
+                        queries += 1;
+                        settled += 1;
+                        close += answer as usize;
+                        let distance = parry3d::query::distance(
+                            &s.parry_pose(&poses[l]),
+                            s.shape.as_ref(),
+                            &parry_box,
+                            shape.as_ref(),
+                        )
+                        .unwrap()
+                        .distance;
+                        assert!(
+                            if answer {
+                                distance <= gap + TOLERANCE
+                            } else {
+                                distance > gap - TOLERANCE
+                            },
+                            "{urdf}: link {} at {q:?}, box {half:?} at {xyz:?} {rpy:?}: \
+                             answered {answer} for gap {gap}, parry's distance {distance}",
+                            link.name
+                        );
+                    }
+                }
+            }
+            eprintln!("{urdf}: {settled} of {queries} hull-box queries settled, {close} close");
+            assert!(
+                close > 100 && settled - close > 100,
+                "{urdf}: both answers occur"
+            );
+            assert!(
+                settled as f64 >= 0.97 * queries as f64,
+                "{urdf}: only {settled} of {queries} settled without parry"
+            );
+        }
+    }
+
+    /// The segment-box test against dense samples of the segment.
+    #[test]
+    fn segment_meets_box_as_its_samples() {
+        use crate::bounds::hull_pair::segment_meets_box;
+        let mut rng = crate::planning::Rng::new(8);
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..20_000 {
+            let half = [0, 1, 2].map(|_| rng.uniform(0.05, 0.5) as f32);
+            let p = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0) as f32);
+            let q = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0) as f32);
+            let inside = |t: f32| (0..3).all(|a| (p[a] + t * (q[a] - p[a])).abs() <= half[a]);
+            let sampled = (0..=2000).any(|i| inside(i as f32 / 2000.0));
+            let answer = segment_meets_box(p, q, half);
+            // A sample inside is a meeting; a meeting the samples miss only grazes the box.
+            if sampled {
+                assert!(answer, "{p:?} {q:?} {half:?}");
+                hits += 1;
+            } else if answer {
+                let grown = half.map(|h| h + 2e-3);
+                let near = (0..=2000).any(|i| {
+                    let t = i as f32 / 2000.0;
+                    (0..3).all(|a| (p[a] + t * (q[a] - p[a])).abs() <= grown[a])
+                });
+                assert!(near, "{p:?} {q:?} {half:?}");
+            } else {
+                misses += 1;
+            }
+        }
+        assert!(hits > 1000 && misses > 1000, "{hits} {misses}");
     }
 }
