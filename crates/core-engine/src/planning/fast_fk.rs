@@ -152,14 +152,21 @@ struct FkLink {
     translation_only: bool,
     motion: Motion,
     source: Source,
+    /// The link whose pose this entry writes.
+    link: usize,
 }
 
-/// `f32` forward kinematics for one model (links in tree order, as the model's).
+/// `f32` forward kinematics for one model (links in tree order, as the model's), for the
+/// links with geometry: a link without shapes on a fixed joint is folded into its children's
+/// joint origins (a flange between a wrist and a hand), and one without shapes below which
+/// no link has any (a tool frame) is left out; their entries in `poses` are not written.
 #[derive(Debug, Clone)]
 pub struct FastFk {
     base: Affine32,
-    /// Entry `i` is link `i + 1` (the root has no joint).
+    /// The computed links, in tree order.
     links: Vec<FkLink>,
+    /// Per link: its parent in the model's tree (`None` for the root).
+    tree_parent: Vec<Option<usize>>,
     dof: usize,
 }
 
@@ -213,33 +220,78 @@ impl FastFk {
                     origin,
                     motion,
                     source,
+                    link: joint.child,
                 }
             })
             .collect();
+        let tree_parent = model
+            .links()
+            .iter()
+            .map(|l| l.parent_joint.map(|j| joints[j].parent))
+            .collect();
         Self {
             base: Affine32::from_pose(base),
-            links,
+            links: Self::for_geometry(model, links),
+            tree_parent,
             dof: model.dof(),
         }
     }
 
+    /// The entries worth computing (see [`FastFk`]): links without shapes on fixed joints
+    /// folded into their children, then links without shapes and without computed children
+    /// dropped, last first (a chain of them goes whole). Folding composes two `f32` origins
+    /// once, which changes the poses by rounding only (well inside [`FK_SLACK`]).
+    fn for_geometry(model: &RobotModel, mut links: Vec<FkLink>) -> Vec<FkLink> {
+        let bare = |l: usize| model.links()[l].shapes.is_empty();
+        let mut keep = vec![true; links.len()];
+        for i in 0..links.len() {
+            let l = links[i].link;
+            if !bare(l) || !matches!(links[i].motion, Motion::Fixed) {
+                continue;
+            }
+            let (parent, origin) = (links[i].parent, links[i].origin);
+            for child in links.iter_mut().skip(i + 1).filter(|c| c.parent == l) {
+                child.origin = origin.compose(&child.origin);
+                child.parent = parent;
+                child.translation_only = child.origin.r == Affine32::IDENTITY.r;
+            }
+            keep[i] = false;
+        }
+        for i in (0..links.len()).rev() {
+            let l = links[i].link;
+            let parent_of_kept = (i + 1..links.len()).any(|k| keep[k] && links[k].parent == l);
+            if bare(l) && !parent_of_kept {
+                keep[i] = false;
+            }
+        }
+        links
+            .into_iter()
+            .zip(keep)
+            .filter_map(|(link, keep)| keep.then_some(link))
+            .collect()
+    }
+
     /// The parent link of link `l` (`None` for the root or an index out of range).
     pub fn parent(&self, l: usize) -> Option<usize> {
-        l.checked_sub(1)
-            .and_then(|i| self.links.get(i))
-            .map(|link| link.parent)
+        self.tree_parent.get(l).copied().flatten()
     }
 
     /// Number of links.
     pub fn link_count(&self) -> usize {
-        self.links.len() + 1
+        self.tree_parent.len()
     }
 
-    /// Writes every link's pose for `q` into `poses` (one per link); false when `q` or
-    /// `poses` has the wrong length.
+    /// Number of links whose poses are computed (see [`FastFk`]).
+    pub fn computed_links(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Writes the pose of every link with geometry (and of the links between them) for `q`
+    /// into `poses` (one entry per link; see [`FastFk`] for those not written); false when
+    /// `q` or `poses` has the wrong length.
     #[inline]
     pub fn poses(&self, q: &[f64], poses: &mut [Affine32]) -> bool {
-        if q.len() != self.dof || poses.len() != self.links.len() + 1 {
+        if q.len() != self.dof || poses.len() != self.tree_parent.len() {
             return false;
         }
         poses[0] = self.base;
@@ -254,16 +306,15 @@ impl FastFk {
         };
         // The last pose stays in registers: in a chain the next link's parent is the link
         // just computed, and reading it back from `poses` waited on its scalar stores.
-        let mut last = self.base;
-        for (chunk_index, chunk) in self.links.chunks(LANES).enumerate() {
+        let (mut last, mut last_link) = (self.base, 0);
+        for chunk in self.links.chunks(LANES) {
             let mut values = [0.0f64; LANES];
             for (v, link) in values.iter_mut().zip(chunk) {
                 *v = value_of(link);
             }
             let (sin, cos) = sin_cos_lanes(&values);
             for (k, link) in chunk.iter().enumerate() {
-                let i = chunk_index * LANES + k;
-                let parent = if link.parent == i {
+                let parent = if link.parent == last_link {
                     last
                 } else {
                     poses[link.parent]
@@ -324,8 +375,8 @@ impl FastFk {
                         }
                     }
                 }
-                poses[i + 1] = pose;
-                last = pose;
+                poses[link.link] = pose;
+                (last, last_link) = (pose, link.link);
             }
         }
         true
@@ -425,6 +476,63 @@ mod tests {
         assert!(worst < 1e-5, "worst sphere centre error {worst} m");
         assert!((worst as f32) < FK_SLACK);
         assert!(!fk.poses(&[0.0; 5], &mut p32), "wrong length is refused");
+    }
+
+    /// On the UR5 and the Panda (fixed flanges, tool frames, a mimic finger): every link
+    /// with shapes where the model puts it, with the bare links folded or left out.
+    #[test]
+    fn folded_fk_places_every_link_with_shapes_on_the_real_robots() {
+        use crate::planning::test_support::vendored_model;
+        for urdf in [
+            "ur_description/urdf/ur5_robot.urdf",
+            "panda_description/urdf/panda.urdf",
+        ] {
+            let model = vendored_model(urdf);
+            let base = pose_from_xyz_rpy([0.1, 0.2, -0.3], [0.3, 0.2, -0.4]);
+            let fk = FastFk::new(&model, &base);
+            assert!(
+                fk.computed_links() < model.links().len() - 1,
+                "{urdf}: nothing folded"
+            );
+            let mut p32 = vec![Affine32::IDENTITY; fk.link_count()];
+            let mut p64 = model.pose_buffer();
+            let mut rng = Rng::new(5);
+            let mut worst = 0.0f64;
+            for _ in 0..500 {
+                let q: Vec<f64> = model
+                    .independent_joints()
+                    .map(|j| rng.uniform(j.limits.lower.max(-4.0), j.limits.upper.min(4.0)))
+                    .collect();
+                assert!(fk.poses(&q, &mut p32));
+                model.forward_kinematics_from(&base, &q, &mut p64).unwrap();
+                for (l, link) in model.links().iter().enumerate() {
+                    if link.shapes.is_empty() {
+                        continue;
+                    }
+                    // The link frame's origin and its three unit points.
+                    for v in [
+                        [0.0, 0.0, 0.0],
+                        [1.0, 0.0, 0.0],
+                        [0.0, 1.0, 0.0],
+                        [0.0, 0.0, 1.0],
+                    ] {
+                        let want = p64[l] * Point3::new(v[0], v[1], v[2]);
+                        let got = p32[l].apply(v.map(|c| c as f32));
+                        let err = ((got[0] as f64 - want.x).powi(2)
+                            + (got[1] as f64 - want.y).powi(2)
+                            + (got[2] as f64 - want.z).powi(2))
+                        .sqrt();
+                        worst = worst.max(err);
+                    }
+                }
+            }
+            assert!(worst < 1e-5, "{urdf}: worst error {worst} m");
+            // The tree's parents are the model's, folded links included.
+            for (l, link) in model.links().iter().enumerate() {
+                let want = link.parent_joint.map(|j| model.joints()[j].parent);
+                assert_eq!(fk.parent(l), want, "{urdf}: parent of {}", link.name);
+            }
+        }
     }
 
     /// The same chain with every fast path turned off (general Rodrigues, full compose).

@@ -1,7 +1,8 @@
-//! Precomputed self-collision answers for link pairs whose relative pose depends on at most
-//! two joints (upper arm and forearm across the elbow and the forearm roll; forearm and
-//! flange across the wrist): the planning test of such a pair becomes one table read in most
-//! configurations.
+//! Precomputed answers for link pairs whose relative pose depends on at most two joints
+//! (upper arm and forearm across the elbow and the forearm roll; forearm and flange across
+//! the wrist), and for a link moved by at most two joints against a static scene box (the
+//! shoulder and the upper arm against the floor or the table under the robot): the planning
+//! test of such a pair becomes one table read in most configurations.
 //!
 //! The table covers the two joints' sampling bounds with a grid of cells. A cell is
 //! `Free` when the cheap `f32` bounds at its centre are apart by the gap plus the most any
@@ -19,9 +20,9 @@ use crate::bounds::proxy::{ShapeProxy, WorldProxy, apart, surely_within_moved};
 /// Cells along each joint (a power of two keeps the quadtree's halves whole).
 const CELLS: usize = 256;
 
-/// Most proof nodes per table; cells not reached stay `Unknown` (bounds the planner's
-/// construction time).
-const MAX_NODES: usize = 40_000;
+/// Most proof nodes of a self pair's table; cells not reached stay `Unknown` (bounds the
+/// planner's construction time).
+pub const MAX_NODES: usize = 40_000;
 
 /// A cell's answer, two bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,10 +54,10 @@ pub struct PairTable {
 pub struct TableInputs<'a> {
     /// `f32` forward kinematics of the robot.
     pub fk: &'a FastFk,
-    /// Links of the pair.
-    pub links: (usize, usize),
-    /// The links' shape bounds (link frames).
-    pub proxies: (&'a [ShapeProxy], &'a [ShapeProxy]),
+    /// The link and its shapes' bounds (link frame).
+    pub link: (usize, &'a [ShapeProxy]),
+    /// What it is tested against.
+    pub partner: Partner<'a>,
     /// Per slot: how far any point of either link moves relative to the other per radian
     /// (or metre) of that slot.
     pub radii: &'a [f64],
@@ -66,6 +67,24 @@ pub struct TableInputs<'a> {
     pub bounds: &'a (Vec<f64>, Vec<f64>),
     /// The planning test's gap (metres).
     pub gap: f32,
+    /// A finer proof for what the cheap bounds leave open (mesh hulls against a box), given
+    /// the link poses at a cell's centre and the most any point of the link moves within
+    /// the cell: `Free` or `Hit` for the whole cell, else `Unknown`.
+    pub refine: Option<&'a Refine<'a>>,
+    /// Most proof nodes (cells not reached stay `Unknown`; bounds the construction time).
+    pub max_nodes: usize,
+}
+
+/// A table's finer proof (see [`TableInputs::refine`]).
+pub type Refine<'a> = dyn Fn(&[Affine32], f32) -> Cell + 'a;
+
+/// The other side of a table's pair.
+#[derive(Debug, Clone, Copy)]
+pub enum Partner<'a> {
+    /// Another link and its shapes' bounds (link frame).
+    Link(usize, &'a [ShapeProxy]),
+    /// Shapes that never move (a static scene box), placed in the world.
+    Fixed(&'a [WorldProxy]),
 }
 
 impl PairTable {
@@ -74,14 +93,20 @@ impl PairTable {
     pub fn build(inputs: &TableInputs<'_>) -> Option<Self> {
         let TableInputs {
             fk,
-            links: (a, b),
-            proxies: (pa, pb),
+            link: (a, pa),
+            partner,
             radii,
             slots,
             bounds: (lower, upper),
             gap,
+            refine,
+            max_nodes,
         } = *inputs;
-        if slots.is_empty() || slots.len() > 2 || pa.is_empty() || pb.is_empty() {
+        let partner_len = match partner {
+            Partner::Link(_, pb) => pb.len(),
+            Partner::Fixed(wb) => wb.len(),
+        };
+        if slots.is_empty() || slots.len() > 2 || pa.is_empty() || partner_len == 0 {
             return None;
         }
         let finite = |s: usize| lower[s].is_finite() && upper[s].is_finite() && upper[s] > lower[s];
@@ -107,13 +132,16 @@ impl PairTable {
             .collect();
         let mut poses = vec![Affine32::IDENTITY; fk.link_count()];
         let mut wa = vec![WorldProxy::default(); pa.len()];
-        let mut wb = vec![WorldProxy::default(); pb.len()];
+        let mut wb = match partner {
+            Partner::Link(_, pb) => vec![WorldProxy::default(); pb.len()],
+            Partner::Fixed(wb) => wb.to_vec(),
+        };
         // Cell ranges [i0, i1) x [j0, j1), coarse first.
         let mut stack = vec![([0usize, 0usize], dims)];
         let mut nodes = 0;
         while let Some((start, end)) = stack.pop() {
             nodes += 1;
-            if nodes > MAX_NODES {
+            if nodes > max_nodes {
                 break;
             }
             let mut slack = 0.0f64;
@@ -133,8 +161,10 @@ impl PairTable {
             for (w, p) in wa.iter_mut().zip(pa) {
                 *w = p.place(&poses[a]);
             }
-            for (w, p) in wb.iter_mut().zip(pb) {
-                *w = p.place(&poses[b]);
+            if let Partner::Link(b, pb) = partner {
+                for (w, p) in wb.iter_mut().zip(pb) {
+                    *w = p.place(&poses[b]);
+                }
             }
             let slack = slack as f32;
             let answer = if wa
@@ -147,6 +177,8 @@ impl PairTable {
                 .any(|x| wb.iter().any(|y| surely_within_moved(x, y, gap, slack)))
             {
                 Cell::Hit
+            } else if let Some(refine) = refine {
+                refine(&poses, slack)
             } else {
                 Cell::Unknown
             };

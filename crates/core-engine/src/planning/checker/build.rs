@@ -8,12 +8,12 @@ use crate::collision::{DisabledPairs, RobotCollider};
 use crate::error::Result;
 use crate::planning::fast_fk::{Affine32, FK_SLACK, FastFk};
 use crate::planning::obstacles::ObstacleGrid;
-use crate::planning::pair_table::{PairTable, TableInputs};
+use crate::planning::pair_table::{PairTable, Partner, TableInputs};
 use crate::planning::spheres::SphereModel;
 use crate::robot::RobotModel;
 
 use super::hull_pairs::HullPairs;
-use super::proofs::{NEVER_WITHIN_TOTAL, never_within, relative_slots, slot_influence};
+use super::proofs::{NEVER_WITHIN_TOTAL, never_within, relative_slots};
 use super::scene::{FAR_LANE, LINK_LANES};
 use super::{Checker, CheckerConfig, FineSpheres, FixedLinks, Placement, SelfPairSet, Test};
 
@@ -115,7 +115,6 @@ impl SelfPairSet {
             link_proxies.push(start..proxies.len());
         }
         let bounds = crate::planning::ik::sampling_bounds(model);
-        let influence = slot_influence(model);
         let gap = 2.0 * pad;
         let of_link = |l: usize| &proxies[link_proxies[l].clone()];
         let plan_pairs: Vec<(usize, usize)> = {
@@ -129,10 +128,10 @@ impl SelfPairSet {
                     let rb = spheres.link_motion_radii(model, b);
                     !never_within(
                         &mut budget,
+                        model,
                         fk,
                         &bounds,
                         (&ra, &rb),
-                        &influence,
                         (a, b),
                         (of_link(a), of_link(b)),
                         gap,
@@ -144,14 +143,16 @@ impl SelfPairSet {
         let plan_tables = plan_pairs
             .iter()
             .map(|&(a, b)| {
-                let slots = relative_slots(fk, &influence, a, b)?;
+                let slots = relative_slots(model, a, b)?;
                 let ra = spheres.link_motion_radii(model, a);
                 let rb = spheres.link_motion_radii(model, b);
                 let radii: Vec<f64> = ra.iter().zip(&rb).map(|(x, y)| x + y).collect();
                 PairTable::build(&TableInputs {
                     fk,
-                    links: (a, b),
-                    proxies: (of_link(a), of_link(b)),
+                    link: (a, of_link(a)),
+                    partner: Partner::Link(b, of_link(b)),
+                    refine: None,
+                    max_nodes: crate::planning::pair_table::MAX_NODES,
                     radii: &radii,
                     slots: &slots,
                     bounds: &bounds,

@@ -138,52 +138,84 @@ impl HullPairs {
     /// Whether hull shape `i` (of the link placed by `la`) and a box (`corners` in its own
     /// frame, placed by `pose`, `to_box` its inverse, `half` its half extents) are closer
     /// than `gap`: `Some(false)` proven apart, `Some(true)` proven close, `None` not settled
-    /// (ask parry), `None` too when shape `i` is no hull. First one pass over the hull's
-    /// vertices in the box's frame ([`HullCloud::box_bounds`]: the box's axes separate a
-    /// link above a table; a vertex near the box is a contact), then segments of the hull
-    /// through the box, then the boolean GJK. Exact up to the `f32` slack.
+    /// (ask parry), `None` too when shape `i` is no hull. First the hull's extreme vertices
+    /// along the box's axes (their gap to the box, the segment between them through it),
+    /// then one pass over every vertex in the box's frame ([`HullCloud::box_bounds`]: a
+    /// vertex near the box is a contact), then the boolean GJK. Exact up to the `f32`
+    /// slack.
     #[inline]
     pub fn certify_box(
         &self,
         i: usize,
         la: &Affine32,
-        (corners, pose, to_box, half): (&HullCloud, &Affine32, &Affine32, [f32; 3]),
+        boxed: BoxRef<'_>,
         gap: f32,
+    ) -> Option<bool> {
+        self.certify_box_moved(i, la, boxed, gap, 0.0)
+    }
+
+    /// [`certify_box`](Self::certify_box) for every placement of the hull within `motion`
+    /// of `la` (no point of it farther): `Some(false)` apart by more than `gap` from all of
+    /// them, `Some(true)` closer than `gap` in all of them (a table cell's proof).
+    pub fn certify_box_moved(
+        &self,
+        i: usize,
+        la: &Affine32,
+        (corners, pose, to_box, half): BoxRef<'_>,
+        gap: f32,
+        motion: f32,
     ) -> Option<bool> {
         let hi = self.slot[i]? as usize;
         let (hull, local) = &self.hulls[hi];
         let pa = la.compose(local);
         let into_box = to_box.compose(&pa);
+        // The hull's extreme vertices along each box axis, thinnest first, by climbing its
+        // edge graph (a few steps): their gap to the box's faces separates a link above a
+        // slab, and the segment between them lies in the hull (convex), so one that enters
+        // the box (shrunk by the slack and the motion) is a contact: a long link through a
+        // slab has no vertex inside it.
+        let inner = half.map(|h| h - motion - PROXY_SLACK);
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by(|&a, &b| half[a].total_cmp(&half[b]));
+        for a in axes {
+            let r = &into_box.r;
+            let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
+            let (_, top) = hull.cloud.support_from(axis, 0);
+            let (_, bottom) = hull.cloud.support_from(axis.map(|c| -c), 0);
+            let (top, bottom) = (into_box.apply(top), into_box.apply(bottom));
+            if (bottom[a] - half[a]).max(-half[a] - top[a]) > gap + motion + PROXY_SLACK {
+                return Some(false);
+            }
+            if inner.iter().all(|&h| h > 0.0) && segment_meets_box(top, bottom, inner) {
+                return Some(true);
+            }
+        }
+        // One pass over every vertex: a vertex near the box is a contact.
         let (lower, upper, centre) = hull.cloud.box_bounds(&into_box, half);
-        if lower > gap + PROXY_SLACK {
+        if lower > gap + motion + PROXY_SLACK {
             return Some(false);
         }
-        if upper < gap - PROXY_SLACK {
+        if upper < gap - motion - PROXY_SLACK {
             return Some(true);
-        }
-        // A long link through a slab (a forearm through the floor) has no vertex inside
-        // it: the segment between its extreme vertices along a box axis lies in the hull
-        // (convex), and one that enters the box (shrunk by the slack) is a contact.
-        let inner = half.map(|h| h - PROXY_SLACK);
-        if inner.iter().all(|&h| h > 0.0) {
-            for a in 0..3 {
-                let r = &into_box.r;
-                let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
-                let (_, top) = hull.cloud.support_from(axis, 0);
-                let (_, bottom) = hull.cloud.support_from(axis.map(|c| -c), 0);
-                if segment_meets_box(into_box.apply(top), into_box.apply(bottom), inner) {
-                    return Some(true);
-                }
-            }
         }
         // GJK starts along the way from the hull's middle to the box point nearest it (box
         // frame, turned into the world's; a middle inside the box gives any direction).
         let way: [f32; 3] = std::array::from_fn(|a| centre[a].clamp(-half[a], half[a]) - centre[a]);
         let start = pose.rotate(way);
-        match gjk_within((&hull.cloud, &pa), (corners, pose), start, gap, PROXY_SLACK).0 {
+        let grow = gap + motion;
+        match gjk_within(
+            (&hull.cloud, &pa),
+            (corners, pose),
+            start,
+            grow,
+            PROXY_SLACK,
+        )
+        .0
+        {
             Proof::Apart => Some(false),
-            Proof::Close => Some(true),
-            Proof::Open => None,
+            // Within `gap + motion` proves a contact only without motion.
+            Proof::Close if motion == 0.0 => Some(true),
+            _ => None,
         }
     }
 
@@ -210,6 +242,10 @@ impl HullPairs {
         }
     }
 }
+
+/// A box as [`HullPairs::certify_box`] reads it: its corners (own frame), its pose, the
+/// pose's inverse and its half extents.
+pub type BoxRef<'a> = (&'a HullCloud, &'a Affine32, &'a Affine32, [f32; 3]);
 
 /// A hull pair placed for one query.
 struct Placed {

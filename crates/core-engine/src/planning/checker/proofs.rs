@@ -7,59 +7,40 @@ use crate::robot::RobotModel;
 
 use crate::planning::fast_fk::{Affine32, FastFk};
 
-/// Per link, the joint-vector slots that move it (bit `s` for slot `s`; mimic joints count
-/// for their leader), and whether the model has mimic joints; `None` past 64 slots.
-pub(super) fn slot_influence(model: &RobotModel) -> Option<(Vec<u64>, bool)> {
-    if model.dof() > 64 {
-        return None;
-    }
-    let joints = model.joints();
-    let slot_of = |k: usize| {
-        let leader = joints[k].mimic.map(|m| m.leader).unwrap_or(k);
-        model.independent.iter().position(|&j| j == leader)
+/// The joint-vector slots that move link `b` relative to link `a`, sorted (`None` when
+/// there are none): the slots driving the movable joints on the tree path between them
+/// (through their nearest common ancestor; a mimic joint counts for its leader). Joints on
+/// the common root path move both links rigidly and are left out, whatever else their slot
+/// drives: a slot that also drives a joint on the path is on the path.
+pub(super) fn relative_slots(model: &RobotModel, a: usize, b: usize) -> Option<Vec<usize>> {
+    let (joints, links) = (model.joints(), model.links());
+    let up = |mut l: usize| {
+        let mut chain = vec![l];
+        while let Some(k) = links[l].parent_joint {
+            l = joints[k].parent;
+            chain.push(l);
+        }
+        chain
     };
-    let mut out = vec![0u64; model.links().len()];
-    for (l, slot_mask) in out.iter_mut().enumerate() {
-        let mut link = l;
-        while let Some(k) = model.links()[link].parent_joint {
-            if joints[k].kind.is_movable()
-                && let Some(s) = slot_of(k)
-            {
-                *slot_mask |= 1 << s;
+    let (up_a, up_b) = (up(a), up(b));
+    let common = *up_a.iter().find(|l| up_b.contains(l))?;
+    let mut slots: Vec<usize> = Vec::new();
+    for chain in [&up_a, &up_b] {
+        for &l in chain.iter().take_while(|&&l| l != common) {
+            let Some(k) = links[l].parent_joint else {
+                continue;
+            };
+            if !joints[k].kind.is_movable() {
+                continue;
             }
-            link = joints[k].parent;
+            let leader = joints[k].mimic.map(|m| m.leader).unwrap_or(k);
+            if let Some(s) = model.independent.iter().position(|&j| j == leader) {
+                slots.push(s);
+            }
         }
     }
-    Some((out, joints.iter().any(|j| j.mimic.is_some())))
-}
-
-/// The slots that move link `b` relative to link `a` (`None` when there are none or the
-/// influence is unknown). Slots on the common root path move both links rigidly and can
-/// stay fixed. In a chain (one link an ancestor of the other) without mimic joints they are
-/// exactly the slots in both masks; otherwise every slot that moves either link counts.
-pub(super) fn relative_slots(
-    fk: &FastFk,
-    influence: &Option<(Vec<u64>, bool)>,
-    a: usize,
-    b: usize,
-) -> Option<Vec<usize>> {
-    let (influence, mimic) = influence.as_ref()?;
-    let (ia, ib) = (influence[a], influence[b]);
-    let ancestor = |up: usize, down: usize| {
-        let mut l = down;
-        loop {
-            if l == up {
-                return true;
-            }
-            match fk.parent(l) {
-                Some(p) => l = p,
-                None => return false,
-            }
-        }
-    };
-    let serial = !mimic && (ancestor(a, b) || ancestor(b, a));
-    let relevant = if serial { ia ^ ib } else { ia | ib };
-    let slots: Vec<usize> = (0..64).filter(|s| relevant & (1 << s) != 0).collect();
+    slots.sort_unstable();
+    slots.dedup();
     (!slots.is_empty()).then_some(slots)
 }
 
@@ -79,10 +60,10 @@ pub(super) const NEVER_WITHIN_TOTAL: usize = 24_000;
 #[allow(clippy::too_many_arguments)]
 pub(super) fn never_within(
     budget: &mut usize,
+    model: &RobotModel,
     fk: &FastFk,
     bounds: &(Vec<f64>, Vec<f64>),
     (radii_a, radii_b): (&[f64], &[f64]),
-    influence: &Option<(Vec<u64>, bool)>,
     (a, b): (usize, usize),
     (pa, pb): (&[ShapeProxy], &[ShapeProxy]),
     gap: f32,
@@ -91,7 +72,7 @@ pub(super) fn never_within(
     if pa.is_empty() || pb.is_empty() {
         return false;
     }
-    let Some(slots) = relative_slots(fk, influence, a, b) else {
+    let Some(slots) = relative_slots(model, a, b) else {
         return false;
     };
     if slots.len() > 3 {

@@ -8,9 +8,11 @@ use crate::bounds::HullCloud;
 use crate::bounds::proxy::{Inner, WorldProxy, apart};
 use crate::collision::SceneShape;
 use crate::math::parry_seam::to_parry_pose;
+use crate::robot::JointKind;
 
 use super::Checker;
 use crate::planning::fast_fk::Affine32;
+use crate::planning::pair_table::{Cell, PairTable, Partner, TableInputs};
 
 /// A scene shape with its parry pose and world AABB (grown by the margin).
 #[derive(Clone)]
@@ -29,7 +31,14 @@ pub(super) struct PlacedScene {
     /// For boxes: the corners (box frame), the box's pose and its inverse, and its half
     /// extents (not grown), for mesh links' hulls before parry (`HullPairs::certify_box`).
     pub(super) corners: Option<(HullCloud, Affine32, Affine32, [f32; 3])>,
+    /// For boxes, per link moved by at most two joints: the planning test's answers over
+    /// those joints ([`PairTable`] against the box); `None` for other links and shapes.
+    pub(super) tables: Vec<Option<PairTable>>,
 }
+
+/// Most proof nodes of one scene table (a few milliseconds for the UR5's upper arm against
+/// the floor, which the rest of its cells leave to the planning test).
+const SCENE_TABLE_NODES: usize = 10_000;
 
 /// Links per lane block of the scene's first test.
 pub(super) const LINK_LANES: usize = 8;
@@ -152,13 +161,136 @@ impl Checker {
                     cuboid,
                     proxy,
                     corners,
+                    tables: Vec::new(),
                 }
             })
             .collect();
+        self.build_scene_tables();
         // Links that never move (the base) are not tested against the scene: they meet it
         // the same way in every configuration, usually because the robot stands on it, and
         // no path can change that.
         self.fixed.static_contact = None;
+    }
+
+    /// The scene boxes' tables: per box, per moving link whose pose depends on at most two
+    /// joint slots, its planning test's answers over those slots (proven from the cheap
+    /// bounds with the gap of [`Checker::link_meets_scene`], margin plus padding, as the
+    /// self pairs' tables are).
+    fn build_scene_tables(&mut self) {
+        let model = self.model.clone();
+        let bounds = crate::planning::ik::sampling_bounds(&model);
+        let gap = self.config.scene_margin as f32 + self.pad;
+        for si in 0..self.scene.len() {
+            let s = &self.scene[si];
+            let tables = (0..model.links().len())
+                .map(|l| {
+                    let (boxed, corners) = (s.proxy?, s.corners.as_ref()?);
+                    let first = self.pairs.link_proxies[l].start;
+                    let proxies = &self.pairs.proxies[self.pairs.link_proxies[l].clone()];
+                    if !self.fixed.moves[l] || self.fine.link_bounding[l].is_none() {
+                        return None;
+                    }
+                    let mut slots = super::proofs::relative_slots(&model, 0, l)?;
+                    if slots.len() == 2 {
+                        // A slot that only turns the link about the box's own axis, over a
+                        // box wide enough for the whole turn (the pan joint over a floor or
+                        // a table), changes nothing: the table spans the other slot.
+                        let radii = self.spheres.link_motion_radii(&model, l);
+                        slots.retain(|&k| !self.turn_keeps_distance(si, l, k, radii[k], gap));
+                    }
+                    // Mesh links: their hulls where the cheap bounds cannot tell.
+                    let hulls = &self.pairs.hull_pairs;
+                    let (c, p, inv, half) = corners;
+                    let refine = |poses: &[Affine32], motion: f32| {
+                        let mut free = true;
+                        for k in 0..proxies.len() {
+                            match hulls.certify_box_moved(
+                                first + k,
+                                &poses[l],
+                                (c, p, inv, *half),
+                                gap,
+                                motion,
+                            ) {
+                                Some(true) => return Cell::Hit,
+                                Some(false) => {}
+                                None => free = false,
+                            }
+                        }
+                        if free { Cell::Free } else { Cell::Unknown }
+                    };
+                    PairTable::build(&TableInputs {
+                        fk: &self.fk,
+                        link: (l, proxies),
+                        partner: Partner::Fixed(std::slice::from_ref(&boxed)),
+                        radii: &self.spheres.link_motion_radii(&model, l),
+                        slots: &slots,
+                        bounds: &bounds,
+                        gap,
+                        refine: (slots.len() == 1).then_some(&refine as _),
+                        max_nodes: SCENE_TABLE_NODES,
+                    })
+                })
+                .collect();
+            self.scene[si].tables = tables;
+        }
+    }
+
+    /// Whether joint slot `k` moves link `l` only by turning it about an axis fixed in the
+    /// world and parallel to an axis of scene box `si`, with every point of the link (at
+    /// most `reach` from the joint's origin) staying over the box's face across that axis
+    /// (`gap` within): then the slot changes none of the link's distances to the box.
+    fn turn_keeps_distance(&self, si: usize, l: usize, k: usize, reach: f64, gap: f32) -> bool {
+        let model = &self.model;
+        let (joints, links) = (model.joints(), model.links());
+        let Some(half) = self.scene[si]
+            .shape
+            .shape
+            .as_cuboid()
+            .map(|c| c.half_extents)
+        else {
+            return false;
+        };
+        // The one joint on the link's chain that the slot drives.
+        let slot_of = |j: usize| {
+            let leader = joints[j].mimic.map(|m| m.leader).unwrap_or(j);
+            model.independent.iter().position(|&i| i == leader)
+        };
+        let mut driving = Vec::new();
+        let mut link = l;
+        while let Some(j) = links[link].parent_joint {
+            if joints[j].kind.is_movable() && slot_of(j) == Some(k) {
+                driving.push(j);
+            }
+            link = joints[j].parent;
+        }
+        let [j] = driving[..] else {
+            return false;
+        };
+        let joint = &joints[j];
+        if !matches!(joint.kind, JointKind::Revolute | JointKind::Continuous)
+            || self.fixed.moves[joint.parent]
+        {
+            return false;
+        }
+        // The joint's frame in the world (its parent never moves: any configuration).
+        let mut poses = model.pose_buffer();
+        let q = vec![0.0; model.dof()];
+        if model
+            .forward_kinematics_from(&self.config.base, &q, &mut poses)
+            .is_err()
+        {
+            return false;
+        }
+        let frame = poses[joint.parent] * joint.origin;
+        let into_box = self.scene[si].shape.pose.inverse() * frame;
+        let axis = into_box.rotation * joint.axis.into_inner();
+        let centre = into_box.translation.vector;
+        let half = [half.x as f64, half.y as f64, half.z as f64];
+        let room = reach + gap as f64 + self.config.scene_margin;
+        (0..3).any(|a| {
+            axis[a].abs() >= 1.0 - 1e-12
+                && (0..3).all(|b| b == a || centre[b].abs() + room <= half[b])
+        })
     }
 
     /// The planning scene test: the first (link, scene index) whose padded spheres meet a
@@ -174,6 +306,13 @@ impl Checker {
                 while bits != 0 {
                     let l = block * LINK_LANES + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
+                    if let Some(t) = self.scene[si].tables.get(l).and_then(Option::as_ref) {
+                        match t.lookup(&self.at.q_cur) {
+                            Cell::Free => continue,
+                            Cell::Hit => return Some((l, si)),
+                            Cell::Unknown => {}
+                        }
+                    }
                     if let Some(hit) = self.link_meets_scene(l, si) {
                         return Some(hit);
                     }
@@ -515,5 +654,82 @@ mod tests {
             }
         }
         assert!(hits > 1000 && misses > 1000, "{hits} {misses}");
+    }
+
+    /// The scene tables change no answer: on the UR5 and the Panda over a floor under the
+    /// robot (the pan joint's turn is dropped from their tables), a pillar and a tilted box,
+    /// the planning check with the tables answers as without them at random configurations.
+    #[test]
+    fn scene_tables_change_no_planning_answer_on_the_real_robots() {
+        use crate::math::pose_from_xyz_rpy;
+        use crate::planning::test_support::vendored_model;
+        let cuboid = |name: &str, xyz: [f64; 3], rpy: [f64; 3], h: [f32; 3]| SceneShape {
+            name: name.into(),
+            pose: pose_from_xyz_rpy(xyz, rpy),
+            shape: parry3d::shape::SharedShape::cuboid(h[0], h[1], h[2]),
+        };
+        let scene = [
+            cuboid("floor", [0.0, 0.0, -0.06], [0.0; 3], [2.0, 2.0, 0.05]),
+            cuboid(
+                "pillar",
+                [0.5, 0.1, 0.3],
+                [0.0, 0.0, 0.4],
+                [0.06, 0.08, 0.3],
+            ),
+            cuboid(
+                "tilted",
+                [-0.2, 0.45, 0.5],
+                [0.5, -0.3, 0.2],
+                [0.15, 0.1, 0.05],
+            ),
+        ];
+        let robots = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/robots/example-robot-data/robots");
+        for (urdf, srdf) in [
+            (
+                "ur_description/urdf/ur5_robot.urdf",
+                "ur_description/srdf/ur5.srdf",
+            ),
+            (
+                "panda_description/urdf/panda.urdf",
+                "panda_description/srdf/panda.srdf",
+            ),
+        ] {
+            let model = vendored_model(urdf);
+            let pairs = DisabledPairs::from_srdf_file(&robots.join(srdf), &model).unwrap();
+            let mut with =
+                Checker::new(model.clone().into(), &pairs, CheckerConfig::default()).unwrap();
+            with.set_scene(&scene);
+            let tables: usize = with
+                .scene
+                .iter()
+                .map(|s| s.tables.iter().flatten().count())
+                .sum();
+            assert!(tables >= 4, "{urdf}: {tables} scene tables");
+            let mut without = with.clone();
+            for s in &mut without.scene {
+                s.tables.clear();
+            }
+            let mut rng = crate::planning::Rng::new(77);
+            let (mut valid, mut scene_fails) = (0, 0);
+            for _ in 0..4000 {
+                let q: Vec<f64> = model
+                    .independent_joints()
+                    .map(|j| rng.uniform(j.limits.lower.max(-3.2), j.limits.upper.min(3.2)))
+                    .collect();
+                with.update(&q);
+                without.update(&q);
+                let (a, b) = (with.scene_spheres(), without.scene_spheres());
+                assert_eq!(a.is_some(), b.is_some(), "{urdf} at {q:?}: {a:?} vs {b:?}");
+                scene_fails += a.is_some() as usize;
+                let ok = with.valid(&q);
+                assert_eq!(ok, without.valid(&q), "{urdf} at {q:?}");
+                valid += ok as usize;
+            }
+            assert!(
+                scene_fails > 200 && valid > 200,
+                "{urdf}: {scene_fails} scene failures, {valid} valid"
+            );
+        }
     }
 }
