@@ -213,6 +213,12 @@ impl Placement {
             wy: vec![0.0; n],
             wz: vec![0.0; n],
             bounding_placed: fine.link_bounding.clone(),
+            bounding_soa: [
+                vec![FAR_LANE; links],
+                vec![FAR_LANE; links],
+                vec![FAR_LANE; links],
+                vec![0.0; links],
+            ],
             bound_lanes: vec![
                 [
                     [FAR_LANE; LINK_LANES],

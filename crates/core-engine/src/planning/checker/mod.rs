@@ -6,10 +6,13 @@
 //! - [`Checker::valid`], the planning check: spheres grown by half the edge resolution
 //!   against the points grid; for the scene and self-collision pairs whose spheres come
 //!   close, the cheap `f32` shape bounds of [`crate::bounds::proxy`] (boxes, capsules,
-//!   cylinders: "surely apart" or "surely in contact"), parry only where they cannot tell
-//!   (with the same padding). Self pairs proven apart in every configuration within the
-//!   joint limits are left out; pairs moved by at most two joints read a table of answers
-//!   proven once ([`super::pair_table`]). Conservative where the cheap bounds decide: it may
+//!   cylinders: "surely apart" or "surely in contact"), mesh hulls against scene boxes by
+//!   their extreme vertices and the boolean GJK (`hull_pairs.rs`), parry only where they
+//!   cannot tell (with the same padding). Self pairs proven apart in every configuration
+//!   within the joint limits are left out; pairs moved by at most two joints, and links
+//!   moved by at most two joints against a scene box (a pan joint over a floor wide enough
+//!   for its turn does not count), read a table of answers proven once
+//!   ([`super::pair_table`]). Conservative where the cheap bounds decide: it may
 //!   refuse a configuration that is free by less than the padding, never the other way
 //!   round. Where parry decides a padded test, its GJK distance can come out long (see
 //!   [`crate::bounds`]), so the padding can be short there; the final validation below uses
@@ -35,8 +38,8 @@
 //! | `build.rs` | construction: flat spheres, shape bounds, planning pairs and their tables |
 //! | `proofs.rs` | which joints move which links; pairs that never come within the gap |
 //! | `self_pairs.rs` | the robot against itself |
-//! | `hull_pairs.rs` | mesh links' proofs before parry (last separating axis, boolean GJK) |
-//! | `scene.rs` | the robot against the static scene |
+//! | `hull_pairs.rs` | mesh links' proofs before parry (last separating axis, boolean GJK; hulls against boxes) |
+//! | `scene.rs` | the robot against the static scene, and its boxes' tables |
 //! | `points.rs` | the robot against the obstacle points |
 //! | `exact.rs` | the validation check and the explanation of a failure |
 //! | `edges.rs` | edges and paths, bisection order |
@@ -183,6 +186,9 @@ struct Placement {
     /// The bounding spheres placed (by `update`: every test starts with them, several
     /// times per link).
     bounding_placed: Vec<Option<([f32; 3], f32)>>,
+    /// The same for every link as structure of arrays (x, y, z, radius; a link without
+    /// spheres far away with radius 0), the self test's first pass over all its pairs.
+    bounding_soa: [Vec<f32>; 4],
     /// The same for the moving links, as lane blocks (the scene test's first step).
     bound_lanes: Vec<BoundLanes>,
     /// The proxies placed, per link on first use (as the spheres: `proxy_stamp[l] ==
@@ -265,6 +271,10 @@ impl Checker {
             *placed = local.map(|(c, r)| (pose.apply(c), r));
         }
         for (l, placed) in self.at.bounding_placed.iter().enumerate() {
+            if let Some((c, r)) = placed {
+                let [x, y, z, radius] = &mut self.at.bounding_soa;
+                (x[l], y[l], z[l], radius[l]) = (c[0], c[1], c[2], *r);
+            }
             let lanes = &mut self.at.bound_lanes[l / LINK_LANES];
             let k = l % LINK_LANES;
             if let (Some((c, r)), true) = (placed, self.fixed.moves[l]) {

@@ -67,7 +67,25 @@ impl Checker {
         // they left open, the pair that failed last first (random configurations fail on
         // the same few pairs).
         self.at.open_pairs.clear();
-        for k in 0..self.pairs.plan_pairs.len() {
+        // Bounding spheres apart settle a pair (and no table would say otherwise: their
+        // radii carry the padding); a first pass over every pair at once, branch-free,
+        // leaves the few that come close (up to 64 pairs; beyond, every pair is visited).
+        let pairs = self.pairs.plan_pairs.len();
+        let near = if pairs <= 64 {
+            let [x, y, z, r] = &self.at.bounding_soa;
+            let mut near = 0u64;
+            for (k, &(a, b)) in self.pairs.plan_pairs.iter().enumerate() {
+                let d2 = (x[a] - x[b]).powi(2) + (y[a] - y[b]).powi(2) + (z[a] - z[b]).powi(2);
+                near |= ((d2 <= (r[a] + r[b]) * (r[a] + r[b])) as u64) << k;
+            }
+            near
+        } else {
+            u64::MAX
+        };
+        for k in 0..pairs {
+            if k < 64 && near & (1 << k) == 0 {
+                continue;
+            }
             let (a, b) = self.pairs.plan_pairs[k];
             match self.pairs.plan_tables[k]
                 .as_ref()
