@@ -24,6 +24,9 @@ pub struct HullCloud {
     /// supports scan every vertex).
     first: Vec<u32>,
     adjacent: Vec<u32>,
+    /// The vertices farthest along the frame's six half axes: the climbs start from the
+    /// best of them ([`HullCloud::support_seeded`]).
+    seeds: [u32; 6],
 }
 
 /// Lanes of the support scan.
@@ -46,6 +49,16 @@ impl HullCloud {
             count: vertices.len(),
             first: Vec::new(),
             adjacent: Vec::new(),
+            seeds: std::array::from_fn(|k| {
+                let (axis, sign) = (k / 2, if k % 2 == 0 { 1.0 } else { -1.0 });
+                let mut best = 0;
+                for (i, v) in vertices.iter().enumerate() {
+                    if sign * v[axis] > sign * vertices[best][axis] {
+                        best = i;
+                    }
+                }
+                best as u32
+            }),
         })
     }
 
@@ -107,6 +120,24 @@ impl HullCloud {
             }
             at = next;
         }
+    }
+
+    /// [`support_from`](Self::support_from) starting from the best of the vertices
+    /// farthest along the frame's half axes (a few steps from the answer, where vertex 0 may
+    /// be across the hull).
+    #[inline]
+    pub fn support_seeded(&self, d: [f32; 3]) -> (usize, [f32; 3]) {
+        let value = |k: u32| {
+            let k = k as usize;
+            d[0] * self.x[k] + d[1] * self.y[k] + d[2] * self.z[k]
+        };
+        let mut start = self.seeds[0];
+        for &k in &self.seeds[1..] {
+            if value(k) > value(start) {
+                start = k;
+            }
+        }
+        self.support_from(d, start as usize)
     }
 
     /// Number of vertices.

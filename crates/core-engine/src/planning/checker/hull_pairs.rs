@@ -180,8 +180,8 @@ impl HullPairs {
         for a in axes {
             let r = &into_box.r;
             let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
-            let (_, top) = hull.cloud.support_from(axis, 0);
-            let (_, bottom) = hull.cloud.support_from(axis.map(|c| -c), 0);
+            let (_, top) = hull.cloud.support_seeded(axis);
+            let (_, bottom) = hull.cloud.support_seeded(axis.map(|c| -c));
             let (top, bottom) = (into_box.apply(top), into_box.apply(bottom));
             if (bottom[a] - half[a]).max(-half[a] - top[a]) > gap + motion + PROXY_SLACK {
                 return Some(false);
