@@ -47,6 +47,8 @@ pub struct PairTable {
     inv_step: [f64; 2],
     /// Two bits per cell, row-major (first slot fastest).
     bits: Arc<[u8]>,
+    /// Proof nodes its construction visited.
+    nodes: usize,
 }
 
 /// What the proofs need: the chain, the links' shapes' cheap bounds, the relative motion
@@ -122,6 +124,7 @@ impl PairTable {
             lower: [lower[slot(0)], lower[slot(1)]],
             inv_step: [1.0 / step(0), 1.0 / step(1)],
             bits: Arc::from(vec![0u8; (dims[0] * dims[1]).div_ceil(4)]),
+            nodes: 0,
         };
         let mut bits = vec![0u8; (dims[0] * dims[1]).div_ceil(4)];
         // Other slots at their middle (they move both links rigidly).
@@ -208,7 +211,13 @@ impl PairTable {
             }
         }
         table.bits = Arc::from(bits);
+        table.nodes = nodes.min(max_nodes);
         Some(table)
+    }
+
+    /// Proof nodes its construction visited (at most [`TableInputs::max_nodes`]).
+    pub fn nodes(&self) -> usize {
+        self.nodes
     }
 
     /// The answer for configuration `q` (`Unknown` outside the table's bounds, for a

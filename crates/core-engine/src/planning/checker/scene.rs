@@ -36,9 +36,11 @@ pub(super) struct PlacedScene {
     pub(super) tables: Vec<Option<PairTable>>,
 }
 
-/// Most proof nodes of one scene table (a few milliseconds for the UR5's upper arm against
-/// the floor, which the rest of its cells leave to the planning test).
+/// Most proof nodes of one scene table, and of all of a scene's tables together: the UR5's
+/// upper arm against a pillar spends one table's (3 ms on the 2-core VM), and a cell of many
+/// boxes stops building tables after a few (boxes past the total keep the plain test).
 const SCENE_TABLE_NODES: usize = 10_000;
+const SCENE_TABLES_TOTAL: usize = 60_000;
 
 /// Links per lane block of the scene's first test.
 pub(super) const LINK_LANES: usize = 8;
@@ -180,10 +182,14 @@ impl Checker {
         let model = self.model.clone();
         let bounds = crate::planning::ik::sampling_bounds(&model);
         let gap = self.config.scene_margin as f32 + self.pad;
+        let mut budget = SCENE_TABLES_TOTAL;
         for si in 0..self.scene.len() {
             let s = &self.scene[si];
             let tables = (0..model.links().len())
                 .map(|l| {
+                    if budget == 0 {
+                        return None;
+                    }
                     let (boxed, corners) = (s.proxy?, s.corners.as_ref()?);
                     let first = self.pairs.link_proxies[l].start;
                     let proxies = &self.pairs.proxies[self.pairs.link_proxies[l].clone()];
@@ -218,7 +224,7 @@ impl Checker {
                         }
                         if free { Cell::Free } else { Cell::Unknown }
                     };
-                    PairTable::build(&TableInputs {
+                    let table = PairTable::build(&TableInputs {
                         fk: &self.fk,
                         link: (l, proxies),
                         partner: Partner::Fixed(std::slice::from_ref(&boxed)),
@@ -227,8 +233,10 @@ impl Checker {
                         bounds: &bounds,
                         gap,
                         refine: (slots.len() == 1).then_some(&refine as _),
-                        max_nodes: SCENE_TABLE_NODES,
-                    })
+                        max_nodes: SCENE_TABLE_NODES.min(budget),
+                    })?;
+                    budget = budget.saturating_sub(table.nodes());
+                    Some(table)
                 })
                 .collect();
             self.scene[si].tables = tables;
@@ -731,5 +739,44 @@ mod tests {
                 "{urdf}: {scene_fails} scene failures, {valid} valid"
             );
         }
+    }
+
+    /// A cell of many boxes: the tables stop at the total budget (the planner's construction
+    /// stays bounded), the boxes past it keep the plain test.
+    #[test]
+    fn scene_tables_keep_to_their_total_budget() {
+        use crate::math::pose_from_xyz_rpy;
+        use crate::planning::test_support::vendored_model;
+        let model = vendored_model("ur_description/urdf/ur5_robot.urdf");
+        let mut checker = Checker::new(
+            model.into(),
+            &DisabledPairs::none(),
+            CheckerConfig::default(),
+        )
+        .unwrap();
+        let pillars: Vec<SceneShape> = (0..40)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 40.0;
+                SceneShape {
+                    name: format!("pillar {i}"),
+                    pose: pose_from_xyz_rpy([0.45 * a.cos(), 0.45 * a.sin(), 0.3], [0.0, 0.0, a]),
+                    shape: parry3d::shape::SharedShape::cuboid(0.03, 0.03, 0.3),
+                }
+            })
+            .collect();
+        checker.set_scene(&pillars);
+        let tables: Vec<usize> = checker
+            .scene
+            .iter()
+            .map(|s| s.tables.iter().flatten().map(PairTable::nodes).sum())
+            .collect();
+        let total: usize = tables.iter().sum();
+        assert!(total <= SCENE_TABLES_TOTAL, "{total} nodes");
+        assert!(tables[0] > 0, "the first boxes get tables");
+        assert_eq!(
+            *tables.last().unwrap(),
+            0,
+            "the last boxes get none: {tables:?}"
+        );
     }
 }
