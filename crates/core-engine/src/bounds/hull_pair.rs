@@ -267,6 +267,28 @@ pub fn separation(
     bottom_of_b - top_of_a
 }
 
+/// [`separation`] with the supports found by climbing from the vertices `starts` (the last
+/// query's supports of this pair: along an edge the axis and the poses barely move, so the
+/// climb takes a step or two where a scan reads every vertex); returns the same gap and the
+/// supports' vertices for the next query.
+#[inline]
+pub fn separation_from(
+    a: &HullCloud,
+    pa: &Affine32,
+    b: &HullCloud,
+    pb: &Affine32,
+    axis: [f32; 3],
+    starts: (usize, usize),
+) -> (f32, (usize, usize)) {
+    let n = pa.rotate(axis);
+    let (ia, va) = a.support_from(axis, starts.0);
+    let top_of_a = dot(n, pa.t) + dot(axis, va);
+    let down = pb.rotate_back([-n[0], -n[1], -n[2]]);
+    let (ib, vb) = b.support_from(down, starts.1);
+    let bottom_of_b = dot(n, pb.t) - dot(down, vb);
+    (bottom_of_b - top_of_a, (ia, ib))
+}
+
 /// Whether the segment `p q` meets the box `[-half, half]` (its own frame): the segment
 /// clipped by the three slabs (Liang and Barsky) keeps a part.
 #[inline]
@@ -316,15 +338,28 @@ pub enum Proof {
 /// - `(Proof::Open, _)` otherwise (a degenerate simplex, or the step cap): ask the exact
 ///   query.
 pub fn gjk_within(
+    a: (&HullCloud, &Affine32),
+    b: (&HullCloud, &Affine32),
+    start: [f32; 3],
+    grow: f32,
+    slack: f32,
+) -> (Proof, [f32; 3]) {
+    gjk_within_from(a, b, start, grow, slack, (0, 0))
+}
+
+/// [`gjk_within`] with the first supports climbing from the vertices `starts` (a caller's
+/// remembered supports of the pair; the answer does not depend on them, only its cost).
+pub fn gjk_within_from(
     (a, pa): (&HullCloud, &Affine32),
     (b, pb): (&HullCloud, &Affine32),
     start: [f32; 3],
     grow: f32,
     slack: f32,
+    starts: (usize, usize),
 ) -> (Proof, [f32; 3]) {
     const STEPS: usize = 32;
     // Each support climbs from the last one's vertex (the directions turn slowly).
-    let (mut at_a, mut at_b) = (0usize, 0usize);
+    let (mut at_a, mut at_b) = starts;
     let mut support = |d: [f32; 3]| -> [f32; 3] {
         let len = dot(d, d).sqrt();
         let (ia, va) = a.support_from(pa.rotate_back(neg(d)), at_a);

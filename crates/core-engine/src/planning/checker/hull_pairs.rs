@@ -10,7 +10,9 @@ use std::sync::Arc;
 
 use parry3d::query::ClosestPoints;
 
-use crate::bounds::hull_pair::{Proof, gjk_within, segment_meets_box, separation};
+use crate::bounds::hull_pair::{
+    Proof, gjk_within, gjk_within_from, segment_meets_box, separation_from,
+};
 use crate::bounds::segment;
 use crate::bounds::{Affine32, HullBounds, HullCloud};
 use crate::robot::RobotModel;
@@ -33,6 +35,9 @@ pub struct HullPairs {
     /// Per ordered hull pair (`first * hulls + second`): the last separating axis in the
     /// first hull's frame (zero: none).
     axis: Vec<[f32; 3]>,
+    /// Per ordered hull pair: the vertices of the last supports along that axis, where the
+    /// next climbs start.
+    support_at: Vec<(u32, u32)>,
 }
 
 impl HullPairs {
@@ -63,6 +68,7 @@ impl HullPairs {
             hulls,
             spine,
             axis: vec![[0.0; 3]; n],
+            support_at: vec![(0, 0); n],
         }
     }
 
@@ -99,12 +105,19 @@ impl HullPairs {
     ) -> Option<bool> {
         let p = self.placed(i, j, la, lb)?;
         let (a, b) = (&self.hulls[p.hi].0, &self.hulls[p.hj].0);
+        let mut starts = (0, 0);
         if let Some(key) = p.key {
             let axis = self.axis[key];
-            if axis != [0.0; 3]
-                && separation(&a.cloud, &p.pa, &b.cloud, &p.pb, axis) > gap + PROXY_SLACK
-            {
-                return Some(false);
+            let (ia, ib) = self.support_at[key];
+            starts = (ia as usize, ib as usize);
+            if axis != [0.0; 3] {
+                let (gap_along, at) =
+                    separation_from(&a.cloud, &p.pa, &b.cloud, &p.pb, axis, starts);
+                self.support_at[key] = (at.0 as u32, at.1 as u32);
+                starts = at;
+                if gap_along > gap + PROXY_SLACK {
+                    return Some(false);
+                }
             }
         }
         // From a point inside each: the spines' closest points (nearly the separating
@@ -116,12 +129,13 @@ impl HullPairs {
             _ => (p.pa.apply(a.cloud.vertex(0)), p.pb.apply(b.cloud.vertex(0))),
         };
         let start = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
-        let (proof, dir) = gjk_within(
+        let (proof, dir) = gjk_within_from(
             (&a.cloud, &p.pa),
             (&b.cloud, &p.pb),
             start,
             gap,
             PROXY_SLACK,
+            starts,
         );
         if let Some(key) = p.key
             && proof == Proof::Apart
