@@ -465,17 +465,18 @@ mod tests {
                     let want = p64[l] * Point3::from(s.center);
                     let c = s.center;
                     let got = p32[l].apply([c.x as f32, c.y as f32, c.z as f32]);
-                    let err = ((got[0] as f64 - want.x).powi(2)
-                        + (got[1] as f64 - want.y).powi(2)
-                        + (got[2] as f64 - want.z).powi(2))
-                    .sqrt();
-                    worst = worst.max(err);
+                    worst = worst.max(miss(got, want));
                 }
             }
         }
         assert!(worst < 1e-5, "worst sphere centre error {worst} m");
         assert!((worst as f32) < FK_SLACK);
         assert!(!fk.poses(&[0.0; 5], &mut p32), "wrong length is refused");
+    }
+
+    /// How far an `f32` point lies from the `f64` one it should be, metres.
+    fn miss(got: [f32; 3], want: Point3<f64>) -> f64 {
+        (Point3::new(got[0] as f64, got[1] as f64, got[2] as f64) - want).norm()
     }
 
     /// On the UR5 and the Panda (fixed flanges, tool frames, a mimic finger): every link
@@ -518,11 +519,7 @@ mod tests {
                     ] {
                         let want = p64[l] * Point3::new(v[0], v[1], v[2]);
                         let got = p32[l].apply(v.map(|c| c as f32));
-                        let err = ((got[0] as f64 - want.x).powi(2)
-                            + (got[1] as f64 - want.y).powi(2)
-                            + (got[2] as f64 - want.z).powi(2))
-                        .sqrt();
-                        worst = worst.max(err);
+                        worst = worst.max(miss(got, want));
                     }
                 }
             }
