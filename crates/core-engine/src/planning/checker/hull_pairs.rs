@@ -149,22 +149,15 @@ impl HullPairs {
         }
     }
 
-    /// Whether hull shape `i` (of the link placed by `la`) and a box (`corners` in its own
-    /// frame, placed by `pose`, `to_box` its inverse, `half` its half extents) are closer
-    /// than `gap`: `Some(false)` proven apart, `Some(true)` proven close, `None` not settled
+    /// Whether hull shape `i` (of the link placed by `la`) and a scene box are closer than
+    /// `gap`: `Some(false)` proven apart, `Some(true)` proven close, `None` not settled
     /// (ask parry), `None` too when shape `i` is no hull. First the hull's extreme vertices
     /// along the box's axes (their gap to the box, the segment between them through it),
     /// then one pass over every vertex in the box's frame ([`HullCloud::box_bounds`]: a
     /// vertex near the box is a contact), then the boolean GJK. Exact up to the `f32`
     /// slack.
     #[inline]
-    pub fn certify_box(
-        &self,
-        i: usize,
-        la: &Affine32,
-        boxed: BoxRef<'_>,
-        gap: f32,
-    ) -> Option<bool> {
+    pub fn certify_box(&self, i: usize, la: &Affine32, boxed: &BoxView, gap: f32) -> Option<bool> {
         self.certify_box_moved(i, la, boxed, gap, 0.0)
     }
 
@@ -175,13 +168,21 @@ impl HullPairs {
         &self,
         i: usize,
         la: &Affine32,
-        (corners, pose, to_box, half): BoxRef<'_>,
+        boxed: &BoxView,
         gap: f32,
         motion: f32,
     ) -> Option<bool> {
         let hi = self.slot[i]? as usize;
         let (hull, local) = &self.hulls[hi];
         let pa = la.compose(local);
+        let BoxView {
+            corners,
+            pose,
+            to_box,
+            half,
+            thin_first,
+        } = boxed;
+        let half = *half;
         let into_box = to_box.compose(&pa);
         // The hull's extreme vertices along each box axis, thinnest first, by climbing its
         // edge graph (a few steps): their gap to the box's faces separates a link above a
@@ -189,9 +190,7 @@ impl HullPairs {
         // the box (shrunk by the slack and the motion) is a contact: a long link through a
         // slab has no vertex inside it.
         let inner = half.map(|h| h - motion - PROXY_SLACK);
-        let mut axes = [0usize, 1, 2];
-        axes.sort_by(|&a, &b| half[a].total_cmp(&half[b]));
-        for a in axes {
+        for &a in thin_first {
             let r = &into_box.r;
             let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
             let (_, top) = hull.cloud.support_seeded(axis);
@@ -257,9 +256,37 @@ impl HullPairs {
     }
 }
 
-/// A box as [`HullPairs::certify_box`] reads it: its corners (own frame), its pose, the
-/// pose's inverse and its half extents.
-pub type BoxRef<'a> = (&'a HullCloud, &'a Affine32, &'a Affine32, [f32; 3]);
+/// A scene box as [`HullPairs::certify_box`] reads it, built once with the scene.
+#[derive(Debug, Clone)]
+pub struct BoxView {
+    /// Its eight corners in its own frame.
+    pub corners: HullCloud,
+    /// Its pose in the world, and the inverse.
+    pub pose: Affine32,
+    pub to_box: Affine32,
+    /// Its half extents.
+    pub half: [f32; 3],
+    /// Its axes, thinnest first (the first tried).
+    pub thin_first: [usize; 3],
+}
+
+impl BoxView {
+    /// The box of half extents `half` placed by `pose`.
+    pub fn new(pose: Affine32, half: [f32; 3]) -> Option<Self> {
+        let corners: Vec<[f32; 3]> = (0..8)
+            .map(|k| std::array::from_fn(|a| if k >> a & 1 == 1 { half[a] } else { -half[a] }))
+            .collect();
+        let mut thin_first = [0, 1, 2];
+        thin_first.sort_by(|&a, &b| half[a].total_cmp(&half[b]));
+        Some(Self {
+            corners: HullCloud::new(&corners)?,
+            pose,
+            to_box: pose.inverse(),
+            half,
+            thin_first,
+        })
+    }
+}
 
 /// A hull pair placed for one query.
 struct Placed {

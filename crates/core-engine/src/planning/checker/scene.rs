@@ -4,13 +4,13 @@
 use crate::math::parry_seam::from_parry_vec;
 use parry3d::query;
 
-use crate::bounds::HullCloud;
 use crate::bounds::proxy::{Inner, WorldProxy, apart};
 use crate::collision::SceneShape;
 use crate::math::parry_seam::to_parry_pose;
 use crate::robot::JointKind;
 
 use super::Checker;
+use super::hull_pairs::BoxView;
 use crate::planning::fast_fk::Affine32;
 use crate::planning::pair_table::{Cell, PairTable, Partner, TableInputs};
 
@@ -28,9 +28,9 @@ pub(super) struct PlacedScene {
     /// meets their AABB.
     pub(super) cuboid: Option<(Affine32, [f32; 3])>,
     pub(super) proxy: Option<WorldProxy>,
-    /// For boxes: the corners (box frame), the box's pose and its inverse, and its half
-    /// extents (not grown), for mesh links' hulls before parry (`HullPairs::certify_box`).
-    pub(super) corners: Option<(HullCloud, Affine32, Affine32, [f32; 3])>,
+    /// For boxes: the box (not grown) for mesh links' hulls before parry
+    /// (`HullPairs::certify_box`).
+    pub(super) view: Option<BoxView>,
     /// For boxes, per link moved by at most two joints: the planning test's answers over
     /// those joints ([`PairTable`] against the box); `None` for other links and shapes.
     pub(super) tables: Vec<Option<PairTable>>,
@@ -139,21 +139,12 @@ impl Checker {
                         cylinder: false,
                     }
                 });
-                let corners = s.shape.as_cuboid().and_then(|c| {
+                let view = s.shape.as_cuboid().and_then(|c| {
                     let h = from_parry_vec(c.half_extents);
-                    let corners: Vec<[f32; 3]> = (0..8)
-                        .map(|k| {
-                            let sign = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
-                            [
-                                sign(0) * h.x as f32,
-                                sign(1) * h.y as f32,
-                                sign(2) * h.z as f32,
-                            ]
-                        })
-                        .collect();
-                    let pose = Affine32::from_pose(&s.pose);
-                    let half = [h.x as f32, h.y as f32, h.z as f32];
-                    Some((HullCloud::new(&corners)?, pose, pose.inverse(), half))
+                    BoxView::new(
+                        Affine32::from_pose(&s.pose),
+                        [h.x as f32, h.y as f32, h.z as f32],
+                    )
                 });
                 PlacedScene {
                     shape: s.clone(),
@@ -162,7 +153,7 @@ impl Checker {
                     hi: [aabb.maxs.x + grow, aabb.maxs.y + grow, aabb.maxs.z + grow],
                     cuboid,
                     proxy,
-                    corners,
+                    view,
                     tables: Vec::new(),
                 }
             })
@@ -190,7 +181,7 @@ impl Checker {
                     if budget == 0 {
                         return None;
                     }
-                    let (boxed, corners) = (s.proxy?, s.corners.as_ref()?);
+                    let (boxed, view) = (s.proxy?, s.view.as_ref()?);
                     let first = self.pairs.link_proxies[l].start;
                     let proxies = &self.pairs.proxies[self.pairs.link_proxies[l].clone()];
                     if !self.fixed.moves[l] || self.fine.link_bounding[l].is_none() {
@@ -206,17 +197,10 @@ impl Checker {
                     }
                     // Mesh links: their hulls where the cheap bounds cannot tell.
                     let hulls = &self.pairs.hull_pairs;
-                    let (c, p, inv, half) = corners;
                     let refine = |poses: &[Affine32], motion: f32| {
                         let mut free = true;
                         for k in 0..proxies.len() {
-                            match hulls.certify_box_moved(
-                                first + k,
-                                &poses[l],
-                                (c, p, inv, *half),
-                                gap,
-                                motion,
-                            ) {
+                            match hulls.certify_box_moved(first + k, &poses[l], view, gap, motion) {
                                 Some(true) => return Cell::Hit,
                                 Some(false) => {}
                                 None => free = false,
@@ -370,11 +354,11 @@ impl Checker {
         let model = self.model.clone();
         for (k, shape) in model.links()[l].shapes.iter().enumerate() {
             let s = &self.scene[si];
-            if let Some((corners, pose, to_box, half)) = &s.corners
+            if let Some(view) = &s.view
                 && let Some(answer) = self.pairs.hull_pairs.certify_box(
                     first + k,
                     &self.at.pose32[l],
-                    (corners, pose, to_box, *half),
+                    view,
                     margin as f32,
                 )
             {
@@ -583,15 +567,14 @@ mod tests {
                     .forward_kinematics_from(&checker.config.base, &q, &mut poses)
                     .unwrap();
                 let parry_box = to_parry_pose(&pose);
-                let (corners, placed, to_box, half32) =
-                    checker.scene[0].corners.clone().expect("a box has corners");
+                let view = checker.scene[0].view.clone().expect("a box has a view");
                 for (l, link) in model.links().iter().enumerate() {
                     let first = checker.pairs.link_proxies[l].start;
                     for (k, s) in link.shapes.iter().enumerate() {
                         let Some(answer) = checker.pairs.hull_pairs.certify_box(
                             first + k,
                             &checker.at.pose32[l],
-                            (&corners, &placed, &to_box, half32),
+                            &view,
                             gap,
                         ) else {
                             queries += s.hull.is_some() as usize;
