@@ -256,6 +256,10 @@ fn benches(c: &mut Criterion) {
         planner
             .set_obstacle_points(&set.cloud, set.inflation)
             .expect("valid cloud");
+        // The scene's tables are proven here (once per scene, not per frame).
+        group.bench_function(format!("set_scene, floor and pillar ({name})"), |b| {
+            b.iter(|| planner.set_scene(&set.scene))
+        });
         let configs = random_configs(&model, 1000);
         group.bench_function(
             format!("1000 configuration checks, 20k points ({name})"),

@@ -11,8 +11,8 @@ pub struct HullPlanes {
     /// How far the hull's vertices lie below their own face's plane at most (0 for a clean
     /// hull): how much larger than the hull the planes' intersection can be.
     deviation: f32,
-    /// Boundary triangles with their own plane (`[nx, ny, nz, d]`, outward).
-    triangles: Vec<([[f32; 3]; 3], [f32; 4])>,
+    /// Boundary triangles (their own planes are in `facets`).
+    triangles: Vec<[[f32; 3]; 3]>,
     /// The triangles' planes and bounding spheres as lanes, what the distance query scans.
     facets: Facets,
 }
@@ -133,6 +133,7 @@ impl HullPlanes {
             })
             .collect();
         let facets = Facets::new(triangles.iter().map(|(_, n)| *n), &spheres);
+        let triangles = triangles.into_iter().map(|(t, _)| t).collect();
         Self {
             planes,
             deviation,
@@ -190,7 +191,7 @@ impl HullPlanes {
         // candidates are found with the best at its start (the best only shrinks, so they
         // include every triangle a plain scan would try) and tried in order against the best
         // of the moment: the same triangles as a plain scan, the same answer.
-        let mut best = closest_on_triangle(p, &self.triangles[top].0);
+        let mut best = closest_on_triangle(p, &self.triangles[top]);
         for b in 0..f.d.len() {
             let h = f.heights(b, p);
             let (cx, cy, cz, r) = (&f.cx[b], &f.cy[b], &f.cz[b], &f.r[b]);
@@ -212,7 +213,7 @@ impl HullPlanes {
                 if k == top || h[l] >= best.1 || dist2[l] >= reach * reach {
                     continue;
                 }
-                let candidate = closest_on_triangle(p, &self.triangles[k].0);
+                let candidate = closest_on_triangle(p, &self.triangles[k]);
                 if candidate.1 < best.1 {
                     best = candidate;
                 }
@@ -225,7 +226,7 @@ impl HullPlanes {
     pub fn bounds(&self) -> ([f32; 3], [f32; 3]) {
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
-        for (tri, _) in &self.triangles {
+        for tri in &self.triangles {
             for v in tri {
                 for k in 0..3 {
                     lo[k] = lo[k].min(v[k]);
@@ -243,7 +244,7 @@ impl HullPlanes {
 
     /// The boundary triangles.
     pub fn triangles(&self) -> impl Iterator<Item = &[[f32; 3]; 3]> {
-        self.triangles.iter().map(|(t, _)| t)
+        self.triangles.iter()
     }
 
     /// The planes, `[nx, ny, nz, d]`.

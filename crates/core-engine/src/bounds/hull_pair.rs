@@ -658,6 +658,10 @@ mod tests {
             prop_assume!(len > 1e-3);
             let unit = probe.map(|c| c / len);
             prop_assert!(separation(&a, &pa, &b, &pb, unit) <= truth + 1e-5);
+            // Climbing from any vertices gives the scans' gap, to the bit.
+            let starts = ((seed % a.len() as u64) as usize, (seed % b.len() as u64) as usize);
+            let (climbed, _) = separation_from(&a, &pa, &b, &pb, unit, starts);
+            prop_assert_eq!(climbed.to_bits(), separation(&a, &pa, &b, &pb, unit).to_bits());
             if truth > 1e-3 {
                 let cp = parry3d::query::closest_points(
                     &to_parry_pose(&fa), &ha, &to_parry_pose(&fb), &hb, 10.0,

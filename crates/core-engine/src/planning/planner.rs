@@ -172,7 +172,7 @@ impl Planner {
     }
 
     /// Replaces the static scene shapes (see [`Checker::set_scene`]: it proves tables for
-    /// the boxes, a few milliseconds at most; set the scene once, not per frame).
+    /// the boxes, within a node budget; set the scene once, not per frame).
     pub fn set_scene(&mut self, scene: &[SceneShape]) {
         self.checker.set_scene(scene);
     }

@@ -37,8 +37,9 @@ pub(super) struct PlacedScene {
 }
 
 /// Most proof nodes of one scene table, and of all of a scene's tables together: the UR5's
-/// upper arm against a pillar spends one table's (3 ms on the 2-core VM), and a cell of many
-/// boxes stops building tables after a few (boxes past the total keep the plain test).
+/// upper arm against a pillar spends one table's (most of the 3.2 ms of the UR5's
+/// "set_scene" bench in `benches/planning.rs`), and a cell of many boxes stops building
+/// tables after a few (boxes past the total keep the plain test).
 const SCENE_TABLE_NODES: usize = 10_000;
 const SCENE_TABLES_TOTAL: usize = 60_000;
 
@@ -110,8 +111,9 @@ impl PlacedScene {
 
 impl Checker {
     /// Replaces the static scene shapes, and proves the boxes' tables for the links moved by
-    /// at most two joints (within a fixed node budget: 3 to 4 ms for the UR5 over a floor and
-    /// a pillar, 0.2 ms for the Panda, on the 2-core VM; a scene is set once, not per frame).
+    /// at most two joints (within a fixed node budget; a floor and a pillar took 3.2 ms for
+    /// the UR5 and 0.12 ms for the Panda on the 2-core VM, criterion bench `planning`,
+    /// "set_scene"; a scene is set once, not per frame).
     pub fn set_scene(&mut self, scene: &[SceneShape]) {
         let grow = self.config.scene_margin as f32;
         self.scene = scene
@@ -353,8 +355,7 @@ impl Checker {
     pub(super) fn link_scene_exact(&mut self, l: usize, si: usize, padded: bool) -> bool {
         let margin = self.config.scene_margin + if padded { self.pad as f64 } else { 0.0 };
         let first = self.pairs.link_proxies[l].start;
-        let model = self.model.clone();
-        for (k, shape) in model.links()[l].shapes.iter().enumerate() {
+        for k in 0..self.model.links()[l].shapes.len() {
             let s = &self.scene[si];
             if let Some(view) = &s.view
                 && let Some(answer) = self.pairs.hull_pairs.certify_box(
@@ -370,7 +371,7 @@ impl Checker {
                 continue;
             }
             self.ensure_poses();
-            let s = &self.scene[si];
+            let (s, shape) = (&self.scene[si], &self.model.links()[l].shapes[k]);
             let p = shape.parry_pose(&self.at.poses[l]);
             let hit = if margin > 0.0 {
                 query::distance(&p, shape.shape.as_ref(), &s.pose, s.shape.shape.as_ref())
