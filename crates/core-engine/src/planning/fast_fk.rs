@@ -87,35 +87,111 @@ pub fn sin_cos_lanes(x: &[f64; LANES]) -> ([f32; LANES], [f32; LANES]) {
         let k = y - SHIFT;
         r[i] = ((x[i] - k * PIO2_HI) - k * PIO2_LO) as f32;
     }
-    let (mut sin, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+    // The polynomials, then the quadrant by bit masks: separate loops of plain lane
+    // arithmetic, which the compiler turns into vector instructions (with the select and
+    // the sign flips in one loop body it kept every lane scalar).
+    let (mut s, mut c) = ([0.0f32; LANES], [0.0f32; LANES]);
     for i in 0..LANES {
         let (r, z) = (r[i], r[i] * r[i]);
-        let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
-        let c =
-            ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
-        // Quadrant 0 (s, c), 1 (c, -s), 2 (-s, -c), 3 (-c, s).
-        let swap = q[i] & 1 != 0;
-        let (s0, c0) = if swap { (c, s) } else { (s, c) };
-        let flip = |v: f32, negative: bool| f32::from_bits(v.to_bits() ^ ((negative as u32) << 31));
-        sin[i] = flip(s0, q[i] & 2 != 0);
-        cos[i] = flip(c0, q[i].wrapping_add(1) & 2 != 0);
+        s[i] = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+        c[i] = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
     }
+    let (mut sin, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
     for i in 0..LANES {
-        if x[i].is_nan() || x[i].abs() > 1e6 {
-            let (s, c) = x[i].sin_cos();
-            (sin[i], cos[i]) = (s as f32, c as f32);
+        // Quadrant 0 (s, c), 1 (c, -s), 2 (-s, -c), 3 (-c, s).
+        let swap = (q[i] & 1).wrapping_neg();
+        let (sb, cb) = (s[i].to_bits(), c[i].to_bits());
+        let (s0, c0) = ((sb & !swap) | (cb & swap), (cb & !swap) | (sb & swap));
+        sin[i] = f32::from_bits(s0 ^ ((q[i] & 2) << 30));
+        cos[i] = f32::from_bits(c0 ^ ((q[i].wrapping_add(1) & 2) << 30));
+    }
+    let far = x
+        .iter()
+        .fold(false, |far, x| far | x.is_nan() | (x.abs() > 1e6));
+    if far {
+        for i in 0..LANES {
+            if x[i].is_nan() || x[i].abs() > 1e6 {
+                let (s, c) = x[i].sin_cos();
+                (sin[i], cos[i]) = (s as f32, c as f32);
+            }
         }
     }
     (sin, cos)
 }
 
-/// `col_I' = c col_I + s col_J`, `col_J' = c col_J - s col_I` of a row-major rotation.
+/// A pose as four columns of four lanes (the rotation's three, then the translation; the
+/// fourth lane 0), the working form of the chain: a column is one vector, so a product is a
+/// few vector multiplies and adds. Each entry is the same sum of the same products, in the
+/// same order, as [`Affine32`]'s row-major arithmetic: the results are equal bit for bit.
+#[derive(Debug, Clone, Copy)]
+struct Columns([[f32; 4]; 4]);
+
 #[inline(always)]
-fn mix_columns<const I: usize, const J: usize>(r: &mut [f32; 9], c: f32, s: f32) {
-    for row in 0..3 {
-        let (x, y) = (r[3 * row + I], r[3 * row + J]);
-        r[3 * row + I] = x * c + y * s;
-        r[3 * row + J] = y * c - x * s;
+fn scale(v: [f32; 4], k: f32) -> [f32; 4] {
+    [v[0] * k, v[1] * k, v[2] * k, v[3] * k]
+}
+
+#[inline(always)]
+fn add(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+}
+
+#[inline(always)]
+fn sub(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
+}
+
+impl Columns {
+    #[inline(always)]
+    fn of(a: &Affine32) -> Self {
+        let r = &a.r;
+        Self([
+            [r[0], r[3], r[6], 0.0],
+            [r[1], r[4], r[7], 0.0],
+            [r[2], r[5], r[8], 0.0],
+            [a.t[0], a.t[1], a.t[2], 0.0],
+        ])
+    }
+
+    #[inline(always)]
+    fn affine(&self) -> Affine32 {
+        let c = &self.0;
+        Affine32 {
+            r: [
+                c[0][0], c[1][0], c[2][0], c[0][1], c[1][1], c[2][1], c[0][2], c[1][2], c[2][2],
+            ],
+            t: [c[3][0], c[3][1], c[3][2]],
+        }
+    }
+
+    /// The rotation applied to `v`: `col_0 v_0 + col_1 v_1 + col_2 v_2`.
+    #[inline(always)]
+    fn along(&self, v: [f32; 3]) -> [f32; 4] {
+        let c = &self.0;
+        add(add(scale(c[0], v[0]), scale(c[1], v[1])), scale(c[2], v[2]))
+    }
+
+    /// `self * (R, 0)` for a row-major rotation `r` (the translation kept).
+    #[inline(always)]
+    fn rotated(&self, r: &[f32; 9]) -> Self {
+        let col = |j: usize| self.along([r[j], r[3 + j], r[6 + j]]);
+        Self([col(0), col(1), col(2), self.0[3]])
+    }
+
+    /// `self * o`.
+    #[inline(always)]
+    fn compose(&self, o: &Affine32) -> Self {
+        let mut out = self.rotated(&o.r);
+        out.0[3] = self.translated(&o.t).0[3];
+        out
+    }
+
+    /// `self * (I, t)`.
+    #[inline(always)]
+    fn translated(&self, t: &[f32; 3]) -> Self {
+        let mut out = *self;
+        out.0[3] = add(self.along(*t), self.0[3]);
+        out
     }
 }
 
@@ -154,6 +230,9 @@ struct FkLink {
     source: Source,
     /// The link whose pose this entry writes.
     link: usize,
+    /// For a revolute joint: its entry in [`FastFk`]'s `angles` (the sines and cosines are
+    /// taken for those alone, [`LANES`] at a time).
+    angle: usize,
 }
 
 /// `f32` forward kinematics for one model (links in tree order, as the model's), for the
@@ -165,6 +244,8 @@ pub struct FastFk {
     base: Affine32,
     /// The computed links, in tree order.
     links: Vec<FkLink>,
+    /// The joint values of the computed revolute links, in their order (`FkLink::angle`).
+    angles: Vec<Source>,
     /// Per link: its parent in the model's tree (`None` for the root).
     tree_parent: Vec<Option<usize>>,
     dof: usize,
@@ -221,6 +302,7 @@ impl FastFk {
                     motion,
                     source,
                     link: joint.child,
+                    angle: 0,
                 }
             })
             .collect();
@@ -229,9 +311,21 @@ impl FastFk {
             .iter()
             .map(|l| l.parent_joint.map(|j| joints[j].parent))
             .collect();
+        let mut links = Self::for_geometry(model, links);
+        let mut angles = Vec::new();
+        for link in &mut links {
+            if matches!(
+                link.motion,
+                Motion::RevoluteUnit { .. } | Motion::Revolute(_)
+            ) {
+                link.angle = angles.len();
+                angles.push(link.source);
+            }
+        }
         Self {
             base: Affine32::from_pose(base),
-            links: Self::for_geometry(model, links),
+            links,
+            angles,
             tree_parent,
             dof: model.dof(),
         }
@@ -295,7 +389,7 @@ impl FastFk {
             return false;
         }
         poses[0] = self.base;
-        let value_of = |link: &FkLink| match link.source {
+        let value_of = |source: Source| match source {
             Source::Zero => 0.0,
             Source::Slot(s) => q[s],
             Source::Mimic {
@@ -304,80 +398,77 @@ impl FastFk {
                 offset,
             } => multiplier * q[slot] + offset,
         };
-        // The last pose stays in registers: in a chain the next link's parent is the link
-        // just computed, and reading it back from `poses` waited on its scalar stores.
-        let (mut last, mut last_link) = (self.base, 0);
-        for chunk in self.links.chunks(LANES) {
-            let mut values = [0.0f64; LANES];
-            for (v, link) in values.iter_mut().zip(chunk) {
-                *v = value_of(link);
-            }
-            let (sin, cos) = sin_cos_lanes(&values);
-            for (k, link) in chunk.iter().enumerate() {
-                let parent = if link.parent == last_link {
-                    last
-                } else {
-                    poses[link.parent]
-                };
-                let mut pose = if link.translation_only {
-                    Affine32 {
-                        r: parent.r,
-                        t: parent.apply(link.origin.t),
-                    }
-                } else {
-                    parent.compose(&link.origin)
-                };
-                let (s, c) = (sin[k], cos[k]);
-                match link.motion {
-                    Motion::Fixed => {}
-                    Motion::RevoluteUnit { axis, negative } => {
-                        let s = if negative { -s } else { s };
-                        // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
-                        // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
-                        // Constant indices per axis keep the pose in registers (runtime
-                        // indices sent it through the stack, and the scalar stores stalled
-                        // the vector loads that copied it).
-                        match axis {
-                            0 => mix_columns::<1, 2>(&mut pose.r, c, s),
-                            1 => mix_columns::<2, 0>(&mut pose.r, c, s),
-                            _ => mix_columns::<0, 1>(&mut pose.r, c, s),
-                        }
-                    }
-                    Motion::Revolute(a) => {
-                        // Rodrigues in f64 (nine products), rounded once.
-                        let (s, c) = (s as f64, c as f64);
-                        let v = 1.0 - c;
-                        let m = [
-                            c + v * a[0] * a[0],
-                            v * a[0] * a[1] - s * a[2],
-                            v * a[0] * a[2] + s * a[1],
-                            v * a[1] * a[0] + s * a[2],
-                            c + v * a[1] * a[1],
-                            v * a[1] * a[2] - s * a[0],
-                            v * a[2] * a[0] - s * a[1],
-                            v * a[2] * a[1] + s * a[0],
-                            c + v * a[2] * a[2],
-                        ];
-                        let rot = Affine32 {
-                            r: m.map(|x| x as f32),
-                            t: [0.0; 3],
-                        };
-                        let t = pose.t;
-                        pose = pose.compose(&rot);
-                        pose.t = t;
-                    }
-                    Motion::Prismatic(a) => {
-                        let d = values[k] as f32;
-                        let r = &pose.r;
-                        for k in 0..3 {
-                            pose.t[k] +=
-                                d * (r[3 * k] * a[0] + r[3 * k + 1] * a[1] + r[3 * k + 2] * a[2]);
-                        }
-                    }
+        // The last pose stays in registers, as columns: in a chain the next link's parent is
+        // the link just computed.
+        let (mut last, mut last_link) = (Columns::of(&self.base), 0);
+        // The sines and cosines of the revolute joints, a block of `LANES` taken when the
+        // first of its joints comes (one block for most arms).
+        let (mut sin, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+        let mut block = usize::MAX;
+        for link in &self.links {
+            let parent = if link.parent == last_link {
+                last
+            } else {
+                Columns::of(&poses[link.parent])
+            };
+            let mut pose = if link.translation_only {
+                parent.translated(&link.origin.t)
+            } else {
+                parent.compose(&link.origin)
+            };
+            let revolute = matches!(
+                link.motion,
+                Motion::RevoluteUnit { .. } | Motion::Revolute(_)
+            );
+            if revolute && link.angle / LANES != block {
+                block = link.angle / LANES;
+                let mut values = [0.0f64; LANES];
+                for (v, &source) in values.iter_mut().zip(&self.angles[block * LANES..]) {
+                    *v = value_of(source);
                 }
-                poses[link.link] = pose;
-                (last, last_link) = (pose, link.link);
+                (sin, cos) = sin_cos_lanes(&values);
             }
+            // Read for every link (a fixed or prismatic one has entry 0 and ignores it).
+            let (s, c) = (sin[link.angle % LANES], cos[link.angle % LANES]);
+            match link.motion {
+                Motion::Fixed => {}
+                Motion::RevoluteUnit { axis, negative } => {
+                    let s = if negative { -s } else { s };
+                    // Rotating about axis k mixes columns i = k + 1 and j = k + 2 (mod 3):
+                    // col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
+                    let (i, j) = match axis {
+                        0 => (1, 2),
+                        1 => (2, 0),
+                        _ => (0, 1),
+                    };
+                    let (x, y) = (pose.0[i], pose.0[j]);
+                    pose.0[i] = add(scale(x, c), scale(y, s));
+                    pose.0[j] = sub(scale(y, c), scale(x, s));
+                }
+                Motion::Revolute(a) => {
+                    // Rodrigues in f64 (nine products), rounded once.
+                    let (s, c) = (s as f64, c as f64);
+                    let v = 1.0 - c;
+                    let m = [
+                        c + v * a[0] * a[0],
+                        v * a[0] * a[1] - s * a[2],
+                        v * a[0] * a[2] + s * a[1],
+                        v * a[1] * a[0] + s * a[2],
+                        c + v * a[1] * a[1],
+                        v * a[1] * a[2] - s * a[0],
+                        v * a[2] * a[0] - s * a[1],
+                        v * a[2] * a[1] + s * a[0],
+                        c + v * a[2] * a[2],
+                    ];
+                    pose = pose.rotated(&m.map(|x| x as f32));
+                }
+                Motion::Prismatic(a) => {
+                    let d = value_of(link.source) as f32;
+                    pose.0[3] = add(pose.0[3], scale(pose.along(a), d));
+                }
+            }
+            poses[link.link] = pose.affine();
+            (last, last_link) = (pose, link.link);
         }
         true
     }
