@@ -139,6 +139,83 @@ impl Default for WorldProxy {
     }
 }
 
+/// The capsule along the line through `center` with unit direction `axis` that holds every
+/// point of `points`, of the least radius (the largest distance from the line), its
+/// segment as short as that radius allows: ends `(a, b)` and radius. `None` for no points.
+///
+/// Each point at `t` along the line and `rho` from it is held by every segment end within
+/// `s = sqrt(R^2 - rho^2)` of `t` on the side past it, so the segment runs from the least
+/// `t + s` to the greatest `t - s` (a single point, somewhere between, when those cross).
+fn fit_capsule(
+    points: impl Iterator<Item = nalgebra::Vector3<f64>> + Clone,
+    center: &nalgebra::Vector3<f64>,
+    axis: &nalgebra::Vector3<f64>,
+) -> Option<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>, f64)> {
+    let along = |p: &nalgebra::Vector3<f64>| {
+        let d = p - center;
+        let t = d.dot(axis);
+        (t, (d - axis * t).norm())
+    };
+    let radius = points
+        .clone()
+        .map(|p| along(&p).1)
+        .fold(None, |m: Option<f64>, r| Some(m.map_or(r, |m| m.max(r))))?;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        let (t, rho) = along(&p);
+        let s = (radius * radius - rho * rho).max(0.0).sqrt();
+        lo = lo.min(t + s);
+        hi = hi.max(t - s);
+    }
+    let (lo, hi) = if lo <= hi {
+        (lo, hi)
+    } else {
+        (0.5 * (lo + hi), 0.5 * (lo + hi))
+    };
+    Some((center + axis * lo, center + axis * hi, radius))
+}
+
+/// A capsule: its segment's ends and its radius.
+pub type Capsule = ([f32; 3], [f32; 3], f32);
+
+/// A capsule (link frame: ends, radius) holding every shape of a link whose shapes' bounds
+/// are `proxies`: the one shape's own capsule, else the capsule fitted to the corners of
+/// all their boxes along the longest axis of `obb` (the link's box, link frame). `None`
+/// when neither exists.
+pub fn link_capsule(proxies: &[ShapeProxy], obb: Option<&crate::robot::Obb>) -> Option<Capsule> {
+    if let [only] = proxies
+        && only.capsule.is_some()
+    {
+        return only.capsule;
+    }
+    let obb = obb?;
+    if proxies.is_empty() {
+        return None;
+    }
+    let k = (0..3)
+        .max_by(|&i, &j| obb.half_extents[i].total_cmp(&obb.half_extents[j]))
+        .unwrap_or(0);
+    let axis = obb.pose.rotation * nalgebra::Vector3::ith(k, 1.0);
+    let center = obb.pose.translation.vector;
+    // The boxes hold their shapes; their corners, in `f64`, hold the boxes.
+    let corners = proxies.iter().flat_map(|p| {
+        (0..8).map(move |c| {
+            let local = [0, 1, 2].map(|i| {
+                if c >> i & 1 == 1 {
+                    p.half[i]
+                } else {
+                    -p.half[i]
+                }
+            });
+            let w = p.frame.apply(local);
+            nalgebra::Vector3::new(w[0] as f64, w[1] as f64, w[2] as f64)
+        })
+    });
+    let (a, b, r) = fit_capsule(corners, &center, &axis)?;
+    // Grown to cover the `f32` rounding of the corners and of the ends.
+    Some((v32(&a), v32(&b), r as f32 * (1.0 + 1e-6) + 2e-6))
+}
+
 fn v32(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
@@ -183,6 +260,18 @@ impl ShapeProxy {
                     end(nalgebra::Vector3::new(0.0, h, 0.0)),
                     cyl.radius,
                 )
+            }),
+            // A hull lies in the capsule fitted along its box's longest axis.
+            ShapeKind::ConvexMesh { .. } => shape.hull.as_ref().and_then(|hull| {
+                let k = (0..3)
+                    .max_by(|&i, &j| half[i].total_cmp(&half[j]))
+                    .unwrap_or(0);
+                let axis = axes.matrix().column(k).into_owned();
+                let vertices = (0..hull.cloud.len()).map(|i| {
+                    let v = hull.cloud.vertex(i).map(f64::from);
+                    (shape.pose * nalgebra::Point3::new(v[0], v[1], v[2])).coords
+                });
+                fit_capsule(vertices, &center, &axis).map(|(a, b, r)| (v32(&a), v32(&b), r as f32))
             }),
             _ => None,
         };
@@ -410,6 +499,77 @@ mod tests {
     use crate::planning::test_support::convex_min_f64;
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
     use proptest::prelude::*;
+
+    /// Distance from `p` to the segment `a b`, in `f64`.
+    fn to_segment(p: Vector3<f64>, a: [f32; 3], b: [f32; 3]) -> f64 {
+        let (a, b) = (
+            Vector3::from(a.map(f64::from)),
+            Vector3::from(b.map(f64::from)),
+        );
+        let ab = b - a;
+        let t = if ab.norm_squared() > 0.0 {
+            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (a + ab * t)).norm()
+    }
+
+    #[test]
+    fn link_capsules_hold_every_shape_on_the_shipped_robots() {
+        use crate::planning::Rng;
+        use crate::planning::test_support::{arm, vendored_model};
+        let models = [
+            ("arm", arm()),
+            ("ur5", vendored_model("ur_description/urdf/ur5_robot.urdf")),
+            ("panda", vendored_model("panda_description/urdf/panda.urdf")),
+        ];
+        let mut rng = Rng::new(21);
+        let mut fitted = 0;
+        for (name, model) in &models {
+            for link in model.links() {
+                let axes = link.obb.as_ref().map(|o| o.pose.rotation);
+                let proxies: Vec<ShapeProxy> = link
+                    .shapes
+                    .iter()
+                    .map(|s| ShapeProxy::new(s, axes))
+                    .collect();
+                let Some((a, b, r)) = link_capsule(&proxies, link.obb.as_ref()) else {
+                    assert!(link.shapes.is_empty(), "{name} {}: no capsule", link.name);
+                    continue;
+                };
+                fitted += 1;
+                for shape in &link.shapes {
+                    // The shape's surface: its hull's vertices, and its support points along
+                    // many directions (a box's corners, a cylinder's rims, a sphere's
+                    // surface), in the link frame.
+                    let mut surface: Vec<Vector3<f64>> = Vec::new();
+                    if let Some(hull) = &shape.hull {
+                        for i in 0..hull.cloud.len() {
+                            let v = hull.cloud.vertex(i).map(f64::from);
+                            surface.push((shape.pose * nalgebra::Point3::from(v)).coords);
+                        }
+                    }
+                    let support = shape.shape.as_support_map().expect("a convex shape");
+                    for _ in 0..400 {
+                        let d = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0) as f32);
+                        let v = support.local_support_point(parry3d::math::Vec3::from(d));
+                        let v = [v.x, v.y, v.z].map(f64::from);
+                        surface.push((shape.pose * nalgebra::Point3::from(v)).coords);
+                    }
+                    for p in surface {
+                        let d = to_segment(p, a, b);
+                        assert!(
+                            d <= r as f64,
+                            "{name} {}: a point {d} m from the axis, radius {r}",
+                            link.name
+                        );
+                    }
+                }
+            }
+        }
+        assert!(fitted >= 20, "{fitted} capsules");
+    }
 
     /// A primitive from a kind index and sizes (full sizes as the URDF gives them).
     fn shape(kind: u8, dims: [f64; 3], pose: Pose) -> CollisionShape {

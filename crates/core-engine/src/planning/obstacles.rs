@@ -259,6 +259,30 @@ impl ObstacleGrid {
         d2.sqrt()
     }
 
+    /// Which of eight spheres (centres `x`, `y`, `z`, radii `r` less `relief`) may come within
+    /// reach of a point, as bits: those whose distance to the points' bounding box is at
+    /// most their radius plus the largest inflation (a lane test before [`Self::may_hit`]).
+    #[inline]
+    pub fn near_bounds(&self, [x, y, z, r]: &[[f32; 8]; 4], relief: f32) -> u32 {
+        if self.xs.is_empty() {
+            return 0;
+        }
+        let mut d2 = [0.0f32; 8];
+        for (axis, v) in [x, y, z].into_iter().enumerate() {
+            let (lo, hi) = (self.lo[axis], self.hi[axis]);
+            for k in 0..8 {
+                let e = (lo - v[k]).max(v[k] - hi).max(0.0);
+                d2[k] += e * e;
+            }
+        }
+        let mut bits = 0;
+        for k in 0..8 {
+            let reach = (r[k] - relief + self.max_inflation).max(0.0);
+            bits |= ((d2[k] <= reach * reach) as u32) << k;
+        }
+        bits
+    }
+
     /// `true` unless a quick test proves no point within `r + w_p` of `c` (one read): for
     /// bounding spheres, which are refined when this says "maybe".
     #[inline]
@@ -319,12 +343,23 @@ impl ObstacleGrid {
             let dz = gap(iz, 2);
             for iy in y0..=y1 {
                 let dy = gap(iy, 1);
-                if dy * dy + dz * dz > rr2 {
+                let across = dy * dy + dz * dz;
+                if across > rr2 {
+                    continue;
+                }
+                let w2 = rr2 - across;
+                // A point of this row within `rr` of `c` is within `w` of it along x (its
+                // y and z distances are at least the row's), so only those cells are read;
+                // `w` is grown a hair against the rounding of the square root.
+                let w = w2.sqrt() * (1.0 + 1e-6) + 1e-6;
+                let xa = self.axis_cell(c[0] - w, 0).max(x0);
+                let xb = self.axis_cell(c[0] + w, 0).min(x1);
+                if xa > xb {
                     continue;
                 }
                 let base = nx * (iy as usize + ny * iz as usize);
-                let start = self.cell_start[base + x0 as usize] as usize;
-                let end = self.cell_start[base + x1 as usize + 1] as usize;
+                let start = self.cell_start[base + xa as usize] as usize;
+                let end = self.cell_start[base + xb as usize + 1] as usize;
                 if start == end {
                     continue;
                 }

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use crate::bounds::proxy::{ShapeProxy, WorldProxy};
+use crate::bounds::proxy::{ShapeProxy, WorldProxy, link_capsule};
 use crate::collision::{DisabledPairs, RobotCollider};
 use crate::error::Result;
 use crate::planning::fast_fk::{Affine32, FK_SLACK, FastFk};
@@ -28,10 +28,20 @@ impl Checker {
         let spheres = SphereModel::new(&model);
         let motion_radii = spheres.motion_radii(&model);
         let pad = (config.edge_resolution * 0.5) as f32;
-        let fine = FineSpheres::new(&spheres, pad);
+        let mut fine = FineSpheres::new(&spheres, pad);
         let fk = FastFk::new(&model, &config.base);
         let pairs = SelfPairSet::new(&model, disabled, &spheres, &fine, &fk, pad);
         let fixed = FixedLinks::new(&model, &fine, &fk);
+        // The moving links take the scene test's lanes in order, without gaps.
+        for l in 0..fine.link_bounding.len() {
+            if let Some((c, r)) = fine.link_bounding[l] {
+                let lane = fixed.moves[l].then_some(fine.lane_link.len());
+                if lane.is_some() {
+                    fine.lane_link.push(l);
+                }
+                fine.bounded.push((l, c, r, lane));
+            }
+        }
         let at = Placement::new(&model, &fine, pairs.proxies.len(), pairs.plan_pairs.len());
         Ok(Self {
             fk,
@@ -65,6 +75,8 @@ impl FineSpheres {
             exact_radius: Vec::new(),
             link_range: Vec::new(),
             link_bounding: Vec::new(),
+            bounded: Vec::new(),
+            lane_link: Vec::new(),
         };
         for (l, ls) in spheres.links().iter().enumerate() {
             let start = fine.sphere_link.len();
@@ -160,6 +172,11 @@ impl SelfPairSet {
                 })
             })
             .collect();
+        let link_capsule = link_proxies
+            .iter()
+            .zip(model.links())
+            .map(|(run, link)| link_capsule(&proxies[run.clone()], link.obb.as_ref()))
+            .collect();
         Self {
             sphere_pairs,
             plan_pairs,
@@ -167,6 +184,7 @@ impl SelfPairSet {
             hull_pairs: HullPairs::new(model, &proxies),
             proxies,
             link_proxies,
+            link_capsule,
         }
     }
 }
@@ -212,7 +230,6 @@ impl Placement {
             wx: vec![0.0; n],
             wy: vec![0.0; n],
             wz: vec![0.0; n],
-            bounding_placed: fine.link_bounding.clone(),
             bounding_soa: [
                 vec![FAR_LANE; links],
                 vec![FAR_LANE; links],
@@ -226,7 +243,7 @@ impl Placement {
                     [FAR_LANE; LINK_LANES],
                     [0.0; LINK_LANES],
                 ];
-                links.div_ceil(LINK_LANES)
+                fine.lane_link.len().div_ceil(LINK_LANES)
             ],
             world_proxies: vec![WorldProxy::default(); shapes],
             proxy_stamp: vec![0; links],

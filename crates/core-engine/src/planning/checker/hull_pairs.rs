@@ -14,8 +14,8 @@ use crate::bounds::hull_pair::{
     Proof, gjk_within, gjk_within_from, segment_meets_box, separation_from,
 };
 use crate::bounds::segment;
-use crate::bounds::{Affine32, HullBounds, HullCloud};
-use crate::robot::RobotModel;
+use crate::bounds::{Affine32, HullCloud};
+use crate::robot::{CollisionShape, RobotModel};
 
 use crate::bounds::proxy::{Inner, PROXY_SLACK, ShapeProxy};
 
@@ -27,8 +27,9 @@ const MAX_HULLS: usize = 128;
 pub struct HullPairs {
     /// Per shape (in the checker's proxy order): its hull's index.
     slot: Vec<Option<u32>>,
-    /// Per hull: its bounds and its pose in its link's frame.
-    hulls: Vec<(Arc<HullBounds>, Affine32)>,
+    /// Per hull: its vertices and its pose in its link's frame (a mesh's hull, or a box's
+    /// eight corners).
+    hulls: Vec<(Arc<HullCloud>, Affine32)>,
     /// Per hull: the segment of its inner capsule (link frame), whose closest points to
     /// another's give a first candidate axis when none is remembered.
     spine: Vec<Option<([f32; 3], [f32; 3])>>,
@@ -49,8 +50,8 @@ impl HullPairs {
         let mut spine = Vec::new();
         let shapes = model.links().iter().flat_map(|l| &l.shapes);
         for (shape, proxy) in shapes.zip(proxies) {
-            slot.push(shape.hull.as_ref().map(|h| {
-                hulls.push((h.clone(), Affine32::from_pose(&shape.pose)));
+            slot.push(Self::cloud_of(shape).map(|cloud| {
+                hulls.push((cloud, Affine32::from_pose(&shape.pose)));
                 spine.push(match proxy.inner {
                     Inner::Capsule(a, b, _) => Some((a, b)),
                     _ => None,
@@ -70,6 +71,22 @@ impl HullPairs {
             axis: vec![[0.0; 3]; n],
             support_at: vec![(0, 0); n],
         }
+    }
+
+    /// The vertices whose hull is `shape` (its frame): a mesh's hull, a box's corners;
+    /// `None` for other shapes.
+    fn cloud_of(shape: &CollisionShape) -> Option<Arc<HullCloud>> {
+        if let Some(hull) = &shape.hull {
+            return Some(Arc::new(hull.cloud.clone()));
+        }
+        let half = shape.shape.as_cuboid()?.half_extents;
+        let corners: Vec<parry3d::math::Vec3> = (0..8)
+            .map(|k| {
+                let at = |a: usize, h: f32| if k >> a & 1 == 1 { h } else { -h };
+                parry3d::math::Vec3::new(at(0, half.x), at(1, half.y), at(2, half.z))
+            })
+            .collect();
+        HullCloud::of_points(&corners).map(Arc::new)
     }
 
     /// Whether shapes `i` and `j` are both hulls.
@@ -104,15 +121,14 @@ impl HullPairs {
         gap: f32,
     ) -> Option<bool> {
         let p = self.placed(i, j, la, lb)?;
-        let (a, b) = (&self.hulls[p.hi].0, &self.hulls[p.hj].0);
+        let (a, b) = (&*self.hulls[p.hi].0, &*self.hulls[p.hj].0);
         let mut starts = (0, 0);
         if let Some(key) = p.key {
             let axis = self.axis[key];
             let (ia, ib) = self.support_at[key];
             starts = (ia as usize, ib as usize);
             if axis != [0.0; 3] {
-                let (gap_along, at) =
-                    separation_from(&a.cloud, &p.pa, &b.cloud, &p.pb, axis, starts);
+                let (gap_along, at) = separation_from(a, &p.pa, b, &p.pb, axis, starts);
                 self.support_at[key] = (at.0 as u32, at.1 as u32);
                 starts = at;
                 if gap_along > gap + PROXY_SLACK {
@@ -126,17 +142,10 @@ impl HullPairs {
             (Some((a0, a1)), Some((b0, b1))) => {
                 segment::closest_points(la.apply(a0), la.apply(a1), lb.apply(b0), lb.apply(b1))
             }
-            _ => (p.pa.apply(a.cloud.vertex(0)), p.pb.apply(b.cloud.vertex(0))),
+            _ => (p.pa.apply(a.vertex(0)), p.pb.apply(b.vertex(0))),
         };
         let start = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
-        let (proof, dir) = gjk_within_from(
-            (&a.cloud, &p.pa),
-            (&b.cloud, &p.pb),
-            start,
-            gap,
-            PROXY_SLACK,
-            starts,
-        );
+        let (proof, dir) = gjk_within_from((a, &p.pa), (b, &p.pb), start, gap, PROXY_SLACK, starts);
         if let Some(key) = p.key
             && proof == Proof::Apart
         {
@@ -193,8 +202,8 @@ impl HullPairs {
         for &a in thin_first {
             let r = &into_box.r;
             let axis = [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
-            let (_, top) = hull.cloud.support_seeded(axis);
-            let (_, bottom) = hull.cloud.support_seeded(axis.map(|c| -c));
+            let (_, top) = hull.support_seeded(axis);
+            let (_, bottom) = hull.support_seeded(axis.map(|c| -c));
             let (top, bottom) = (into_box.apply(top), into_box.apply(bottom));
             if (bottom[a] - half[a]).max(-half[a] - top[a]) > gap + motion + PROXY_SLACK {
                 return Some(false);
@@ -204,7 +213,7 @@ impl HullPairs {
             }
         }
         // One pass over every vertex: a vertex near the box is a contact.
-        let (lower, upper, centre) = hull.cloud.box_bounds(&into_box, half);
+        let (lower, upper, centre) = hull.box_bounds(&into_box, half);
         if lower > gap + motion + PROXY_SLACK {
             return Some(false);
         }
@@ -216,15 +225,7 @@ impl HullPairs {
         let way: [f32; 3] = std::array::from_fn(|a| centre[a].clamp(-half[a], half[a]) - centre[a]);
         let start = pose.rotate(way);
         let grow = gap + motion;
-        match gjk_within(
-            (&hull.cloud, &pa),
-            (corners, pose),
-            start,
-            grow,
-            PROXY_SLACK,
-        )
-        .0
-        {
+        match gjk_within((&**hull, &pa), (corners, pose), start, grow, PROXY_SLACK).0 {
             Proof::Apart => Some(false),
             // Within `gap + motion` proves a contact only without motion.
             Proof::Close if motion == 0.0 => Some(true),

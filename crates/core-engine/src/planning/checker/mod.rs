@@ -46,7 +46,7 @@
 
 use std::sync::Arc;
 
-use crate::bounds::proxy::{ShapeProxy, WorldProxy};
+use crate::bounds::proxy::{Capsule, ShapeProxy, WorldProxy};
 use crate::math::Pose;
 use crate::robot::RobotModel;
 
@@ -136,6 +136,11 @@ struct FineSpheres {
     /// radius + padding + slack).
     link_range: Vec<std::ops::Range<usize>>,
     link_bounding: Vec<Option<([f32; 3], f32)>>,
+    /// The links with a bounding sphere: link, centre, radius, and for a moving link its
+    /// lane in `Placement::bound_lanes` (the one pass of `update` that places them).
+    bounded: Vec<(usize, [f32; 3], f32, Option<usize>)>,
+    /// The link of each lane of `Placement::bound_lanes`.
+    lane_link: Vec<usize>,
 }
 
 /// The self-collision pairs and what settles them.
@@ -153,6 +158,11 @@ struct SelfPairSet {
     /// settle most self-collision pairs before parry; `link_proxies[l]` is link `l`'s run.
     proxies: Vec<ShapeProxy>,
     link_proxies: Vec<std::ops::Range<usize>>,
+    /// Per link: a capsule holding all its shapes (link frame; [`link_capsule`]), the self
+    /// test's step before the shapes' bounds are placed.
+    ///
+    /// [`link_capsule`]: crate::bounds::proxy::link_capsule
+    link_capsule: Vec<Option<Capsule>>,
     /// Hull pairs' last certificates (mesh links; [`HullPairs`]).
     hull_pairs: HullPairs,
 }
@@ -184,12 +194,11 @@ struct Placement {
     wy: Vec<f32>,
     wz: Vec<f32>,
     /// The bounding spheres placed (by `update`: every test starts with them, several
-    /// times per link).
-    bounding_placed: Vec<Option<([f32; 3], f32)>>,
-    /// The same for every link as structure of arrays (x, y, z, radius; a link without
-    /// spheres far away with radius 0), the self test's first pass over all its pairs.
+    /// times per link), as structure of arrays (x, y, z, radius; a link without spheres far
+    /// away with radius 0), the self test's first pass over all its pairs.
     bounding_soa: [Vec<f32>; 4],
-    /// The same for the moving links, as lane blocks (the scene test's first step).
+    /// The same for the moving links, as lane blocks (the scene test's first step; the
+    /// link of each lane in `FineSpheres::lane_link`).
     bound_lanes: Vec<BoundLanes>,
     /// The proxies placed, per link on first use (as the spheres: `proxy_stamp[l] ==
     /// stamp`).
@@ -261,24 +270,16 @@ impl Checker {
         }
         self.at.q_cur.copy_from_slice(q);
         self.at.poses_fresh = false;
-        for ((placed, local), pose) in self
-            .at
-            .bounding_placed
-            .iter_mut()
-            .zip(&self.fine.link_bounding)
-            .zip(&self.at.pose32)
-        {
-            *placed = local.map(|(c, r)| (pose.apply(c), r));
-        }
-        for (l, placed) in self.at.bounding_placed.iter().enumerate() {
-            if let Some((c, r)) = placed {
-                let [x, y, z, radius] = &mut self.at.bounding_soa;
-                (x[l], y[l], z[l], radius[l]) = (c[0], c[1], c[2], *r);
-            }
-            let lanes = &mut self.at.bound_lanes[l / LINK_LANES];
-            let k = l % LINK_LANES;
-            if let (Some((c, r)), true) = (placed, self.fixed.moves[l]) {
-                (lanes[0][k], lanes[1][k], lanes[2][k], lanes[3][k]) = (c[0], c[1], c[2], *r);
+        let [x, y, z, radius] = &mut self.at.bounding_soa;
+        for &(l, c, r, lane) in &self.fine.bounded {
+            let c = self.at.pose32[l].apply(c);
+            (x[l], y[l], z[l], radius[l]) = (c[0], c[1], c[2], r);
+            if let Some(lane) = lane {
+                let (lanes, k) = (
+                    &mut self.at.bound_lanes[lane / LINK_LANES],
+                    lane % LINK_LANES,
+                );
+                (lanes[0][k], lanes[1][k], lanes[2][k], lanes[3][k]) = (c[0], c[1], c[2], r);
             }
         }
         self.at.stamp = self.at.stamp.wrapping_add(1);
@@ -345,7 +346,8 @@ impl Checker {
 
     #[inline]
     fn bounding_world(&self, l: usize) -> Option<([f32; 3], f32)> {
-        self.at.bounding_placed[l]
+        let [x, y, z, _] = &self.at.bounding_soa;
+        self.fine.link_bounding[l].map(|(_, r)| ([x[l], y[l], z[l]], r))
     }
 
     /// The planning check (spheres, padded; see the module docs). `q` must have the model's

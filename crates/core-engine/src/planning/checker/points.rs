@@ -6,6 +6,7 @@ use crate::math::parry_seam::array_to_parry;
 use crate::planning::fast_fk::FK_SLACK;
 
 use super::Checker;
+use super::scene::LINK_LANES;
 use crate::planning::obstacles::{ObstacleGrid, ObstacleGroup};
 
 impl Checker {
@@ -48,28 +49,36 @@ impl Checker {
             return true;
         }
         let relief = self.point_relief;
-        for l in 0..self.fine.link_range.len() {
-            // Links that never move were found clear when the points came.
-            if !self.fixed.moves[l] {
-                continue;
-            }
-            let Some((c, r)) = self.bounding_world(l) else {
-                continue;
-            };
-            if !self.grid.may_hit(&c, r - relief) {
-                continue;
-            }
-            self.ensure_link(l);
-            for i in self.fine.link_range[l].clone() {
-                if self
-                    .grid
-                    .hits(&self.world(i), self.fine.sphere_radius[i] - relief)
-                {
+        // Links that never move were found clear when the points came; the moving ones'
+        // bounding spheres go against the points' box first, eight at a time.
+        for block in 0..self.at.bound_lanes.len() {
+            let mut bits = self.grid.near_bounds(&self.at.bound_lanes[block], relief);
+            while bits != 0 {
+                let l = self.fine.lane_link[block * LINK_LANES + bits.trailing_zeros() as usize];
+                bits &= bits - 1;
+                if !self.link_points_clear(l, relief) {
                     return false;
                 }
             }
         }
         true
+    }
+
+    /// Whether moving link `l`'s padded spheres are clear of the points (less `relief`):
+    /// its bounding sphere's grid read, then its fine spheres.
+    #[inline]
+    fn link_points_clear(&mut self, l: usize, relief: f32) -> bool {
+        let Some((c, r)) = self.bounding_world(l) else {
+            return true;
+        };
+        if !self.grid.may_hit(&c, r - relief) {
+            return true;
+        }
+        self.ensure_link(l);
+        !self.fine.link_range[l].clone().any(|i| {
+            self.grid
+                .hits(&self.world(i), self.fine.sphere_radius[i] - relief)
+        })
     }
 
     /// The deepest intrusion of a padded sphere into a point's inflation at `q`, metres (0

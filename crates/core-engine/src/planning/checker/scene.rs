@@ -300,7 +300,8 @@ impl Checker {
             for block in 0..self.at.bound_lanes.len() {
                 let mut bits = self.scene[si].lanes_meet(&self.at.bound_lanes[block]);
                 while bits != 0 {
-                    let l = block * LINK_LANES + bits.trailing_zeros() as usize;
+                    let l =
+                        self.fine.lane_link[block * LINK_LANES + bits.trailing_zeros() as usize];
                     bits &= bits - 1;
                     if let Some(t) = self.scene[si].tables.get(l).and_then(Option::as_ref) {
                         match t.lookup(&self.at.q_cur) {

@@ -3,7 +3,8 @@
 
 use parry3d::query;
 
-use crate::bounds::proxy::{apart, surely_within};
+use crate::bounds::proxy::{PROXY_SLACK, apart, surely_within};
+use crate::bounds::segment::segment_distance;
 
 use super::Checker;
 use crate::planning::pair_table::Cell;
@@ -131,7 +132,7 @@ impl Checker {
     }
 
     /// The cheap tests of links `a` and `b` at `gap` (as [`Checker::pair_collides`]):
-    /// bounding spheres, the shapes' cheap bounds, the fine spheres.
+    /// bounding spheres, the links' capsules, the shapes' cheap bounds, the fine spheres.
     fn pair_cheap(&mut self, a: usize, b: usize, gap: f32, padded: bool) -> Cheap {
         let (Some((ca, ra)), Some((cb, rb))) = (self.bounding_world(a), self.bounding_world(b))
         else {
@@ -141,6 +142,20 @@ impl Checker {
         let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
         if d2 > (ra + rb) * (ra + rb) {
             return Cheap::Apart;
+        }
+        // The links' capsules (each holds all of its link's shapes) apart: so are the links,
+        // and no shape's bounds need placing.
+        if let (Some(ca), Some(cb)) = (self.pairs.link_capsule[a], self.pairs.link_capsule[b]) {
+            let (la, lb) = (&self.at.pose32[a], &self.at.pose32[b]);
+            let d = segment_distance(
+                la.apply(ca.0),
+                la.apply(ca.1),
+                lb.apply(cb.0),
+                lb.apply(cb.1),
+            );
+            if d - ca.2 - cb.2 > gap + PROXY_SLACK {
+                return Cheap::Apart;
+            }
         }
         // Cheap bounds per shape pair; `open` counts the pairs they could not separate.
         self.ensure_proxies(a);
