@@ -228,3 +228,35 @@ fn plans_on_the_real_robot_cells() {
         assert!(v["length"].as_f64().unwrap() > 0.0, "{scenario}");
     }
 }
+
+#[test]
+fn a_ur5_stopped_deep_inside_the_agvs_clearance_escapes_and_plans() {
+    // At 7 s of `ur5_bin_picking` the lifted UR5's spheres are 118 mm inside the AGV's
+    // inflated camera points. The escape's descent on the deepest intrusion alone stalls
+    // near 50 mm there; the summed squares of every sphere's intrusion lead it out. A check
+    // budget, so the outcome does not depend on the machine's speed.
+    let o = reflex(&[
+        "plan",
+        "scenarios/ur5_bin_picking.ron",
+        "--from",
+        "lift",
+        "--to",
+        "place",
+        "--time",
+        "7",
+        "--obstacles",
+        "points",
+        "--budget-checks",
+        "400000",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let relief = v["start_relief"].as_f64().unwrap();
+    assert!(
+        relief > 0.1,
+        "the start is deep inside the clearance: {relief}"
+    );
+    let w = v["waypoints"].as_array().unwrap();
+    assert_eq!((&w[0], &w[w.len() - 1]), (&v["from"], &v["to"]));
+}

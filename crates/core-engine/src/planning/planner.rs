@@ -243,9 +243,9 @@ impl Planner {
     /// checked with every point's inflation reduced by `d` (so along it the robot never comes
     /// closer to the points than it was at the start), that ends at the first configuration
     /// passing the full check. When no straight move gets out (a deep intrusion), the escape
-    /// is a chain of short edges, each one lowering the intrusion and checked with the
-    /// inflation reduced by the intrusion at its own start, so the robot still never comes
-    /// closer than before ([`PlanStats::escape_waypoints`] counts them). The rest of the path
+    /// is a chain of short edges, each one lowering the deepest intrusion (or the summed
+    /// squares of all) and checked with the inflation reduced by the deepest intrusion at
+    /// its own start, so the robot still never comes closer than before ([`PlanStats::escape_waypoints`] counts them). The rest of the path
     /// is planned, shortened and validated with the full inflation. A start in exact collision, or one refused for the scene or
     /// self-collision, is an error as before.
     pub fn plan(
@@ -518,11 +518,13 @@ impl Planner {
     }
 
     /// The escape for a start too deep in the clearance for one straight move: greedy
-    /// descent on the intrusion. Each round tries moves (12 edge resolutions of travel, 4 or
-    /// 1.5 where all longer ones fail) toward the goal and toward random configurations, each checked with
-    /// the inflation reduced by the intrusion at the round's start, and keeps the one that
-    /// lowers the intrusion most; it ends at the first move that passes the full check.
-    /// Returns the waypoints (the start first) and the relief of each edge.
+    /// descent on the intrusion. Each round tries moves (12 edge resolutions of travel, 4,
+    /// 1.5 or 0.5 where all longer ones fail) down the slope of the summed squared
+    /// intrusions ([`Planner::intrusion_slope_move`]), toward the goal and toward random
+    /// configurations, each checked with the inflation reduced by the intrusion at the
+    /// round's start, and keeps the one that lowers the deepest intrusion most, or else the
+    /// slope's move when none lowers it; it ends at the first move that passes the full
+    /// check. Returns the waypoints (the start first) and the relief of each edge.
     fn escape_descent(
         &mut self,
         from: &[f64],
@@ -536,7 +538,7 @@ impl Planner {
         // Long moves first (the travel bound overstates the motion near the obstacle); shorter
         // ones where every long one is blocked.
         let res = self.config.checker.edge_resolution;
-        let ladder = [12.0 * res, 4.0 * res, 1.5 * res];
+        let ladder = [12.0 * res, 4.0 * res, 1.5 * res, 0.5 * res];
         let mut waypoints = vec![from.to_vec()];
         let mut reliefs = Vec::new();
         let mut current = relief;
@@ -548,6 +550,17 @@ impl Planner {
                 return None;
             }
             let cur = waypoints.last().expect("the start").clone();
+            // Down the slope of the summed squared intrusions first: every intruding sphere
+            // moves it, where moves judged by the deepest one alone can stall (the UR5
+            // lifted beside the AGV in `ur5_bin_picking` stopped near 50 mm of 118).
+            let slope = self.intrusion_slope_move(&cur, current, &ladder);
+            if let Some((q, _, _)) = &slope
+                && self.checker.valid(q)
+            {
+                reliefs.push(current);
+                waypoints.push(q.clone());
+                return Some((waypoints, reliefs));
+            }
             let mut best = f32::INFINITY;
             for (c, step) in
                 (0..ladder.len() * CANDIDATES).map(|i| (i % CANDIDATES, ladder[i / CANDIDATES]))
@@ -586,13 +599,63 @@ impl Planner {
                     best_q.copy_from_slice(&q);
                 }
             }
-            // Progress or give up: the intrusion must shrink every round.
-            if best >= current - 2e-4 {
-                return None;
+            // Progress or give up: the deepest intrusion must shrink, or else the summed
+            // squares (never with the deepest one past the round's relief: the edges were
+            // checked with it).
+            let shrinks = best < current - 2e-4;
+            match slope {
+                Some((q, deepest, _)) if deepest < best || !shrinks => {
+                    (best, best_q) = (deepest, q)
+                }
+                _ if !shrinks => return None,
+                _ => {}
             }
             reliefs.push(current);
             waypoints.push(best_q.clone());
-            current = best + 1e-4;
+            current = (best + 1e-4).min(current);
+        }
+        None
+    }
+
+    /// A move from `cur` down the slope of the summed squared intrusions
+    /// ([`Checker::point_intrusion`], forward differences), the longest of `ladder` (travel
+    /// bounds) whose edge passes the planning check with the inflation reduced by `relief`
+    /// and that lowers the sum by at least 1 %: its end, deepest intrusion and sum.
+    fn intrusion_slope_move(
+        &mut self,
+        cur: &[f64],
+        relief: f32,
+        ladder: &[f64],
+    ) -> Option<(Vec<f64>, f32, f32)> {
+        const STEP: f64 = 1e-4;
+        let (_, sum) = self.checker.point_intrusion(cur);
+        if sum <= 0.0 {
+            return None;
+        }
+        let mut q = cur.to_vec();
+        let mut slope = vec![0.0; cur.len()];
+        for k in 0..cur.len() {
+            q[k] = cur[k] + STEP;
+            slope[k] = -((self.checker.point_intrusion(&q).1 - sum) as f64) / STEP;
+            q[k] = cur[k];
+        }
+        let ahead: Vec<f64> = cur.iter().zip(&slope).map(|(a, g)| a + g).collect();
+        let total = self.checker.travel(cur, &ahead);
+        if total.is_nan() || total <= 0.0 {
+            return None;
+        }
+        for &step in ladder {
+            let f = step / total;
+            for (k, x) in q.iter_mut().enumerate() {
+                *x = (cur[k] + slope[k] * f).clamp(self.lower[k], self.upper[k]);
+            }
+            if !self.edge_valid_relieved(cur, &q, relief) {
+                continue;
+            }
+            let (deepest, after) = self.checker.point_intrusion(&q);
+            if after < 0.99 * sum {
+                return Some((q, deepest, after));
+            }
         }
         None
     }

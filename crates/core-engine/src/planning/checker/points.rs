@@ -85,23 +85,35 @@ impl Checker {
     /// when none): with the inflation reduced by this much (plus a hair), the points test
     /// passes at `q`.
     pub fn point_penetration(&mut self, q: &[f64]) -> f32 {
+        self.point_intrusion(q).0
+    }
+
+    /// At `q`: the deepest intrusion of a padded sphere into a point's inflation (as
+    /// [`Checker::point_penetration`]), and the sum over the spheres of the square of each
+    /// one's deepest intrusion, metres squared (a measure that every intruding sphere moves,
+    /// which the escape descends where the deepest one alone is stuck). Zeros for a
+    /// wrong-length `q`.
+    pub fn point_intrusion(&mut self, q: &[f64]) -> (f32, f32) {
         if !self.update(q) {
-            return 0.0;
+            return (0.0, 0.0);
         }
         self.ensure_all_links();
-        let mut worst = 0.0f32;
+        let (mut worst, mut squares) = (0.0f32, 0.0f32);
         for i in 0..self.at.wx.len() {
             let c = self.world(i);
             let r = self.fine.sphere_radius[i];
+            let mut deepest = 0.0f32;
             self.grid.for_each_within(&c, r, |k| {
                 let (p, w) = self.grid.point(k);
                 let d =
                     ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
-                worst = worst.max(r + w - d);
+                deepest = deepest.max(r + w - d);
                 true
             });
+            worst = worst.max(deepest);
+            squares += deepest * deepest;
         }
-        worst
+        (worst, squares)
     }
 
     /// (link, point index in the grid) of the first point within its inflation (less the
