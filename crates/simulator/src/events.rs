@@ -367,6 +367,10 @@ pub struct ContactRecord {
     pub link: String,
     /// Whether no joint moves that body (a base link): no motion of the robot clears it.
     pub link_fixed: bool,
+    /// Whether one joint alone moves that body and the obstacle overlapped it, when the
+    /// contact began, at every sampled value of that joint (73 over its range, 5 degrees
+    /// apart for a full turn): no motion of the robot took it out of the way.
+    pub no_escape: bool,
     /// The controller's state then.
     pub state: reflex_app::control::State,
     /// The robot's fastest point speed over the step that led into the contact, m/s.
@@ -400,6 +404,10 @@ pub enum Unavoidable {
     /// The body touched is one no joint moves (a base link): no motion of the robot takes it
     /// out of the way, whatever the rest of the arm was doing.
     FixedLink,
+    /// The body touched is moved by one joint alone, and the obstacle overlapped it at every
+    /// sampled value of that joint ([`ContactRecord::no_escape`]; a link turning about its
+    /// own axis, struck where every turn of it reaches).
+    NoEscape,
 }
 
 impl Unavoidable {
@@ -409,6 +417,7 @@ impl Unavoidable {
             (None, _) | (_, None) => Some(Unavoidable::NeverSeen),
             (Some(d), Some(p)) if d < p => Some(Unavoidable::SeenInsideProtective),
             _ if c.link_fixed => Some(Unavoidable::FixedLink),
+            _ if c.no_escape => Some(Unavoidable::NoEscape),
             _ => None,
         }
     }
@@ -424,6 +433,7 @@ mod tests {
             obstacle: "box".into(),
             link: "robot/base_link".into(),
             link_fixed: fixed,
+            no_escape: false,
             state: reflex_app::control::State::Waiting,
             speed_at_contact: if moving { 0.5 } else { 0.0 },
             max_robot_speed: if moving { 0.5 } else { 0.0 },
@@ -452,6 +462,15 @@ mod tests {
             // Exactly at the protective distance counts as seen in time.
             (Some((0.5, 0.5)), false, true, None),
         ];
+        // No escape: after the sighting and the fixed link, before "avoidable".
+        let mut c = contact(Some((0.8, 0.5)), false, false);
+        c.no_escape = true;
+        assert_eq!(Unavoidable::judge(&c), Some(NoEscape));
+        c.separation_when_seen = Some(0.3);
+        assert_eq!(Unavoidable::judge(&c), Some(SeenInsideProtective));
+        c.separation_when_seen = Some(0.8);
+        c.link_fixed = true;
+        assert_eq!(Unavoidable::judge(&c), Some(FixedLink));
         for (seen, fixed, moving, expected) in cases {
             let c = contact(seen, fixed, moving);
             assert_eq!(
@@ -468,11 +487,12 @@ mod tests {
             Unavoidable::NeverSeen,
             Unavoidable::SeenInsideProtective,
             Unavoidable::FixedLink,
+            Unavoidable::NoEscape,
         ])
         .unwrap();
         assert_eq!(
             text,
-            r#"["never_seen","seen_inside_protective","fixed_link"]"#
+            r#"["never_seen","seen_inside_protective","fixed_link","no_escape"]"#
         );
     }
 }

@@ -15,7 +15,7 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn scenario() -> String {
+fn scenario(obstacles: &str) -> String {
     let urdf = repo().join("assets/robots/reflex_arm6.urdf");
     format!(
         r#"(
@@ -33,12 +33,7 @@ fn scenario() -> String {
         rate_hz: 30.0,
         noise: None,
     )],
-    obstacles: [
-        (name: "slow_ball", shape: Sphere(radius: 0.04), start_time: 0.5,
-         flow: Speed(waypoints: [(-1.2, 0.0, 0.82), (-0.15, 0.0, 0.82)], speed: 0.3), looped: false),
-        (name: "dropped_ball", shape: Sphere(radius: 0.04), start_time: 1.0,
-         flow: Speed(waypoints: [(0.4, 0.0, 1.64), (0.4, 0.0, 1.55)], speed: 0.1), looped: false),
-    ],
+    obstacles: [{obstacles}],
     task: (waypoints: [(name: "rest", joints: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0])], acceleration: 1.0, repeat: false),
     safety: (clearance: 0.10, robot_padding: 0.02, filter_radius: 0.03),
     simulation: (time_step: 0.01, duration: 5.0, seed: 1),
@@ -47,20 +42,32 @@ fn scenario() -> String {
     )
 }
 
-#[test]
-fn contacts_are_judged_avoidable_or_not_with_the_reason() {
+/// The cell run to its end with the controller on: the contact records.
+fn contacts(name: &str, obstacles: &str) -> Vec<reflex_sim::events::ContactRecord> {
     let dir = std::env::temp_dir().join(format!("reflex-judgement-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("cell.ron");
-    std::fs::write(&path, scenario()).unwrap();
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, scenario(obstacles)).unwrap();
     let options = SimOptions {
         react: true,
         ..Default::default()
     };
     let mut sim = Simulation::open_with(&path, &options).unwrap();
     let summary = sim.run_to_end().unwrap();
-    let control = summary.control.expect("the controller ran");
-    let records = &control.contact_records;
+    summary.control.expect("the controller ran").contact_records
+}
+
+#[test]
+fn contacts_are_judged_avoidable_or_not_with_the_reason() {
+    let records = &contacts(
+        "cell",
+        r#"
+        (name: "slow_ball", shape: Sphere(radius: 0.04), start_time: 0.5,
+         flow: Speed(waypoints: [(-1.2, 0.0, 0.82), (-0.15, 0.0, 0.82)], speed: 0.3), looped: false),
+        (name: "dropped_ball", shape: Sphere(radius: 0.04), start_time: 1.0,
+         flow: Speed(waypoints: [(0.4, 0.0, 1.64), (0.4, 0.0, 1.55)], speed: 0.1), looped: false),
+        "#,
+    );
     let of = |name: &str| {
         records
             .iter()
@@ -95,4 +102,31 @@ fn contacts_are_judged_avoidable_or_not_with_the_reason() {
     );
     assert!(d < 0.06 && d < p, "seen at {d} m, clearance + S_p {p} m");
     assert_eq!(wrist.unavoidable, Some(Unavoidable::SeenInsideProtective));
+}
+
+#[test]
+fn a_link_its_one_joint_cannot_turn_away_has_no_escape() {
+    // `link_1` turns about the base's vertical axis (joint 1 alone moves it); its first shape
+    // is a cylinder on that axis (radius 0.1 m, z 0.90 to 1.06 m here). A ball rolling into
+    // it from the side overlaps it at every turn of joint 1: no motion clears it. A ball
+    // into the wrist, which five joints move, stays avoidable.
+    let records = contacts(
+        "turning",
+        r#"
+        (name: "side_ball", shape: Sphere(radius: 0.04), start_time: 0.5,
+         flow: Speed(waypoints: [(-1.2, 0.0, 0.98), (-0.12, 0.0, 0.98)], speed: 0.3), looped: false),
+        "#,
+    );
+    let ball = records
+        .iter()
+        .find(|r| r.obstacle == "side_ball")
+        .unwrap_or_else(|| panic!("no contact with the ball: {records:#?}"));
+    assert_eq!(ball.link, "robot/link_1");
+    assert!(!ball.link_fixed && ball.no_escape, "{ball:#?}");
+    let (d, p) = (
+        ball.separation_when_seen.unwrap(),
+        ball.protective_when_seen.unwrap(),
+    );
+    assert!(d >= p, "seen in time: {d} m against {p} m");
+    assert_eq!(ball.unavoidable, Some(Unavoidable::NoEscape));
 }

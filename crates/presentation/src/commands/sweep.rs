@@ -268,6 +268,9 @@ pub fn write_table(out: &mut impl Write, report: &SweepReport) -> std::io::Resul
                     Some(reflex_sim::events::Unavoidable::FixedLink) => {
                         "unavoidable: a link no joint moves"
                     }
+                    Some(reflex_sim::events::Unavoidable::NoEscape) => {
+                        "unavoidable: the obstacle reached the link at every value of its one joint"
+                    }
                 }
             )?;
         }

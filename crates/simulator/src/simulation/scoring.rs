@@ -198,6 +198,7 @@ impl Scoring {
                         obstacle: o.name.clone(),
                         link,
                         link_fixed,
+                        no_escape: !link_fixed && world.contact_has_no_escape(k),
                         state,
                         speed_at_contact: arrival_speed,
                         max_robot_speed: speed,

@@ -8,6 +8,10 @@ use reflex_core::Pose;
 use reflex_core::math::parry_seam::to_parry_pose;
 
 use super::{Motion, World};
+
+/// Values of a body's one joint at which [`World::contact_has_no_escape`] tries it (5
+/// degrees apart over a full turn).
+pub(crate) const ESCAPE_SAMPLES: usize = 73;
 use crate::error::{Result, SimError};
 use crate::events::Event;
 
@@ -155,6 +159,74 @@ impl World {
             link = joints[j].parent;
         }
         Some((&b.label_name, fixed))
+    }
+
+    /// Whether obstacle `k` overlaps its nearest robot body at every one of
+    /// [`ESCAPE_SAMPLES`] values of the one joint that moves that body, spread over the
+    /// joint's range (a turn of at most a full circle), the other joints as they are: then no
+    /// motion of the robot takes the body out of the obstacle (a link turning about its own
+    /// axis, struck by something that reaches it at every angle). False when no joint or
+    /// more than one moves the body, or when that joint mimics another.
+    pub(crate) fn contact_has_no_escape(&self, k: usize) -> bool {
+        let Some(b) = self
+            .obstacles
+            .get(k)
+            .and_then(|o| o.nearest_body)
+            .map(|i| &self.robot_bodies[i])
+        else {
+            return false;
+        };
+        let (links, joints) = (self.model.links(), self.model.joints());
+        let mut movers = Vec::new();
+        let mut link = b.link;
+        while let Some(j) = links[link].parent_joint {
+            if joints[j].kind != reflex_core::robot::JointKind::Fixed {
+                movers.push(j);
+            }
+            link = joints[j].parent;
+        }
+        let [j] = movers[..] else {
+            return false;
+        };
+        let joint = &joints[j];
+        let Some(slot) = self
+            .model
+            .independent_joints()
+            .position(|other| other.name == joint.name)
+        else {
+            return false;
+        };
+        let (lower, upper) = match joint.kind {
+            reflex_core::robot::JointKind::Continuous => {
+                (-std::f64::consts::PI, std::f64::consts::PI)
+            }
+            _ => (joint.limits.lower, joint.limits.upper),
+        };
+        let upper = if joint.kind == reflex_core::robot::JointKind::Prismatic {
+            upper
+        } else {
+            upper.min(lower + std::f64::consts::TAU)
+        };
+        if !(lower.is_finite() && upper.is_finite() && lower <= upper) {
+            return false;
+        }
+        let o = &self.obstacles[k];
+        let obstacle = to_parry_pose(&o.pose);
+        let mut q = self.q.clone();
+        let mut poses = vec![Pose::identity(); links.len()];
+        (0..ESCAPE_SAMPLES).all(|i| {
+            q[slot] = lower + (upper - lower) * i as f64 / (ESCAPE_SAMPLES - 1) as f64;
+            if self
+                .model
+                .forward_kinematics_from(&self.base, &q, &mut poses)
+                .is_err()
+            {
+                return false;
+            }
+            let body = to_parry_pose(&(poses[b.link] * b.local));
+            parry3d::query::intersection_test(&body, &*b.shape, &obstacle, &*o.shape)
+                .is_ok_and(|hit| hit.intersecting)
+        })
     }
 
     /// The slowest camera's frame period, seconds.
