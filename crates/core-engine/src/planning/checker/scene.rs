@@ -37,7 +37,7 @@ pub(super) struct PlacedScene {
 }
 
 /// Most proof nodes of one scene table, and of all of a scene's tables together: the UR5's
-/// upper arm against a pillar spends one table's (most of the 3.2 ms of the UR5's
+/// upper arm against a pillar spends one table's (most of the 3.4 ms of the UR5's
 /// "set_scene" bench in `benches/planning.rs`), and a cell of many boxes stops building
 /// tables after a few (boxes past the total keep the plain test).
 const SCENE_TABLE_NODES: usize = 10_000;
@@ -111,8 +111,8 @@ impl PlacedScene {
 
 impl Checker {
     /// Replaces the static scene shapes, and proves the boxes' tables for the links moved by
-    /// at most two joints (within a fixed node budget; a floor and a pillar took 3.2 ms for
-    /// the UR5 and 0.12 ms for the Panda on the 2-core VM, criterion bench `planning`,
+    /// at most two joints (within a fixed node budget; a floor and a pillar took 3.4 ms for
+    /// the UR5 and 0.11 ms for the Panda on the 2-core VM, criterion bench `planning`,
     /// "set_scene"; a scene is set once, not per frame).
     pub fn set_scene(&mut self, scene: &[SceneShape]) {
         let grow = self.config.scene_margin as f32;
