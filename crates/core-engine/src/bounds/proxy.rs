@@ -175,6 +175,13 @@ fn fit_capsule(
     Some((center + axis * lo, center + axis * hi, radius))
 }
 
+/// The axis of the largest half extent (the last of equals, as `Iterator::max_by`).
+fn longest_axis(half: &nalgebra::Vector3<f64>) -> usize {
+    (0..3)
+        .max_by(|&i, &j| half[i].total_cmp(&half[j]))
+        .unwrap_or(0)
+}
+
 /// A capsule: its segment's ends and its radius.
 pub type Capsule = ([f32; 3], [f32; 3], f32);
 
@@ -192,9 +199,7 @@ pub fn link_capsule(proxies: &[ShapeProxy], obb: Option<&crate::robot::Obb>) -> 
     if proxies.is_empty() {
         return None;
     }
-    let k = (0..3)
-        .max_by(|&i, &j| obb.half_extents[i].total_cmp(&obb.half_extents[j]))
-        .unwrap_or(0);
+    let k = longest_axis(&obb.half_extents);
     let axis = obb.pose.rotation * nalgebra::Vector3::ith(k, 1.0);
     let center = obb.pose.translation.vector;
     // The boxes hold their shapes; their corners, in `f64`, hold the boxes.
@@ -263,9 +268,7 @@ impl ShapeProxy {
             }),
             // A hull lies in the capsule fitted along its box's longest axis.
             ShapeKind::ConvexMesh { .. } => shape.hull.as_ref().and_then(|hull| {
-                let k = (0..3)
-                    .max_by(|&i, &j| half[i].total_cmp(&half[j]))
-                    .unwrap_or(0);
+                let k = longest_axis(&half);
                 let axis = axes.matrix().column(k).into_owned();
                 let vertices = (0..hull.cloud.len()).map(|i| {
                     let v = hull.cloud.vertex(i).map(f64::from);
@@ -301,9 +304,7 @@ impl ShapeProxy {
             // [`crate::bounds::HullPlanes::inner_capsule`]), computed in the hull's frame.
             ShapeKind::ConvexMesh { .. } => match &shape.hull {
                 Some(hull) => {
-                    let k = (0..3)
-                        .max_by(|&i, &j| half[i].total_cmp(&half[j]))
-                        .unwrap_or(0);
+                    let k = longest_axis(&half);
                     let axis = shape.pose.rotation.inverse() * axes.matrix().column(k);
                     let c = shape.pose.inverse() * nalgebra::Point3::from(center);
                     match hull.planes.inner_capsule(

@@ -4,8 +4,10 @@
 //!
 //! Two levels:
 //! - [`Checker::valid`], the planning check: spheres grown by half the edge resolution
-//!   against the points grid; for the scene and self-collision pairs whose spheres come
-//!   close, the cheap `f32` shape bounds of [`crate::bounds::proxy`] (boxes, capsules,
+//!   against the points grid (the moving links' bounding spheres first against the points'
+//!   box, eight at a time); for the scene and self-collision pairs whose spheres come
+//!   close, the links' capsules (self pairs; each holds all of its link's shapes), then the
+//!   cheap `f32` shape bounds of [`crate::bounds::proxy`] (boxes, capsules,
 //!   cylinders: "surely apart" or "surely in contact"), mesh hulls against scene boxes by
 //!   their extreme vertices and the boolean GJK (`hull_pairs.rs`), parry only where they
 //!   cannot tell (with the same padding). Self pairs proven apart in every configuration
