@@ -219,7 +219,8 @@ fn print_control(
             "contacts moving/stationary",
             format!(
                 "{} robot moving, {} robot stationary; {} of them avoidable (the others: never \
-                 seen, first seen inside clearance + S_p, or on a link no joint moves)",
+                 seen, first seen inside clearance + S_p, on a link no joint moves, or on one \
+                 its only joint cannot turn out of the obstacle)",
                 c.contacts_moving,
                 c.contacts_stationary,
                 c.contact_records
