@@ -501,19 +501,15 @@ mod tests {
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
     use proptest::prelude::*;
 
-    /// Distance from `p` to the segment `a b`, in `f64`.
-    fn to_segment(p: Vector3<f64>, a: [f32; 3], b: [f32; 3]) -> f64 {
-        let (a, b) = (
-            Vector3::from(a.map(f64::from)),
-            Vector3::from(b.map(f64::from)),
-        );
-        let ab = b - a;
-        let t = if ab.norm_squared() > 0.0 {
-            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    /// Distance from `x` to the segment `a b`, in `f64` (the oracles' point distance).
+    fn point_to_segment_f64(x: Vector3<f64>, a: Vector3<f64>, b: Vector3<f64>) -> f64 {
+        let d = b - a;
+        let t = if d.norm_squared() > 0.0 {
+            ((x - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        (p - (a + ab * t)).norm()
+        (x - (a + d * t)).norm()
     }
 
     #[test]
@@ -559,7 +555,11 @@ mod tests {
                         surface.push((shape.pose * nalgebra::Point3::from(v)).coords);
                     }
                     for p in surface {
-                        let d = to_segment(p, a, b);
+                        let d = point_to_segment_f64(
+                            p,
+                            Vector3::from(a.map(f64::from)),
+                            Vector3::from(b.map(f64::from)),
+                        );
                         assert!(
                             d <= r as f64,
                             "{name} {}: a point {d} m from the axis, radius {r}",
@@ -600,16 +600,7 @@ mod tests {
     fn segment_distance_f64(p0: [f32; 3], p1: [f32; 3], q0: [f32; 3], q1: [f32; 3]) -> f64 {
         let v = |p: [f32; 3]| Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
         let (p0, p1, q0, q1) = (v(p0), v(p1), v(q0), v(q1));
-        let to_q = |x: Vector3<f64>| {
-            let d = q1 - q0;
-            let t = if d.norm_squared() > 0.0 {
-                ((x - q0).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (x - (q0 + d * t)).norm()
-        };
-        convex_min_f64(|s| to_q(p0 + (p1 - p0) * s))
+        convex_min_f64(|s| point_to_segment_f64(p0 + (p1 - p0) * s, q0, q1))
     }
 
     /// The distance from segment `p0 p1` to a cylinder (axis ends `c0 c1`, radius `r`) in

@@ -147,18 +147,18 @@ impl World {
     /// whether no joint moves it (a base link: no motion of the robot takes it away).
     pub(crate) fn nearest_body(&self, k: usize) -> Option<(&str, bool)> {
         let b = &self.robot_bodies[self.obstacles.get(k)?.nearest_body?];
-        let links = self.model.links();
-        let joints = self.model.joints();
-        let mut link = b.link;
-        let mut fixed = true;
-        while let Some(j) = links[link].parent_joint {
-            if joints[j].kind != reflex_core::robot::JointKind::Fixed {
-                fixed = false;
-                break;
-            }
-            link = joints[j].parent;
-        }
+        let fixed = self.moving_joints_above(b.link).next().is_none();
         Some((&b.label_name, fixed))
+    }
+
+    /// The joints that move `link`: those between it and the root that are not fixed,
+    /// nearest first.
+    fn moving_joints_above(&self, link: usize) -> impl Iterator<Item = usize> + '_ {
+        let (links, joints) = (self.model.links(), self.model.joints());
+        std::iter::successors(links[link].parent_joint, move |&j| {
+            links[joints[j].parent].parent_joint
+        })
+        .filter(move |&j| joints[j].kind != reflex_core::robot::JointKind::Fixed)
     }
 
     /// Whether obstacle `k` overlaps its nearest robot body at every one of
@@ -177,14 +177,7 @@ impl World {
             return false;
         };
         let (links, joints) = (self.model.links(), self.model.joints());
-        let mut movers = Vec::new();
-        let mut link = b.link;
-        while let Some(j) = links[link].parent_joint {
-            if joints[j].kind != reflex_core::robot::JointKind::Fixed {
-                movers.push(j);
-            }
-            link = joints[j].parent;
-        }
+        let movers: Vec<usize> = self.moving_joints_above(b.link).collect();
         let [j] = movers[..] else {
             return false;
         };
