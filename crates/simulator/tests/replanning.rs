@@ -47,8 +47,8 @@ fn the_drone_hits_the_blind_arm_and_never_the_controlled_one() {
 
 #[test]
 fn no_seed_lets_the_drone_touch_the_controlled_arm() {
-    // Before retreats had to be no worse than standing still, seeds 2 and 4 (full
-    // resolution) retreated into the drone's way and touched it.
+    // Before retreats had to keep the evasion clearance from the obstacle's predicted
+    // motion, seeds 2 and 4 (full resolution) retreated into the drone's way and touched it.
     for seed in 2..=5 {
         let options = SimOptions {
             seed: Some(seed),

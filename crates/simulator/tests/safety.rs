@@ -218,3 +218,55 @@ fn an_obstacle_walking_into_the_stopped_robot_makes_it_retreat_without_a_contact
         .unwrap();
     assert!(walker.min_distance.is_some_and(|d| d > 0.0), "{walker:?}");
 }
+
+#[test]
+fn a_retreat_the_obstacle_would_overtake_is_refused_and_the_robot_meets_it_at_rest() {
+    // An AGV box crosses the UR5 at 1.9 m/s. The controller used to retreat from it along
+    // its way (every retreat was allowed that came no closer than standing still would) and
+    // met it at 0.7 m/s. A retreat must now keep clear of the box's predicted motion: none
+    // does, the robot stays stopped, says so, and any contact is the standing robot's.
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios/agv_overtakes_retreat.ron");
+    let options = SimOptions {
+        duration: Some(5.0),
+        ..small()
+    };
+    let mut sim = Simulation::open_with(&path, &options).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let c = summary.control.as_ref().unwrap();
+    let tr = transitions(&sim.drain_events());
+    assert_eq!(c.contacts_moving, 0, "{:?} {tr:?}", c.contact_records);
+    assert_eq!(c.ssm_audit.violations, 0, "{:?}", c.ssm_audit);
+    // The box is seen coming at the standing robot and every retreat is refused.
+    let threatened = tr
+        .iter()
+        .position(|t| t.1 == State::Stopped && t.3 == Reason::ObstacleApproaching)
+        .unwrap_or_else(|| panic!("no threat to the stopped robot: {tr:?}"));
+    assert_eq!(tr[threatened + 1].3, Reason::NoRetreat, "{tr:?}");
+    // From the stop until the box is past (farther than the clearance again, 0.1 m), the
+    // robot does not move and takes no path.
+    let halted = tr[threatened].0;
+    let near: Vec<_> = sim
+        .safety_log()
+        .iter()
+        .filter(|s| s.t >= halted && s.true_separation.is_some_and(|d| d < 0.1))
+        .collect();
+    assert!(
+        near.len() > 10,
+        "the box never came near: {:?}",
+        summary.obstacles
+    );
+    let passed = near.last().unwrap().t;
+    for s in sim
+        .safety_log()
+        .iter()
+        .filter(|s| s.t >= halted && s.t <= passed)
+    {
+        assert!(s.robot_speed <= SPEED_EPSILON, "{s:?}");
+    }
+    assert!(
+        !tr.iter()
+            .any(|t| t.0 >= halted && t.0 <= passed && t.2 == State::Resuming),
+        "a retreat was taken: {tr:?}"
+    );
+}

@@ -46,6 +46,8 @@ pub struct ReactorConfig {
     /// The watchdog.
     pub watchdog: WatchdogParams,
     /// The path must be clear this long before the robot resumes, seconds (default 0.5).
+    /// Also the longest the robot waits, idle with every camera seen, for the obstacles in
+    /// view to be tracked (their speed known) and its path to be clear before it starts.
     pub resume_hold: f64,
     /// How often the host ticks the controller, seconds.
     pub control_period: f64,
@@ -348,6 +350,8 @@ pub struct Reactor {
     evade_request: bool,
     /// `(obstacle id, first seen)` of the obstacles present (for the safety log).
     first_seen: Vec<(u64, f64)>,
+    /// When the robot, idle, first had every camera seen.
+    ready_since: Option<f64>,
 }
 
 impl std::fmt::Debug for Reactor {
@@ -417,6 +421,7 @@ impl Reactor {
             evading: None,
             evade_request: false,
             first_seen: Vec::new(),
+            ready_since: None,
         })
     }
 
@@ -1024,9 +1029,10 @@ impl Reactor {
                 protective_at_rest: &self.rest_separation,
                 evade_horizon: cfg.evade_horizon,
                 evade_clearance: cfg.evade_clearance,
-                resume_ramp: {
+                follow_lag: {
                     let rate = cfg.stopping.scale_rate();
-                    if rate.is_finite() { 1.0 / rate } else { 0.0 }
+                    let ramp = if rate.is_finite() { 1.0 / rate } else { 0.0 };
+                    0.5 * ramp + cfg.control_period
                 },
                 robot: &self.robot,
                 original_clear: self.clear_for + 1e-9 >= cfg.resume_hold && !motion.parked,
@@ -1074,7 +1080,15 @@ impl Reactor {
         } else if state == State::Slowed && band >= 1.0 {
             step = Some((Input::Clear, Reason::SpeedRestored));
         } else if state == State::Idle && self.watchdog.all_cameras_seen() {
-            step = Some((Input::Start, Reason::Start));
+            // Start once every obstacle in view has a tracked speed and the path ahead is
+            // clear: an obstacle of unknown speed counts as a fast one, and starting beside a
+            // box that stands still would stop the robot again at once. A bounded wait: the
+            // robot starts after the hold time whatever it sees (and stops if it must).
+            let since = *self.ready_since.get_or_insert(t);
+            let settled = path_clear && self.obstacles.iter().all(|o| o.speed.is_some());
+            if settled || t - since + 1e-9 >= cfg.resume_hold {
+                step = Some((Input::Start, Reason::Start));
+            }
         }
         if let Some((input, reason)) = step
             && let Some(next) = transition(state, input)

@@ -20,10 +20,12 @@
 //!   path's duration (so during the retreat no obstacle can reach it), starting inside the
 //!   clearance if need be (the planner's start tolerance: the first edge never comes closer to
 //!   the points). The timed path is then checked against every obstacle moving along its
-//!   tracked velocity (allowing for the robot's ramp from rest): wherever it comes inside
-//!   the clearance, it must stay at least as far as the standing robot would, so a retreat
-//!   is never worse than staying. The nearest [`RETREAT_TRIES`] goals are tried in turn. The
-//!   answer is [`Replan::Retreat`].
+//!   tracked velocity (allowing for the robot's lag behind the path as it ramps up from
+//!   rest, [`ReplanRequest::follow_lag`]): it must keep the evasion clearance from each at
+//!   every moment (or, from one already inside it, its distance now). A retreat the
+//!   obstacle would still overtake is refused, even where standing still would be hit too:
+//!   the robot would meet the obstacle moving instead of at rest. The nearest
+//!   [`RETREAT_TRIES`] goals are tried in turn. The answer is [`Replan::Retreat`].
 //!
 //! - **Resume**: when the original path ahead has been clear for the hold time (and the robot
 //!   is on it), [`Replan::ResumeOriginal`]: no detour is needed.
@@ -63,10 +65,13 @@ pub const RETREAT_TRIES: usize = 3;
 /// Time step of the retreat's check against moving obstacles, seconds.
 const RETREAT_CHECK_STEP: f64 = 0.02;
 
-/// Whether the robot, following `trajectory` (up to [`ReplanRequest::resume_ramp`] later
-/// than it says: it starts from rest), keeps at every moment at least as far from every
-/// obstacle's box, moved along its tracked velocity, as the robot standing still would, or
-/// `clearance`: a retreat must never be worse than staying.
+/// Whether the robot, following `trajectory` from rest (up to [`ReplanRequest::follow_lag`]
+/// later than its own timing says), stays clear of every obstacle's box moved along its
+/// tracked velocity: at every moment it keeps `clearance` from it, or, where the obstacle is
+/// already inside `clearance`, at least its distance now. A retreat that the obstacle would
+/// still reach is refused: the robot would meet it moving, where staying meets it at rest
+/// (ISO/TS 15066 speed and separation monitoring asks for the robot to be stopped before any
+/// contact).
 fn retreat_keeps_off(
     request: &ReplanRequest<'_>,
     trajectory: &reflex_core::planning::Trajectory,
@@ -77,8 +82,20 @@ fn retreat_keeps_off(
     if standing.place(request.joints).is_err() {
         return false;
     }
+    // Per obstacle: what the retreat must keep, from the box where it is now.
+    let floors: Vec<f64> = request
+        .obstacles
+        .iter()
+        .map(|o| {
+            standing
+                .box_distance_moving(&o.min, &o.max)
+                .0
+                .min(clearance)
+                - 1e-3
+        })
+        .collect();
     let duration = trajectory.duration();
-    let slack = request.resume_ramp.max(0.0);
+    let lag = request.follow_lag.max(0.0);
     let steps = (duration / RETREAT_CHECK_STEP).ceil().max(1.0) as usize;
     for k in 0..=steps {
         let tau = duration * k as f64 / steps as f64;
@@ -88,9 +105,10 @@ fn retreat_keeps_off(
         if moving.place(&point.position).is_err() {
             return false;
         }
-        for o in request.obstacles {
-            // The box over [tau, tau + slack]: the hull of its two ends.
-            let (a, b) = (o.velocity * tau, o.velocity * (tau + slack));
+        for (o, floor) in request.obstacles.iter().zip(&floors) {
+            // Where the robot is at `tau` of its path, the obstacle is somewhere over
+            // [tau, tau + lag]: the hull of the box at both ends.
+            let (a, b) = (o.velocity * tau, o.velocity * (tau + lag));
             let min = [
                 o.min[0] + a.x.min(b.x),
                 o.min[1] + a.y.min(b.y),
@@ -101,11 +119,7 @@ fn retreat_keeps_off(
                 o.max[1] + a.y.max(b.y),
                 o.max[2] + a.z.max(b.z),
             ];
-            let d = moving.box_distance_moving(&min, &max).0;
-            if d >= clearance {
-                continue;
-            }
-            if d < standing.box_distance_moving(&min, &max).0 - 1e-3 {
+            if moving.box_distance_moving(&min, &max).0 < *floor {
                 return false;
             }
         }

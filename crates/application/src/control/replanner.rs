@@ -53,9 +53,11 @@ pub struct ReplanRequest<'a> {
     pub evade_horizon: f64,
     /// Distance a retreat keeps from an obstacle's swept path, metres.
     pub evade_clearance: f64,
-    /// Longest time the robot takes to reach full speed from rest, seconds: a path is
-    /// followed up to this much later than its own timing says.
-    pub resume_ramp: f64,
+    /// How much later than its own timing the robot, starting from rest, follows a path,
+    /// seconds: half the speed ramp from rest to full speed (a linear ramp of the speed
+    /// scale lags the path by half its length) plus one control period (the command's
+    /// delay).
+    pub follow_lag: f64,
     /// The robot's shapes (links and tool) at its joints now, for the retreat's checks.
     pub robot: &'a RobotShapes,
     /// Whether the original path ahead has been clear for the hold time (and the robot is on
