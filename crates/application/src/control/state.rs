@@ -23,8 +23,10 @@
 //! `threatened` is the evasive path: the robot is at rest (stopped or waiting for a path) and
 //! an obstacle's box, moved along its tracked velocity, would reach the standing robot within
 //! the evasion horizon, so stopping cannot avoid the contact; the planner is asked for a
-//! retreat away from the obstacle's predicted path. When none exists the robot stays stopped
-//! (`no_path`, with the reason `no_retreat` in the log) and asks again. A retreat is speed
+//! retreat away from the obstacle's predicted path, one that keeps the evasion clearance from
+//! it all the way (a retreat the obstacle would overtake meets it moving; staying meets it at
+//! rest). When none exists the robot stays stopped (`no_path`, with the reason `no_retreat`
+//! in the log) and asks again. A retreat is speed
 //! and separation monitored too: one that closes on an obstacle inside clearance + `S_p`
 //! stops. A retreat ends away from the task's path:
 //! the controller stops there (`hazard`, reason `retreat_ended`) and plans the way back to the
@@ -103,7 +105,8 @@ impl State {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Input {
-    /// Inputs are ready: start the task.
+    /// Inputs are ready (every camera seen, every obstacle in view tracked and the path
+    /// clear, or the hold time passed): start the task.
     Start,
     /// Speed and separation monitoring asks for less than full speed.
     Slow,
