@@ -58,7 +58,9 @@ pub struct ReplanRequest<'a> {
     /// scale lags the path by half its length) plus one control period (the command's
     /// delay).
     pub follow_lag: f64,
-    /// The robot's shapes (links and tool) at its joints now, for the retreat's checks.
+    /// The robot's shapes (links and tool), for the retreat's checks. Placed wherever the
+    /// controller's tick last placed them (the look-ahead walks the preview), not
+    /// necessarily at `joints`: place a clone before use.
     pub robot: &'a RobotShapes,
     /// Whether the original path ahead has been clear for the hold time (and the robot is on
     /// it): resuming it needs no new path.
