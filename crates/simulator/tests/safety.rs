@@ -144,8 +144,15 @@ fn transitions(events: &[Event]) -> Vec<(f64, State, State, Reason)> {
         .collect()
 }
 
+/// A scenario written for these tests (`crates/simulator/tests/scenarios`).
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scenarios")
+        .join(name)
+}
+
 fn walk_into_stopped() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios/walk_into_stopped.ron")
+    fixture("walk_into_stopped.ron")
 }
 
 #[test]
@@ -225,13 +232,11 @@ fn a_retreat_the_obstacle_would_overtake_is_refused_and_the_robot_meets_it_at_re
     // its way (every retreat was allowed that came no closer than standing still would) and
     // met it at 0.7 m/s. A retreat must now keep clear of the box's predicted motion: none
     // does, the robot stays stopped, says so, and any contact is the standing robot's.
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios/agv_overtakes_retreat.ron");
     let options = SimOptions {
         duration: Some(5.0),
         ..small()
     };
-    let mut sim = Simulation::open_with(&path, &options).unwrap();
+    let mut sim = Simulation::open_with(&fixture("agv_overtakes_retreat.ron"), &options).unwrap();
     let summary = sim.run_to_end().unwrap();
     let c = summary.control.as_ref().unwrap();
     let tr = transitions(&sim.drain_events());
@@ -242,7 +247,11 @@ fn a_retreat_the_obstacle_would_overtake_is_refused_and_the_robot_meets_it_at_re
         .iter()
         .position(|t| t.1 == State::Stopped && t.3 == Reason::ObstacleApproaching)
         .unwrap_or_else(|| panic!("no threat to the stopped robot: {tr:?}"));
-    assert_eq!(tr[threatened + 1].3, Reason::NoRetreat, "{tr:?}");
+    assert_eq!(
+        tr.get(threatened + 1).map(|t| t.3),
+        Some(Reason::NoRetreat),
+        "{tr:?}"
+    );
     // From the stop until the box is past (farther than the clearance again, 0.1 m), the
     // robot does not move and takes no path.
     let halted = tr[threatened].0;

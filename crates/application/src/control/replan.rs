@@ -78,21 +78,15 @@ fn retreat_keeps_off(
     clearance: f64,
 ) -> bool {
     let mut moving = request.robot.clone();
-    let mut standing = request.robot.clone();
-    if standing.place(request.joints).is_err() {
+    if moving.place(request.joints).is_err() {
         return false;
     }
-    // Per obstacle: what the retreat must keep, from the box where it is now.
+    // Per obstacle: what the retreat must keep, from the standing robot to the box where it
+    // is now.
     let floors: Vec<f64> = request
         .obstacles
         .iter()
-        .map(|o| {
-            standing
-                .box_distance_moving(&o.min, &o.max)
-                .0
-                .min(clearance)
-                - 1e-3
-        })
+        .map(|o| moving.box_distance_moving(&o.min, &o.max).0.min(clearance) - 1e-3)
         .collect();
     let duration = trajectory.duration();
     let lag = request.follow_lag.max(0.0);
