@@ -902,6 +902,18 @@ namespace Reflex
                 new UIntPtr((uint)frameCount), new UIntPtr((uint)(frames.Length / frameCount)), joints, Native.Len(joints)));
         }
 
+        /// <summary>Adds a view to a camera's baseline: frames of the empty cell with the robot at another pose `joints` (fills what the robot hid in the views before; needs a baseline set first).</summary>
+        public void AddBaselineView(int camera, float[] frames, int frameCount, double[] joints)
+        {
+            Native.NotNull(frames, "frames");
+            Native.NotNull(joints, "joints");
+            if (frameCount <= 0) throw new ArgumentOutOfRangeException("frameCount", "give at least one frame");
+            if (frames.Length % frameCount != 0)
+                throw new ArgumentException(frames.Length + " values are not " + frameCount + " frames of one size", "frames");
+            Native.Check(Native.reflex_controller_add_baseline_view(Handle, Native.Index(camera, "camera"), frames,
+                new UIntPtr((uint)frameCount), new UIntPtr((uint)(frames.Length / frameCount)), joints, Native.Len(joints)));
+        }
+
         /// <summary>A camera's static baseline from one frame, robot at `joints`.</summary>
         public void SetBaseline(int camera, float[] frame, double[] joints)
         {
@@ -1282,6 +1294,7 @@ namespace Reflex
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_camera_index(ControllerHandle controller, byte[] name, out UIntPtr index);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_camera_size(ControllerHandle controller, UIntPtr camera, out uint width, out uint height);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_set_baseline(ControllerHandle controller, UIntPtr camera, float[] frames, UIntPtr frame_count, UIntPtr values_per_frame, double[] joints, UIntPtr joint_count);
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_add_baseline_view(ControllerHandle controller, UIntPtr camera, float[] frames, UIntPtr frame_count, UIntPtr values_per_frame, double[] joints, UIntPtr joint_count);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_push_joints(ControllerHandle controller, double t, double[] q, UIntPtr len);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_push_frame(ControllerHandle controller, UIntPtr camera, double t, double stamp, float[] depth, UIntPtr len, out byte accepted);
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)] internal static extern Status reflex_controller_tick(ControllerHandle controller, double t, out reflex_command command, [Out] double[] setpoint, UIntPtr setpoint_len);

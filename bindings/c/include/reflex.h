@@ -904,6 +904,26 @@ enum reflex_status reflex_controller_set_baseline(struct reflex_controller *cont
                                                   size_t joint_count);
 
 /**
+ * Adds a view to a camera's static baseline: `frame_count` frames of the cell without
+ * intruders, as for [`reflex_controller_set_baseline`], taken with the robot at another pose
+ * `joints`. A baseline taken at one pose leaves out the static surfaces next to the robot
+ * there (the robot filter masks them with the robot), which are taken for an obstacle once
+ * the robot moves away; views at poses along the task fill them. The statuses of
+ * [`reflex_controller_set_baseline`], and `REFLEX_STATUS_INVALID_ARGUMENT` for a camera
+ * with no baseline set yet; on an error the baseline is unchanged.
+ *
+ * # Safety
+ * As for [`reflex_controller_set_baseline`].
+ */
+enum reflex_status reflex_controller_add_baseline_view(struct reflex_controller *controller,
+                                                       size_t camera,
+                                                       const float *frames,
+                                                       size_t frame_count,
+                                                       size_t values_per_frame,
+                                                       const double *joints,
+                                                       size_t joint_count);
+
+/**
  * The robot's measured joints (`len` values) at host time `t` (seconds, never running
  * backwards). `REFLEX_STATUS_WRONG_LENGTH` for a length other than the joint count,
  * `REFLEX_STATUS_INVALID_ARGUMENT` for a NaN or infinite time or value,

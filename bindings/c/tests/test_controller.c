@@ -315,6 +315,7 @@ static void test_null_handles(void) {
   EXPECT(NP, "controller is NULL", reflex_controller_camera_index(NULL, NULL, NULL));
   EXPECT(NP, "controller is NULL", reflex_controller_camera_size(NULL, 0, &w, &h));
   EXPECT(NP, "controller is NULL", reflex_controller_set_baseline(NULL, 0, depth, 1, 4, q, 6));
+  EXPECT(NP, "controller is NULL", reflex_controller_add_baseline_view(NULL, 0, depth, 1, 4, q, 6));
   EXPECT(NP, "controller is NULL", reflex_controller_push_joints(NULL, 0.0, q, 6));
   EXPECT(NP, "controller is NULL", reflex_controller_push_joints(NULL, NAN, NULL, 99));
   EXPECT(NP, "controller is NULL", reflex_controller_push_frame(NULL, 0, 0.0, 0.0, depth, 4, &flag));
@@ -680,9 +681,23 @@ static void test_controller_order_rules(void) {
   double q[MAX_DOF] = {0}, setpoint[MAX_DOF] = {0};
 
   refuse_baselines(c, frame, q);
+  EXPECT(REFLEX_STATUS_INVALID_ARGUMENT, "no baseline yet|set one first",
+         reflex_controller_add_baseline_view(c, 0, frame, 1, PIXELS, q, 6));
   OK(reflex_controller_set_baseline(c, 0, frame, 1, PIXELS, q, 6));
   OK(reflex_controller_set_baseline(c, 0, frame, 1, PIXELS, q, 6)); /* replaces it */
   refuse_baselines(c, frame, q);
+  /* A view at another pose adds to it; the refusals of set_baseline hold for views too. */
+  double other[MAX_DOF] = {0.3, -0.2, 0.4, 0.0, 0.2, 0.0};
+  OK(reflex_controller_add_baseline_view(c, 0, frame, 1, PIXELS, other, 6));
+  EXPECT(REFLEX_STATUS_NULL_POINTER, "frames", reflex_controller_add_baseline_view(c, 0, NULL, 1, PIXELS, other, 6));
+  EXPECT(REFLEX_STATUS_INVALID_ARGUMENT, "frame", reflex_controller_add_baseline_view(c, 0, frame, 0, PIXELS, other, 6));
+  EXPECT(REFLEX_STATUS_INVALID_ARGUMENT, "overflow",
+         reflex_controller_add_baseline_view(c, 0, frame, SIZE_MAX, 2, other, 6));
+  EXPECT(REFLEX_STATUS_UNKNOWN_CAMERA, "camera 1", reflex_controller_add_baseline_view(c, 1, frame, 1, PIXELS, other, 6));
+  EXPECT(REFLEX_STATUS_WRONG_LENGTH, "baseline", reflex_controller_add_baseline_view(c, 0, frame, 1, PIXELS - 1, other, 6));
+  EXPECT(REFLEX_STATUS_WRONG_LENGTH, "joints|5", reflex_controller_add_baseline_view(c, 0, frame, 1, PIXELS, other, 5));
+  other[3] = NAN;
+  EXPECT(REFLEX_STATUS_INVALID_ARGUMENT, "joint 3", reflex_controller_add_baseline_view(c, 0, frame, 1, PIXELS, other, 6));
 
   refuse_joints(c, NAN, 1.0, q, 0);
   OK(reflex_controller_push_joints(c, 1.0, q, 6));

@@ -911,6 +911,20 @@ class Controller {
     }
     set_baseline(camera, all, frames.size(), joints);
   }
+  /// Adds a view to a camera's baseline: `frame_count` frames of the cell without intruders
+  /// taken with the robot at another pose `joints`; it fills what the robot hid (or stood
+  /// beside) in the views before. Needs a baseline set first.
+  void add_baseline_view(size_t camera, std::span<const float> frames, size_t frame_count,
+                         std::span<const double> joints) {
+    if (frame_count != 0 && frames.size() % frame_count != 0) {
+      throw Error(REFLEX_STATUS_WRONG_LENGTH,
+                  "add_baseline_view: " + std::to_string(frames.size()) + " values are not " +
+                      std::to_string(frame_count) + " frames of equal size");
+    }
+    const size_t per_frame = frame_count == 0 ? 0 : frames.size() / frame_count;
+    check(reflex_controller_add_baseline_view(handle_.get(), camera, frames.data(), frame_count,
+                                              per_frame, joints.data(), joints.size()));
+  }
 
   /// The robot's measured joints at host time `t` (seconds, never running backwards).
   void push_joints(double t, std::span<const double> q) {

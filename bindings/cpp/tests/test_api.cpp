@@ -169,6 +169,9 @@ void test_controller_errors() {
   c.set_baseline(0, two, start);
   std::vector<std::vector<float>> ragged{frame, std::vector<float>(7)};
   EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "frame 1", c.set_baseline(0, ragged, start));
+  c.add_baseline_view(0, frame, 1, start);
+  EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "", c.add_baseline_view(0, frame, 5, start));
+  EXPECT_ERROR(REFLEX_STATUS_WRONG_LENGTH, "baseline view joints", c.add_baseline_view(0, frame, 1, five));
   c.push_joints(1.0, start);
   c.push_frame(0, 1.0, 1.0, frame);
   reflex::Command cmd = c.tick(1.0);

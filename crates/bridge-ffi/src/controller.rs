@@ -567,6 +567,61 @@ pub unsafe extern "C" fn reflex_controller_set_baseline(
 ) -> reflex_status {
     // SAFETY: forwarded contract.
     unsafe {
+        baseline_call(
+            controller,
+            camera,
+            (frames, frame_count, values_per_frame),
+            (joints, joint_count),
+            false,
+        )
+    }
+}
+
+/// Adds a view to a camera's static baseline: `frame_count` frames of the cell without
+/// intruders, as for [`reflex_controller_set_baseline`], taken with the robot at another pose
+/// `joints`. A baseline taken at one pose leaves out the static surfaces next to the robot
+/// there (the robot filter masks them with the robot), which are taken for an obstacle once
+/// the robot moves away; views at poses along the task fill them. The statuses of
+/// [`reflex_controller_set_baseline`], and `REFLEX_STATUS_INVALID_ARGUMENT` for a camera
+/// with no baseline set yet; on an error the baseline is unchanged.
+///
+/// # Safety
+/// As for [`reflex_controller_set_baseline`].
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn reflex_controller_add_baseline_view(
+    controller: *mut reflex_controller,
+    camera: usize,
+    frames: *const f32,
+    frame_count: usize,
+    values_per_frame: usize,
+    joints: *const f64,
+    joint_count: usize,
+) -> reflex_status {
+    // SAFETY: forwarded contract.
+    unsafe {
+        baseline_call(
+            controller,
+            camera,
+            (frames, frame_count, values_per_frame),
+            (joints, joint_count),
+            true,
+        )
+    }
+}
+
+/// The checks and call of the two baseline functions.
+///
+/// # Safety
+/// As for [`reflex_controller_set_baseline`].
+unsafe fn baseline_call(
+    controller: *mut reflex_controller,
+    camera: usize,
+    (frames, frame_count, values_per_frame): (*const f32, usize, usize),
+    (joints, joint_count): (*const f64, usize),
+    add: bool,
+) -> reflex_status {
+    // SAFETY: forwarded contract.
+    unsafe {
         with_object(controller_object(controller), "controller", |c| {
             let total = frame_count.checked_mul(values_per_frame).ok_or_else(|| {
                 invalid(format!(
@@ -579,9 +634,12 @@ pub unsafe extern "C" fn reflex_controller_set_baseline(
                 return Err(invalid("values_per_frame is 0".into()));
             }
             let refs: Vec<&[f32]> = frames.chunks(values_per_frame).collect();
-            c.inner
-                .set_baseline(camera, &refs, joints)
-                .map_err(app_error)
+            if add {
+                c.inner.add_baseline_view(camera, &refs, joints)
+            } else {
+                c.inner.set_baseline(camera, &refs, joints)
+            }
+            .map_err(app_error)
         })
     }
 }

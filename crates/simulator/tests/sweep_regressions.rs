@@ -36,3 +36,30 @@ fn delayed_frames_do_not_show_the_robot_to_itself() {
     assert_eq!(control.min_measured_distance, None);
     assert_eq!(control.ssm_audit.violations, 0);
 }
+
+/// The UR5 cell of `ur5_bin_picking --perturb 6` with its obstacles removed: at the start
+/// pose the upper arm lies within the robot filter's padding of the table beside the base,
+/// so a baseline masked at the start joints alone leaves that patch of table out, and the
+/// moving arm stopped three times in 10 s for a "near miss" 5 cm away with nothing in the
+/// cell. The baseline's views along the task must fill it: an empty cell never stops the
+/// robot.
+#[test]
+fn the_table_beside_the_arms_start_pose_is_in_the_baseline() {
+    let options = SimOptions {
+        react: true,
+        duration: Some(10.0),
+        camera_size: Some((256, 212)),
+        ..Default::default()
+    };
+    let mut sim = Simulation::open_with(&scenario_path("ur5_empty_table.ron"), &options).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let control = summary.control.expect("the controller ran");
+    assert!(
+        summary.waypoints_reached >= 3,
+        "the arm went through its task: {} waypoints",
+        summary.waypoints_reached
+    );
+    assert_eq!(control.stops, 0, "{:?}", control.stop_records);
+    assert_eq!(control.fault_stops, 0);
+    assert_eq!(control.ssm_audit.violations, 0);
+}

@@ -3,9 +3,21 @@
 //! the obstacles inflated by their speed times the time ahead.
 //!
 //! The look-ahead tests each preview configuration at time `dt` ahead against each fused
-//! obstacle's box grown by `v_h dt + clearance` (`v_h` as in speed and separation
-//! monitoring: tracked speed plus margin, or the unknown-speed default). Boxes contain every
-//! point of their clusters, so this is conservative with respect to the points.
+//! obstacle's box, where the obstacle may be by then:
+//! - of unknown speed, anywhere within `v dt + clearance` of its box (`v` the unknown-speed
+//!   default of speed and separation monitoring);
+//! - tracked, on its course: its box swept along its velocity from now to `dt` (it may slow
+//!   down or stop), grown by `(margin + HEADING_SPREAD |v|) dt + clearance` (it may go
+//!   faster by the SSM speed margin, or turn off its course by up to 30 degrees).
+//!
+//! The controller takes the second reading only for a robot under way (executing or
+//! slowed): one at rest, braking or ramping up from rest takes every obstacle as able to go
+//! in any direction at its speed plus the margin, so the robot does not leave rest into the
+//! reach of an obstacle that turns back; a detour is checked the same way before it is taken.
+//! An obstacle that turns harder than that while the robot moves is not the look-ahead's to
+//! catch: the protective separation distance `S_p` assumes any direction at every step.
+//! Boxes contain every point of their clusters, so this is conservative with respect to the
+//! points.
 
 use nalgebra::{Point3, Vector3};
 use parry3d::shape::{Cuboid, SharedShape};
@@ -284,19 +296,67 @@ fn body(link: usize, s: &CollisionShape, name: String) -> Body {
     }
 }
 
-/// An obstacle as the look-ahead sees it: a box and a speed to inflate it with.
+/// An obstacle as the look-ahead sees it: its box, where it is heading, and how fast the
+/// region it may reach grows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InflatedBox {
     /// Box corner.
     pub min: [f64; 3],
     /// Box corner.
     pub max: [f64; 3],
-    /// Speed used to grow it, m/s.
+    /// Tracked velocity, m/s (zero for an obstacle of unknown speed).
+    pub velocity: [f64; 3],
+    /// Speed at which the box grows in every direction, m/s.
     pub speed: f64,
 }
 
-/// Checks preview configurations `(time ahead, q)` (time ahead > 0) against the boxes grown
-/// by `speed * time_ahead + clearance`. Returns the earliest prediction.
+/// The sine of the heading error a tracked obstacle is allowed: it may turn by up to 30
+/// degrees off its tracked course within the horizon.
+pub const HEADING_SPREAD: f64 = 0.5;
+
+impl InflatedBox {
+    /// An obstacle of unknown speed: it may go anywhere at `speed`.
+    pub fn unknown(min: [f64; 3], max: [f64; 3], speed: f64) -> Self {
+        Self {
+            min,
+            max,
+            velocity: [0.0; 3],
+            speed,
+        }
+    }
+
+    /// A tracked obstacle moving at `velocity`: it may slow down or stop on its course, turn
+    /// off it by [`HEADING_SPREAD`] of its speed, or go faster by `margin`.
+    pub fn tracked(min: [f64; 3], max: [f64; 3], velocity: [f64; 3], margin: f64) -> Self {
+        let speed = velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+        Self {
+            min,
+            max,
+            velocity,
+            speed: margin + HEADING_SPREAD * speed,
+        }
+    }
+
+    /// The box that holds the obstacle at every moment up to `ahead` seconds: its box swept
+    /// along its velocity (from now to then), not yet grown.
+    pub fn swept(&self, ahead: f64) -> ([f64; 3], [f64; 3]) {
+        let mut min = self.min;
+        let mut max = self.max;
+        for a in 0..3 {
+            let shift = self.velocity[a] * ahead;
+            if shift < 0.0 {
+                min[a] += shift;
+            } else {
+                max[a] += shift;
+            }
+        }
+        (min, max)
+    }
+}
+
+/// Checks preview configurations `(time ahead, q)` (time ahead > 0) against each box swept
+/// along its velocity up to that time and grown by `speed * time_ahead + clearance`.
+/// Returns the earliest prediction.
 pub fn check(
     robot: &mut RobotShapes,
     preview: &[(f64, Vec<f64>)],
@@ -312,7 +372,8 @@ pub fn check(
         }
         robot.place(q)?;
         for (oi, b) in boxes.iter().enumerate() {
-            let (d, body) = robot.box_distance(&b.min, &b.max);
+            let (min, max) = b.swept(*ahead);
+            let (d, body) = robot.box_distance(&min, &max);
             if body != usize::MAX && d < b.speed * ahead + clearance {
                 return Ok(Some(Prediction {
                     time_ahead: *ahead,
@@ -329,4 +390,84 @@ pub fn check(
         }
     }
     Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use reflex_core::pipeline::bench_scene::BinPickingScene;
+
+    const CLEARANCE: f64 = 0.1;
+    const MARGIN: f64 = 0.1;
+
+    /// The arm, its preview, the box's corners and its distance.
+    type Fixture = (RobotShapes, Vec<(f64, Vec<f64>)>, [f64; 3], [f64; 3], f64);
+
+    /// The project's arm standing at zero joints for half a second, and a 0.2 m box on the
+    /// +x side of it at a distance `d0` between 0.55 and 0.8 m.
+    fn standing_arm_and_box() -> Fixture {
+        let model = BinPickingScene::arm().unwrap();
+        let dof = model.dof();
+        let mut robot = RobotShapes::new(model, Pose::identity(), None).unwrap();
+        let q = vec![0.0; dof];
+        robot.place(&q).unwrap();
+        let preview: Vec<(f64, Vec<f64>)> =
+            (1..=10).map(|k| (0.05 * k as f64, q.clone())).collect();
+        for k in 0..200 {
+            let x = 0.2 + 0.01 * k as f64;
+            let (min, max) = ([x - 0.1, -0.1, 0.4], [x + 0.1, 0.1, 0.6]);
+            let d0 = robot.box_distance(&min, &max).0;
+            if (0.55..0.8).contains(&d0) {
+                return (robot, preview, min, max, d0);
+            }
+        }
+        panic!("no box position 0.55 to 0.8 m from the arm");
+    }
+
+    #[test]
+    fn a_tracked_obstacle_is_taken_on_its_course_and_an_unknown_one_anywhere() {
+        let (mut robot, preview, min, max, d0) = standing_arm_and_box();
+        // A speed the worst case reaches the arm with within the horizon and the course
+        // reading, moving away, does not (see the growth rates in the module docs).
+        let v = 3.0 * d0 - 0.45;
+        let away = InflatedBox::tracked(min, max, [v, 0.0, 0.0], MARGIN);
+        let towards = InflatedBox::tracked(min, max, [-v, 0.0, 0.0], MARGIN);
+        let anywhere = InflatedBox::unknown(min, max, v + MARGIN);
+        assert_eq!(
+            check(&mut robot, &preview, &[away], CLEARANCE).unwrap(),
+            None,
+            "moving away at {v:.2} m/s from {d0:.3} m"
+        );
+        let worst = check(&mut robot, &preview, &[anywhere], CLEARANCE)
+            .unwrap()
+            .expect("the worst case reaches the arm");
+        let coming = check(&mut robot, &preview, &[towards], CLEARANCE)
+            .unwrap()
+            .expect("coming at the arm reaches it");
+        // Each answer is the first step whose grown box reaches the arm. The worst case
+        // grows at v + margin in every direction: d0 = (v + margin) t + clearance, to a step.
+        // The box coming at the arm closes by at most v (its sweep) plus its growth.
+        let t_worst = (d0 - CLEARANCE) / (v + MARGIN);
+        let t_coming = (d0 - CLEARANCE) / (v + MARGIN + HEADING_SPREAD * v);
+        assert!(
+            worst.time_ahead >= t_worst - 1e-9 && worst.time_ahead <= t_worst + 0.05 + 1e-9,
+            "{worst:?} {t_worst}"
+        );
+        assert!(
+            coming.time_ahead >= t_coming - 1e-9,
+            "{coming:?} {t_coming}"
+        );
+    }
+
+    #[test]
+    fn the_swept_box_holds_the_box_now_and_then() {
+        let b = InflatedBox::tracked([0.0; 3], [1.0; 3], [0.5, -2.0, 0.0], MARGIN);
+        let (min, max) = b.swept(0.5);
+        assert_eq!(min, [0.0, -1.0, 0.0]);
+        assert_eq!(max, [1.25, 1.0, 1.0]);
+        assert!((b.speed - (MARGIN + HEADING_SPREAD * 4.25f64.sqrt())).abs() < 1e-12);
+        let u = InflatedBox::unknown([0.0; 3], [1.0; 3], 1.6);
+        assert_eq!(u.swept(0.5), ([0.0; 3], [1.0; 3]));
+        assert_eq!(u.speed, 1.6);
+    }
 }

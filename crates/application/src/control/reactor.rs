@@ -10,7 +10,7 @@
 //! monitoring per obstacle, the look-ahead over the robot's preview, then one step of the
 //! state machine ([`super::state::transition`]) and the command.
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use reflex_core::Pose;
 use reflex_core::collision::Cluster;
 use reflex_core::pipeline::{FrameReport, Pipeline, PipelineConfig, StageTimes};
@@ -343,6 +343,12 @@ pub struct Reactor {
     /// Planner calls in a row that found no path (the `Waiting` back-off).
     no_path_streak: u32,
     /// `S_p` at rest of each obstacle this tick (reused buffer).
+    /// The look-ahead's obstacles this tick: on their tracked course, and able to go in any
+    /// direction (reused buffers).
+    course_boxes: Vec<InflatedBox>,
+    worst_boxes: Vec<InflatedBox>,
+    /// Scratch of the retreat's per-step check: what each obstacle's distance must stay above.
+    floors: Vec<f64>,
     rest_separation: Vec<f64>,
     /// An evasion is under way: `Some(measured distance when it began)`.
     evading: Option<f64>,
@@ -418,6 +424,9 @@ impl Reactor {
             frames_since_plan: 0,
             no_path_streak: 0,
             rest_separation: Vec::new(),
+            course_boxes: Vec::new(),
+            worst_boxes: Vec::new(),
+            floors: Vec::new(),
             evading: None,
             evade_request: false,
             first_seen: Vec::new(),
@@ -464,6 +473,43 @@ impl Reactor {
             }
         }
         false
+    }
+
+    /// Whether an obstacle would overtake the retreat under way: at some configuration of
+    /// `preview` (time ahead, joints) the robot comes closer to an obstacle's box, moved
+    /// along its tracked velocity to that time, than the evasion clearance (or, from one
+    /// already inside it, than its distance now). Obstacles of unknown speed count where they
+    /// are. Leaves the robot's shapes at the current joints.
+    fn retreat_overtaken(&mut self, preview: &[(f64, Vec<f64>)]) -> Result<bool> {
+        let clearance = self.config.evade_clearance;
+        self.robot.place(&self.joints)?;
+        self.floors.clear();
+        for o in &self.obstacles {
+            let now = self.robot.box_distance_moving(&o.min, &o.max).0;
+            self.floors.push(now.min(clearance) - 1e-3);
+        }
+        let mut overtaken = false;
+        'preview: for (ahead, q) in preview {
+            if *ahead <= 0.0 {
+                continue;
+            }
+            self.robot.place(q)?;
+            for (o, floor) in self.obstacles.iter().zip(&self.floors) {
+                let v = if o.speed.is_some() {
+                    o.velocity * *ahead
+                } else {
+                    Vector3::zeros()
+                };
+                let min = [o.min[0] + v.x, o.min[1] + v.y, o.min[2] + v.z];
+                let max = [o.max[0] + v.x, o.max[1] + v.y, o.max[2] + v.z];
+                if self.robot.box_distance_moving(&min, &max).0 < *floor {
+                    overtaken = true;
+                    break 'preview;
+                }
+            }
+        }
+        self.robot.place(&self.joints)?;
+        Ok(overtaken)
     }
 
     /// The farthest distance from `eye` to the robot's geometry (links and tool, their boxes'
@@ -605,6 +651,34 @@ impl Reactor {
     /// Sets a camera's static baseline from frames of the cell without intruders, taken at
     /// joint state `joints`.
     pub fn set_baseline(&mut self, camera: usize, frames: &[&[f32]], joints: &[f64]) -> Result<()> {
+        self.baseline_view(camera, frames, joints, false)
+    }
+
+    /// Adds a view to a camera's static baseline: frames of the cell without intruders taken
+    /// at another joint state `joints`; it fills the pixels the robot hid (or stood beside)
+    /// in the views before.
+    pub fn add_baseline_view(
+        &mut self,
+        camera: usize,
+        frames: &[&[f32]],
+        joints: &[f64],
+    ) -> Result<()> {
+        self.baseline_view(camera, frames, joints, true)
+    }
+
+    /// Whether a camera has a static baseline.
+    pub fn has_baseline(&self, camera: usize) -> Result<bool> {
+        self.camera(camera)?;
+        Ok(self.pipeline.baseline_views(camera)? > 0)
+    }
+
+    fn baseline_view(
+        &mut self,
+        camera: usize,
+        frames: &[&[f32]],
+        joints: &[f64],
+        add: bool,
+    ) -> Result<()> {
         let pixels = self.camera(camera)?.pixels;
         if let Some(f) = frames.iter().find(|f| f.len() != pixels) {
             return Err(AppError::WrongLength(format!(
@@ -612,15 +686,31 @@ impl Reactor {
                 f.len()
             )));
         }
+        if add && !self.has_baseline(camera)? {
+            return Err(AppError::Request(format!(
+                "baseline view of camera {camera}: the camera has no baseline yet; set one \
+                 first (set_baseline), then add views at other poses"
+            )));
+        }
         self.pipeline.set_joint_positions(joints)?;
-        self.pipeline.capture_baseline(camera, frames)?;
+        let captured = if add {
+            self.pipeline.add_baseline_view(camera, frames)
+        } else {
+            self.pipeline.capture_baseline(camera, frames)
+        };
+        // The robot goes back to its joints whether or not the capture worked.
+        self.pipeline.set_joint_positions(&self.joints)?;
+        captured?;
         let valid = frames
             .iter()
             .map(|f| f.iter().filter(|d| d.is_finite() && **d > 0.0).count())
             .max()
             .unwrap_or(0);
-        self.watchdog.set_baseline_valid(camera, valid);
-        self.pipeline.set_joint_positions(&self.joints)?;
+        if add {
+            self.watchdog.raise_baseline_valid(camera, valid);
+        } else {
+            self.watchdog.set_baseline_valid(camera, valid);
+        }
         Ok(())
     }
 
@@ -838,7 +928,8 @@ impl Reactor {
         let mut band = 1.0f64;
         let mut nearest: Option<(f64, usize, Point3<f64>, Separation)> = None;
         let mut nearest_id: Option<u64> = None;
-        let mut boxes = Vec::with_capacity(self.obstacles.len());
+        self.course_boxes.clear();
+        self.worst_boxes.clear();
         self.rest_separation.clear();
         for o in &self.obstacles {
             let mut best: Option<(f64, usize, Point3<f64>)> = None;
@@ -860,10 +951,13 @@ impl Reactor {
             let sep_full = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 1.0));
             let sep_rest = ssm::protective_distance(&cfg.ssm, &cfg.stopping, &ssm_in(o.speed, 0.0));
             self.rest_separation.push(sep_rest.s_p);
-            boxes.push(InflatedBox {
-                min: o.min,
-                max: o.max,
-                speed: sep_full.obstacle_speed,
+            let worst = InflatedBox::unknown(o.min, o.max, sep_full.obstacle_speed);
+            self.worst_boxes.push(worst);
+            self.course_boxes.push(if sep_full.speed_known {
+                let v = o.velocity;
+                InflatedBox::tracked(o.min, o.max, [v.x, v.y, v.z], cfg.ssm.speed_margin)
+            } else {
+                worst
             });
             let Some((d, body, point)) = best else {
                 continue;
@@ -921,9 +1015,17 @@ impl Reactor {
             } else {
                 None
             };
-        // 4. Look-ahead.
+        // 4. Look-ahead. A robot under way (executing or slowed) stops for the obstacles on
+        // course to meet its path; one at rest, braking or ramping up from rest moves only if
+        // no obstacle could reach its path in any direction (an obstacle that turns back
+        // would otherwise meet a robot that has just started).
+        let boxes = if matches!(self.state, State::Executing | State::Slowed) {
+            &self.course_boxes
+        } else {
+            &self.worst_boxes
+        };
         let prediction: Option<Prediction> =
-            lookahead::check(&mut self.robot, motion.preview, &boxes, cfg.clearance)?;
+            lookahead::check(&mut self.robot, motion.preview, boxes, cfg.clearance)?;
         if prediction.is_some() {
             path_clear = false;
             if hazard.is_none() {
@@ -965,6 +1067,13 @@ impl Reactor {
         // retreat that loses ground stops the robot, or one that closes on the nearest
         // obstacle inside clearance + S_p (speed and separation monitoring holds during a
         // retreat too: inside S_p it may only move away).
+        // Nor may a retreat go on that an obstacle would overtake (the test it was taken on,
+        // over the look-ahead with what is tracked now: another obstacle may have come, or
+        // this one turned).
+        let overtaken = self.evading.is_some()
+            && !hazard.is_some_and(Reason::is_fault)
+            && !cfg.retreat_ignores_ssm
+            && self.retreat_overtaken(motion.preview)?;
         if let (Some(start), Some(h)) = (self.evading, hazard)
             && !h.is_fault()
         {
@@ -972,9 +1081,11 @@ impl Reactor {
             let closing_inside = !cfg.retreat_ignores_ssm
                 && nearest.is_some_and(|n| n.0 < cfg.clearance + n.3.s_p)
                 && approach_full.is_some_and(|v| v > ssm::SPEED_EPSILON);
-            if !(losing || closing_inside) {
+            if !(losing || closing_inside || overtaken) {
                 hazard = None;
             }
+        } else if overtaken {
+            hazard = Some(Reason::CollisionPredicted);
         }
         // Nor does slowing a retreat down.
         if self.evading.is_some() {
@@ -1036,6 +1147,8 @@ impl Reactor {
                 },
                 robot: &self.robot,
                 original_clear: self.clear_for + 1e-9 >= cfg.resume_hold && !motion.parked,
+                lookahead: &self.worst_boxes,
+                lookahead_params: cfg.lookahead,
             };
             self.frames_since_plan = 0;
             let answer = self.replanner.replan(&request);

@@ -52,6 +52,7 @@ use reflex_core::planning::{
 };
 use reflex_core::robot::{CollisionShape, RobotModel};
 
+use crate::control::lookahead;
 use crate::control::replanner::{Replan, ReplanRequest, ReplanStats, Replanner};
 use crate::control::tracking::Obstacle;
 use crate::error::Result;
@@ -119,6 +120,34 @@ fn retreat_keeps_off(
         }
     }
     true
+}
+
+/// Whether the robot, leaving rest on `trajectory` (up to [`ReplanRequest::follow_lag`] behind
+/// its timing), passes the look-ahead a robot leaving rest gets
+/// ([`ReplanRequest::lookahead`]): a detour that fails it would be stopped again at once.
+fn leaves_rest_clear(
+    request: &ReplanRequest<'_>,
+    trajectory: &reflex_core::planning::Trajectory,
+) -> bool {
+    if request.lookahead.is_empty() {
+        return true;
+    }
+    let params = request.lookahead_params;
+    let steps = (params.horizon / params.step).round().max(1.0) as usize;
+    let mut preview = Vec::with_capacity(steps);
+    for k in 1..=steps {
+        let ahead = params.step * k as f64;
+        let tau = (ahead - request.follow_lag).clamp(0.0, trajectory.duration());
+        let Some(point) = trajectory.sample(tau) else {
+            return false;
+        };
+        preview.push((ahead, point.position));
+    }
+    let mut robot = request.robot.clone();
+    matches!(
+        lookahead::check(&mut robot, &preview, request.lookahead, request.clearance),
+        Ok(None)
+    )
 }
 
 /// Whether a tracked obstacle is parked: its speed is known and below `threshold`.
@@ -443,6 +472,12 @@ impl PlanningReplanner {
                 .zip(request.obstacles)
                 .any(|(s, o)| s.1 > 1e-3 && !is_parked(o, self.config.parked_speed));
             if duration <= assumed + 1e-9 || !moving {
+                if !leaves_rest_clear(request, &trajectory) {
+                    tracing::debug!(
+                        "replanner: the detour's first moments are within an obstacle's reach"
+                    );
+                    return Ok(Replan::NoPath);
+                }
                 self.stats.found += 1;
                 return Ok(Replan::NewPath(path));
             }
@@ -522,9 +557,9 @@ impl PlanningReplanner {
         }
         goals.extend(nearest.into_iter().map(|b| b.1));
         // A retreat must not carry the robot into an obstacle's way: its timed path is
-        // checked against each obstacle moving along its tracked velocity, and must never
-        // be worse than standing still (the first path to pass wins; the robot stays
-        // stopped when none does).
+        // checked against each obstacle moving along its tracked velocity and must keep the
+        // evasion clearance from it (`retreat_keeps_off`; the first path to pass wins, the
+        // robot stays stopped when none does).
         for goal in goals.iter().take(RETREAT_TRIES) {
             let Some(planned) = self.query(request.joints, goal) else {
                 continue;

@@ -3,7 +3,7 @@
 //! controller depends on this file only, never on a planner; [`super::replan`] implements it
 //! with the core planner.
 
-use super::lookahead::RobotShapes;
+use super::lookahead::{InflatedBox, LookaheadParams, RobotShapes};
 use super::tracking::Obstacle;
 
 /// Wall-clock statistics of the planner calls (not deterministic; never logged).
@@ -65,6 +65,12 @@ pub struct ReplanRequest<'a> {
     /// Whether the original path ahead has been clear for the hold time (and the robot is on
     /// it): resuming it needs no new path.
     pub original_clear: bool,
+    /// The obstacles as the look-ahead of a robot leaving rest sees them (able to go in any
+    /// direction): a detour must pass that look-ahead over its first moments, or the robot
+    /// would be stopped again as soon as it started.
+    pub lookahead: &'a [InflatedBox],
+    /// The look-ahead's horizon and step.
+    pub lookahead_params: LookaheadParams,
 }
 
 /// The planner's answer.

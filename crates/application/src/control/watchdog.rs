@@ -96,6 +96,14 @@ impl Watchdog {
         }
     }
 
+    /// Raises the number of valid pixels of a camera's baseline to `valid` if below (a view
+    /// added to the baseline).
+    pub fn raise_baseline_valid(&mut self, camera: usize, valid: usize) {
+        if let Some(c) = self.cameras.get_mut(camera) {
+            c.baseline_valid = c.baseline_valid.max(valid);
+        }
+    }
+
     /// A joint state arrived at time `t`.
     pub fn joints(&mut self, t: f64) {
         self.joints = Some(t);

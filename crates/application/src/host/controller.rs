@@ -539,6 +539,46 @@ impl Controller {
         self.reactor.set_baseline(camera, frames, joints)
     }
 
+    /// Adds a view to a camera's static baseline: frames of the cell without intruders, taken
+    /// with the robot at `joints` (another pose than the views before). A baseline taken at
+    /// one pose leaves out the static surfaces next to the robot there (the robot filter
+    /// masks them with the robot); once the robot moves away they would be seen and taken
+    /// for an obstacle. Views along the task ([`Controller::task_poses`]) fill them. Needs a
+    /// baseline set first ([`Controller::set_baseline`]).
+    pub fn add_baseline_view(
+        &mut self,
+        camera: usize,
+        frames: &[&[f32]],
+        joints: &[f64],
+    ) -> Result<()> {
+        self.check_camera(camera)?;
+        if frames.is_empty() {
+            return Err(request(format!(
+                "baseline view of camera {camera}: give at least one frame"
+            )));
+        }
+        self.check_joints(joints, "baseline view joints")?;
+        self.reactor.add_baseline_view(camera, frames, joints)
+    }
+
+    /// `count` joint configurations spread evenly over the current task's duration, its start
+    /// and end included (one configuration, the start, for `count` below 2): the poses at which
+    /// a host that runs the task once through the empty cell takes its baseline views.
+    pub fn task_poses(&self, count: usize) -> Vec<Vec<f64>> {
+        let trajectory = self.executor.trajectory();
+        let mut q = trajectory.start().to_vec();
+        if count < 2 {
+            return vec![q];
+        }
+        (0..count)
+            .map(|k| {
+                let t = trajectory.duration() * k as f64 / (count - 1) as f64;
+                trajectory.sample(t, &mut q);
+                q.clone()
+            })
+            .collect()
+    }
+
     fn check_joints(&self, q: &[f64], what: &str) -> Result<()> {
         if q.len() != self.dof {
             return Err(AppError::WrongLength(format!(

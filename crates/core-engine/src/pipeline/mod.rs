@@ -8,8 +8,11 @@
 //!
 //! Baselines are captured with the robot masked out: robot pixels of a baseline frame (at the
 //! joint state of that moment) count as "not seen", so the space the robot occupied then is
-//! not declared static. Several frames at several robot poses fill each other's gaps
-//! ([`Pipeline::add_baseline_frame`]).
+//! not declared static. That also leaves out the static surfaces within the robot filter's
+//! padding of the robot at that pose (the table around a low arm): once the arm moves away
+//! they would be seen, and taken for an obstacle beside it. Views at other poses fill those
+//! gaps ([`Pipeline::add_baseline_view`]): each view is the per-pixel median of its frames,
+//! and a pixel's baseline is the median over the views that saw it.
 
 use std::time::Instant;
 
@@ -20,6 +23,7 @@ mod tests;
 
 use crate::collision::{ClusterFilter, ClusterParams, Detection, DetectionParams, PointDetector};
 use crate::error::{CoreError, Result};
+use crate::filtering::pixel::median_depth;
 use crate::filtering::{
     DepthNoiseModel, RobotFilter, RobotFilterParams, StaticFilter, StaticFilterConfig, StaticMethod,
 };
@@ -97,8 +101,9 @@ struct CameraSlot {
     projector: DepthProjector,
     static_filter: StaticFilter,
     has_baseline: bool,
-    /// Masked baseline frames (robot pixels NaN), for K-frame baselines.
-    baseline_frames: Vec<Vec<f32>>,
+    /// Masked baseline frames (robot pixels NaN), by view: the frames of one robot pose
+    /// each.
+    baseline_views: Vec<Vec<Vec<f32>>>,
 }
 
 /// The perception pipeline (see the module docs).
@@ -215,7 +220,7 @@ impl Pipeline {
             projector: DepthProjector::new(model, camera_to_world),
             static_filter: StaticFilter::new(self.config.static_method, self.config.static_filter)?,
             has_baseline: false,
-            baseline_frames: Vec::new(),
+            baseline_views: Vec::new(),
         });
         Ok(self.cameras.len() - 1)
     }
@@ -272,22 +277,51 @@ impl Pipeline {
             .get_mut(camera)
             .ok_or_else(|| unknown_camera(camera, count))?;
         slot.static_filter = StaticFilter::new(method, config)?;
-        let frames = std::mem::take(&mut slot.baseline_frames);
-        if frames.is_empty() {
+        let views = std::mem::take(&mut slot.baseline_views);
+        if views.is_empty() {
             slot.has_baseline = false;
             Ok(())
         } else {
-            rebuild_baseline(slot, frames)
+            rebuild_baseline(slot, views)
         }
     }
 
     /// Replaces the camera's baseline with these frames, all taken at the current joint state
-    /// with no intruder in view.
+    /// with no intruder in view (one view).
     pub fn capture_baseline(&mut self, camera: usize, frames: &[&[f32]]) -> Result<()> {
+        let view = self.masked_view(camera, frames)?;
+        rebuild_baseline(&mut self.cameras[camera], vec![view])
+    }
+
+    /// Adds a view to the camera's baseline: frames taken at the current joint state (another
+    /// pose of the robot than the views before), no intruder in view. Pixels the robot masked
+    /// in the other views are filled where this one saw them. On error the baseline is kept.
+    pub fn add_baseline_view(&mut self, camera: usize, frames: &[&[f32]]) -> Result<()> {
+        let view = self.masked_view(camera, frames)?;
+        let slot = &mut self.cameras[camera];
+        let mut views = std::mem::take(&mut slot.baseline_views);
+        views.push(view);
+        match rebuild_baseline(slot, views.clone()) {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                views.pop();
+                slot.baseline_views = views;
+                Err(e)
+            }
+        }
+    }
+
+    /// The number of views the camera's baseline was built from (0 without a baseline).
+    pub fn baseline_views(&self, camera: usize) -> Result<usize> {
+        Ok(self.slot(camera)?.baseline_views.len())
+    }
+
+    /// `frames` with the robot's pixels at the current joint state masked, checked.
+    fn masked_view(&mut self, camera: usize, frames: &[&[f32]]) -> Result<Vec<Vec<f32>>> {
         let count = self.cameras.len();
         let slot = self
             .cameras
-            .get_mut(camera)
+            .get(camera)
             .ok_or_else(|| unknown_camera(camera, count))?;
         if frames.is_empty() {
             return Err(CoreError::StaticFilter("no baseline frame given".into()));
@@ -301,25 +335,7 @@ impl Pipeline {
                 &mut self.generated,
             )?);
         }
-        rebuild_baseline(slot, masked)
-    }
-
-    /// Adds one frame (at the current joint state, no intruder) to the camera's baseline.
-    pub fn add_baseline_frame(&mut self, camera: usize, frame: &[f32]) -> Result<()> {
-        let count = self.cameras.len();
-        let slot = self
-            .cameras
-            .get_mut(camera)
-            .ok_or_else(|| unknown_camera(camera, count))?;
-        let masked = mask_robot(
-            &slot.projector,
-            &self.robot_filter,
-            frame,
-            &mut self.generated,
-        )?;
-        let mut frames = std::mem::take(&mut slot.baseline_frames);
-        frames.push(masked);
-        rebuild_baseline(slot, frames)
+        Ok(masked)
     }
 
     /// Runs one depth frame (metres, row-major) of a camera through every stage. Returns a
@@ -467,11 +483,37 @@ fn mask_robot(
     Ok(masked)
 }
 
-fn rebuild_baseline(slot: &mut CameraSlot, frames: Vec<Vec<f32>>) -> Result<()> {
-    let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
-    slot.static_filter
-        .capture_baseline(&refs, &slot.projector)?;
-    slot.baseline_frames = frames;
+fn rebuild_baseline(slot: &mut CameraSlot, views: Vec<Vec<Vec<f32>>>) -> Result<()> {
+    if let [frames] = views.as_slice() {
+        let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+        slot.static_filter
+            .capture_baseline(&refs, &slot.projector)?;
+    } else {
+        // Each view's median (its share of valid frames as configured), then the median over
+        // the views that hold the pixel: a gap in one view is filled by another.
+        let camera = slot.projector.model();
+        let min_fraction = slot.static_filter.config().min_fraction;
+        let mut samples = Vec::new();
+        let mut medians = Vec::with_capacity(views.len());
+        for frames in &views {
+            let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
+            let mut median = Vec::new();
+            median_depth(&refs, camera, min_fraction, &mut median, &mut samples)?;
+            medians.push(median);
+        }
+        let refs: Vec<&[f32]> = medians.iter().map(Vec::as_slice).collect();
+        let mut combined = Vec::new();
+        median_depth(
+            &refs,
+            camera,
+            f32::MIN_POSITIVE,
+            &mut combined,
+            &mut samples,
+        )?;
+        slot.static_filter
+            .capture_baseline(&[&combined], &slot.projector)?;
+    }
+    slot.baseline_views = views;
     slot.has_baseline = true;
     Ok(())
 }

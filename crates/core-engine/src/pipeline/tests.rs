@@ -181,3 +181,60 @@ fn the_same_joints_again_keep_the_answer_and_a_changed_filter_is_still_applied()
     let elsewhere = pipeline.process(0, &frame.depth).unwrap();
     assert_ne!(elsewhere.after_robot_filter, wider.after_robot_filter);
 }
+
+/// A baseline taken at one pose holds nothing where the robot stood (it is masked): once the
+/// robot moves, what it hid is seen and taken for an obstacle. A view at the new pose fills
+/// those pixels, for every method, and a box that enters the cell is still found.
+#[test]
+fn a_baseline_view_at_another_pose_fills_what_the_robot_hid() {
+    const OTHER: [f64; 6] = [1.2, -0.3, 0.9, 0.0, -0.4, 0.0];
+    for method in [
+        StaticMethod::Voxel,
+        StaticMethod::KdTree,
+        StaticMethod::Pixel,
+        StaticMethod::Reference,
+    ] {
+        let (_cell, mut pipeline, frame_a) = setup(method);
+        let mut cell_b =
+            BinPickingScene::with_robot(BinPickingScene::arm().unwrap(), &OTHER, 256, 212).unwrap();
+        let mut frame_b = DepthFrame::new(cell_b.camera.projector().model());
+        cell_b.render(&mut frame_b).unwrap();
+
+        pipeline.set_joint_positions(&OTHER).unwrap();
+        let one_view = pipeline.process(0, &frame_b.depth).unwrap();
+        assert!(
+            one_view.obstacle_points > 100,
+            "{method}: what the arm hid at the first pose is seen ({} points)",
+            one_view.obstacle_points
+        );
+        assert_eq!(pipeline.baseline_views(0).unwrap(), 1);
+
+        pipeline.add_baseline_view(0, &[&frame_b.depth]).unwrap();
+        assert_eq!(pipeline.baseline_views(0).unwrap(), 2);
+        let two_views = pipeline.process(0, &frame_b.depth).unwrap();
+        assert_eq!(two_views.obstacle_points, 0, "{method}: at the second pose");
+        pipeline.set_joint_positions(&ARM_JOINTS).unwrap();
+        let first = pipeline.process(0, &frame_a.depth).unwrap();
+        assert_eq!(first.obstacle_points, 0, "{method}: back at the first pose");
+
+        cell_b.move_intruder([0.25, -0.2, 0.2]);
+        cell_b.set_intruder(true);
+        cell_b.render(&mut frame_b).unwrap();
+        pipeline.set_joint_positions(&OTHER).unwrap();
+        let intruder = pipeline.process(0, &frame_b.depth).unwrap();
+        assert!(
+            intruder.obstacle_points > 200,
+            "{method}: the box is found ({} points)",
+            intruder.obstacle_points
+        );
+        // Refused views keep the baseline.
+        assert!(pipeline.add_baseline_view(0, &[]).is_err());
+        assert!(
+            pipeline
+                .add_baseline_view(0, &[&frame_b.depth[1..]])
+                .is_err()
+        );
+        assert!(pipeline.add_baseline_view(3, &[&frame_b.depth]).is_err());
+        assert_eq!(pipeline.baseline_views(0).unwrap(), 2);
+    }
+}

@@ -130,9 +130,13 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
-/// Builds the controller a scenario describes, with its baselines from `world` (three noisy
-/// frames per camera of the empty cell, the robot at its start joints): what `reflex run`
-/// and the C ABI's `reflex_controller_from_scenario` both do.
+/// Builds the controller a scenario describes, with its baselines from `world`: what `reflex
+/// run` and the C ABI's `reflex_controller_from_scenario` both do. Each camera's baseline is
+/// three noisy frames of the empty cell, taken as a host that runs the task once through the
+/// empty cell would: a view with the robot at its start joints and one at each of
+/// [`BASELINE_VIEWS`] poses along the task. The simulator renders the frames with the robot
+/// hidden, so the same frames serve every view; what differs per view is what the robot
+/// filter masks at that pose.
 pub fn scenario_controller(
     loaded: &LoadedScenario,
     robot: Robot,
@@ -146,12 +150,19 @@ pub fn scenario_controller(
         let frames = world.baseline_frames(i, BASELINE_FRAMES)?;
         let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
         controller.set_baseline(i, &refs, &start)?;
+        for q in controller.task_poses(BASELINE_VIEWS) {
+            controller.add_baseline_view(i, &refs, &q)?;
+        }
     }
     Ok(controller)
 }
 
 /// Frames of the empty cell per camera that make its static baseline.
 pub const BASELINE_FRAMES: usize = 3;
+
+/// Poses along the task at which the baseline is viewed besides the start (evenly spread
+/// over its duration, its start and end included).
+pub const BASELINE_VIEWS: usize = 8;
 
 impl Simulation {
     /// Loads a scenario file and sets the simulation up at time 0 with the file's settings.
