@@ -561,6 +561,9 @@ namespace ReflexTests
                 var two = new float[2 * size.Pixels];
                 for (int i = 0; i < two.Length; i++) two[i] = 2.5f;
                 c.SetBaseline(0, two, 2, start);
+                c.AddBaselineView(0, two, 2, start);
+                Expect(Status.WrongLength, null, () => c.AddBaselineView(0, floor, 1, new double[5]), "view joints of 5 values");
+                Throws<ArgumentException>(() => c.AddBaselineView(0, floor, 5, start), "view frames that are not 5 of one size");
 
                 Expect(Status.WrongLength, null, () => c.PushJoints(0.0, new double[7]), "7 joint values");
                 Expect(Status.InvalidArgument, null, () => c.PushJoints(0.0, new double[] { 0, double.NaN, 0, 0, 0, 0 }), "a NaN joint");
