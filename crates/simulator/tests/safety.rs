@@ -279,3 +279,49 @@ fn a_retreat_the_obstacle_would_overtake_is_refused_and_the_robot_meets_it_at_re
         "a retreat was taken: {tr:?}"
     );
 }
+
+#[test]
+fn a_retreat_under_way_stops_when_an_obstacle_tracked_since_would_overtake_it() {
+    // The UR5 retreats from a parked AGV box; a cylinder crossing the cell at 0.72 m/s comes
+    // at the retreating arm. The controller used to check a retreat only when taking it and
+    // met the cylinder at 0.23 m/s; each step of the retreat is now checked against what is
+    // tracked, and the robot stops.
+    let options = SimOptions {
+        duration: Some(10.0),
+        ..small()
+    };
+    let mut sim = Simulation::open_with(&fixture("retreat_overtaken_later.ron"), &options).unwrap();
+    let summary = sim.run_to_end().unwrap();
+    let c = summary.control.as_ref().unwrap();
+    let tr = transitions(&sim.drain_events());
+    assert_eq!(c.contacts_moving, 0, "{:?} {tr:?}", c.contact_records);
+    // A retreat was taken after 8 s (a threat, then a path) and stopped while under way,
+    // before the cylinder came within the clearance of the robot.
+    let retreat = tr
+        .windows(2)
+        .position(|w| {
+            w[0].0 > 8.0
+                && w[0].3 == Reason::ObstacleApproaching
+                && w[1].2 == State::Resuming
+                && w[1].3 == Reason::PlanFound
+        })
+        .unwrap_or_else(|| panic!("no retreat after 8 s: {tr:?}"));
+    let stopped = tr[retreat + 2..]
+        .iter()
+        .find(|t| t.2 == State::Stopping)
+        .unwrap_or_else(|| panic!("the retreat never stopped: {tr:?}"));
+    assert!(
+        matches!(stopped.1, State::Resuming | State::Executing),
+        "{stopped:?}"
+    );
+    let first_near = sim
+        .safety_log()
+        .iter()
+        .find(|s| s.t > tr[retreat].0 && s.true_separation.is_some_and(|d| d < 0.1))
+        .map(|s| s.t);
+    assert!(
+        first_near.is_none_or(|t| stopped.0 < t),
+        "stopped at {} s, the cylinder within 0.1 m at {first_near:?} s",
+        stopped.0
+    );
+}
