@@ -885,14 +885,7 @@ class Controller {
   /// laid one after the other in `frames`, taken with the robot at `joints`.
   void set_baseline(size_t camera, std::span<const float> frames, size_t frame_count,
                     std::span<const double> joints) {
-    if (frame_count != 0 && frames.size() % frame_count != 0) {
-      throw Error(REFLEX_STATUS_WRONG_LENGTH,
-                  "set_baseline: " + std::to_string(frames.size()) + " values are not " +
-                      std::to_string(frame_count) + " frames of equal size");
-    }
-    const size_t per_frame = frame_count == 0 ? 0 : frames.size() / frame_count;
-    check(reflex_controller_set_baseline(handle_.get(), camera, frames.data(), frame_count,
-                                         per_frame, joints.data(), joints.size()));
+    baseline(reflex_controller_set_baseline, "set_baseline", camera, frames, frame_count, joints);
   }
   /// A camera's static baseline from separate frames (all of the camera's size).
   void set_baseline(size_t camera, std::span<const std::vector<float>> frames,
@@ -916,14 +909,8 @@ class Controller {
   /// beside) in the views before. Needs a baseline set first.
   void add_baseline_view(size_t camera, std::span<const float> frames, size_t frame_count,
                          std::span<const double> joints) {
-    if (frame_count != 0 && frames.size() % frame_count != 0) {
-      throw Error(REFLEX_STATUS_WRONG_LENGTH,
-                  "add_baseline_view: " + std::to_string(frames.size()) + " values are not " +
-                      std::to_string(frame_count) + " frames of equal size");
-    }
-    const size_t per_frame = frame_count == 0 ? 0 : frames.size() / frame_count;
-    check(reflex_controller_add_baseline_view(handle_.get(), camera, frames.data(), frame_count,
-                                              per_frame, joints.data(), joints.size()));
+    baseline(reflex_controller_add_baseline_view, "add_baseline_view", camera, frames,
+             frame_count, joints);
   }
 
   /// The robot's measured joints at host time `t` (seconds, never running backwards).
@@ -996,6 +983,20 @@ class Controller {
   }
 
  private:
+  using BaselineCall = reflex_status (*)(reflex_controller*, size_t, const float*, size_t, size_t,
+                                         const double*, size_t);
+  /// set_baseline and add_baseline_view: frames laid one after the other, checked to divide.
+  void baseline(BaselineCall call, const char* what, size_t camera, std::span<const float> frames,
+                size_t frame_count, std::span<const double> joints) {
+    if (frame_count != 0 && frames.size() % frame_count != 0) {
+      throw Error(REFLEX_STATUS_WRONG_LENGTH,
+                  std::string(what) + ": " + std::to_string(frames.size()) + " values are not " +
+                      std::to_string(frame_count) + " frames of equal size");
+    }
+    const size_t per_frame = frame_count == 0 ? 0 : frames.size() / frame_count;
+    check(call(handle_.get(), camera, frames.data(), frame_count, per_frame, joints.data(),
+               joints.size()));
+  }
   explicit Controller(reflex_controller* raw) : handle_(raw) {
     // The joint count never changes: cached for tick()'s setpoint buffer.
     dof_ = dof();

@@ -104,6 +104,8 @@ struct CameraSlot {
     /// Masked baseline frames (robot pixels NaN), by view: the frames of one robot pose
     /// each.
     baseline_views: Vec<Vec<Vec<f32>>>,
+    /// Each view's per-pixel median, once there are several views (computed once per view).
+    view_medians: Vec<Vec<f32>>,
 }
 
 /// The perception pipeline (see the module docs).
@@ -221,6 +223,7 @@ impl Pipeline {
             static_filter: StaticFilter::new(self.config.static_method, self.config.static_filter)?,
             has_baseline: false,
             baseline_views: Vec::new(),
+            view_medians: Vec::new(),
         });
         Ok(self.cameras.len() - 1)
     }
@@ -277,20 +280,21 @@ impl Pipeline {
             .get_mut(camera)
             .ok_or_else(|| unknown_camera(camera, count))?;
         slot.static_filter = StaticFilter::new(method, config)?;
-        let views = std::mem::take(&mut slot.baseline_views);
-        if views.is_empty() {
-            slot.has_baseline = false;
-            Ok(())
-        } else {
-            rebuild_baseline(slot, views)
-        }
+        restore_baseline(slot)
     }
 
     /// Replaces the camera's baseline with these frames, all taken at the current joint state
     /// with no intruder in view (one view).
     pub fn capture_baseline(&mut self, camera: usize, frames: &[&[f32]]) -> Result<()> {
         let view = self.masked_view(camera, frames)?;
-        rebuild_baseline(&mut self.cameras[camera], vec![view])
+        let slot = &mut self.cameras[camera];
+        let views = std::mem::replace(&mut slot.baseline_views, vec![view]);
+        let medians = std::mem::take(&mut slot.view_medians);
+        rebuild_baseline(slot).inspect_err(|_| {
+            slot.baseline_views = views;
+            slot.view_medians = medians;
+            let _ = restore_baseline(slot);
+        })
     }
 
     /// Adds a view to the camera's baseline: frames taken at the current joint state (another
@@ -299,16 +303,11 @@ impl Pipeline {
     pub fn add_baseline_view(&mut self, camera: usize, frames: &[&[f32]]) -> Result<()> {
         let view = self.masked_view(camera, frames)?;
         let slot = &mut self.cameras[camera];
-        let mut views = std::mem::take(&mut slot.baseline_views);
-        views.push(view);
-        match rebuild_baseline(slot, views.clone()) {
-            Ok(()) => Ok(()),
-            Err(e) => {
-                views.pop();
-                slot.baseline_views = views;
-                Err(e)
-            }
-        }
+        slot.baseline_views.push(view);
+        rebuild_baseline(slot).inspect_err(|_| {
+            slot.baseline_views.pop();
+            let _ = restore_baseline(slot);
+        })
     }
 
     /// The number of views the camera's baseline was built from (0 without a baseline).
@@ -483,25 +482,28 @@ fn mask_robot(
     Ok(masked)
 }
 
-fn rebuild_baseline(slot: &mut CameraSlot, views: Vec<Vec<Vec<f32>>>) -> Result<()> {
-    if let [frames] = views.as_slice() {
+/// Builds the camera's static filter from its baseline views.
+fn rebuild_baseline(slot: &mut CameraSlot) -> Result<()> {
+    if let [frames] = slot.baseline_views.as_slice() {
         let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
         slot.static_filter
             .capture_baseline(&refs, &slot.projector)?;
+        slot.view_medians.clear();
     } else {
         // Each view's median (its share of valid frames as configured), then the median over
         // the views that hold the pixel: a gap in one view is filled by another.
         let camera = slot.projector.model();
         let min_fraction = slot.static_filter.config().min_fraction;
         let mut samples = Vec::new();
-        let mut medians = Vec::with_capacity(views.len());
-        for frames in &views {
+        slot.view_medians.truncate(slot.baseline_views.len());
+        while slot.view_medians.len() < slot.baseline_views.len() {
+            let frames = &slot.baseline_views[slot.view_medians.len()];
             let refs: Vec<&[f32]> = frames.iter().map(Vec::as_slice).collect();
             let mut median = Vec::new();
             median_depth(&refs, camera, min_fraction, &mut median, &mut samples)?;
-            medians.push(median);
+            slot.view_medians.push(median);
         }
-        let refs: Vec<&[f32]> = medians.iter().map(Vec::as_slice).collect();
+        let refs: Vec<&[f32]> = slot.view_medians.iter().map(Vec::as_slice).collect();
         let mut combined = Vec::new();
         median_depth(
             &refs,
@@ -513,7 +515,16 @@ fn rebuild_baseline(slot: &mut CameraSlot, views: Vec<Vec<Vec<f32>>>) -> Result<
         slot.static_filter
             .capture_baseline(&[&combined], &slot.projector)?;
     }
-    slot.baseline_views = views;
     slot.has_baseline = true;
     Ok(())
+}
+
+/// After a refused capture: the static filter rebuilt from the views kept (none: no baseline).
+fn restore_baseline(slot: &mut CameraSlot) -> Result<()> {
+    if slot.baseline_views.is_empty() {
+        slot.has_baseline = false;
+        Ok(())
+    } else {
+        rebuild_baseline(slot)
+    }
 }
