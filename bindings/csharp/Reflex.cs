@@ -893,25 +893,27 @@ namespace Reflex
         /// <summary>A camera's static baseline from `frameCount` frames laid one after the other in `frames`, robot at `joints`.</summary>
         public void SetBaseline(int camera, float[] frames, int frameCount, double[] joints)
         {
-            Native.NotNull(frames, "frames");
-            Native.NotNull(joints, "joints");
-            if (frameCount <= 0) throw new ArgumentOutOfRangeException("frameCount", "give at least one frame");
-            if (frames.Length % frameCount != 0)
-                throw new ArgumentException(frames.Length + " values are not " + frameCount + " frames of one size", "frames");
-            Native.Check(Native.reflex_controller_set_baseline(Handle, Native.Index(camera, "camera"), frames,
-                new UIntPtr((uint)frameCount), new UIntPtr((uint)(frames.Length / frameCount)), joints, Native.Len(joints)));
+            Baseline(Native.reflex_controller_set_baseline, camera, frames, frameCount, joints);
         }
 
-        /// <summary>Adds a view to a camera's baseline: frames of the empty cell with the robot at another pose `joints` (fills what the robot hid in the views before; needs a baseline set first).</summary>
-        public void AddBaselineView(int camera, float[] frames, int frameCount, double[] joints)
+        private delegate Status BaselineCall(ControllerHandle controller, UIntPtr camera, float[] frames, UIntPtr frame_count, UIntPtr values_per_frame, double[] joints, UIntPtr joint_count);
+
+        // SetBaseline and AddBaselineView: frames laid one after the other, checked to divide.
+        private void Baseline(BaselineCall call, int camera, float[] frames, int frameCount, double[] joints)
         {
             Native.NotNull(frames, "frames");
             Native.NotNull(joints, "joints");
             if (frameCount <= 0) throw new ArgumentOutOfRangeException("frameCount", "give at least one frame");
             if (frames.Length % frameCount != 0)
                 throw new ArgumentException(frames.Length + " values are not " + frameCount + " frames of one size", "frames");
-            Native.Check(Native.reflex_controller_add_baseline_view(Handle, Native.Index(camera, "camera"), frames,
+            Native.Check(call(Handle, Native.Index(camera, "camera"), frames,
                 new UIntPtr((uint)frameCount), new UIntPtr((uint)(frames.Length / frameCount)), joints, Native.Len(joints)));
+        }
+
+        /// <summary>Adds a view to a camera's baseline: frames of the empty cell with the robot at another pose `joints` (fills what the robot hid in the views before; needs a baseline set first).</summary>
+        public void AddBaselineView(int camera, float[] frames, int frameCount, double[] joints)
+        {
+            Baseline(Native.reflex_controller_add_baseline_view, camera, frames, frameCount, joints);
         }
 
         /// <summary>A camera's static baseline from one frame, robot at `joints`.</summary>

@@ -10,18 +10,22 @@ fn scenario_path(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The controller on, `duration` seconds, cameras at 256 x 212.
+fn small(duration: f64) -> SimOptions {
+    SimOptions {
+        react: true,
+        duration: Some(duration),
+        camera_size: Some((256, 212)),
+        ..Default::default()
+    }
+}
+
 /// A camera 40 ms late in an empty cell: the robot filter must place the robot where it was
 /// when each frame was captured, or the moving robot's own points stop it (it stopped three
 /// times in these 6 s, for an obstacle 2 cm away that was not there).
 #[test]
 fn delayed_frames_do_not_show_the_robot_to_itself() {
-    let options = SimOptions {
-        react: true,
-        duration: Some(6.0),
-        camera_size: Some((256, 212)),
-        ..Default::default()
-    };
-    let mut sim = Simulation::open_with(&scenario_path("delayed_frames.ron"), &options).unwrap();
+    let mut sim = Simulation::open_with(&scenario_path("delayed_frames.ron"), &small(6.0)).unwrap();
     let summary = sim.run_to_end().unwrap();
     let control = summary.control.expect("the controller ran");
     // The frames did arrive late.
@@ -45,13 +49,8 @@ fn delayed_frames_do_not_show_the_robot_to_itself() {
 /// robot.
 #[test]
 fn the_table_beside_the_arms_start_pose_is_in_the_baseline() {
-    let options = SimOptions {
-        react: true,
-        duration: Some(10.0),
-        camera_size: Some((256, 212)),
-        ..Default::default()
-    };
-    let mut sim = Simulation::open_with(&scenario_path("ur5_empty_table.ron"), &options).unwrap();
+    let mut sim =
+        Simulation::open_with(&scenario_path("ur5_empty_table.ron"), &small(10.0)).unwrap();
     let summary = sim.run_to_end().unwrap();
     let control = summary.control.expect("the controller ran");
     assert!(

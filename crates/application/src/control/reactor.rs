@@ -342,13 +342,13 @@ pub struct Reactor {
     frames_since_plan: u64,
     /// Planner calls in a row that found no path (the `Waiting` back-off).
     no_path_streak: u32,
-    /// `S_p` at rest of each obstacle this tick (reused buffer).
     /// The look-ahead's obstacles this tick: on their tracked course, and able to go in any
     /// direction (reused buffers).
     course_boxes: Vec<InflatedBox>,
     worst_boxes: Vec<InflatedBox>,
     /// Scratch of the retreat's per-step check: what each obstacle's distance must stay above.
     floors: Vec<f64>,
+    /// `S_p` at rest of each obstacle this tick (reused buffer).
     rest_separation: Vec<f64>,
     /// An evasion is under way: `Some(measured distance when it began)`.
     evading: Option<f64>,

@@ -529,13 +529,7 @@ impl Controller {
     /// Sets a camera's static baseline: frames of the cell without intruders (robot hidden or
     /// at `joints`, which the robot filter removes), each `width x height` values.
     pub fn set_baseline(&mut self, camera: usize, frames: &[&[f32]], joints: &[f64]) -> Result<()> {
-        self.check_camera(camera)?;
-        if frames.is_empty() {
-            return Err(request(format!(
-                "baseline of camera {camera}: give at least one frame"
-            )));
-        }
-        self.check_joints(joints, "baseline joints")?;
+        self.check_baseline(camera, frames, joints, "baseline")?;
         self.reactor.set_baseline(camera, frames, joints)
     }
 
@@ -551,14 +545,26 @@ impl Controller {
         frames: &[&[f32]],
         joints: &[f64],
     ) -> Result<()> {
+        self.check_baseline(camera, frames, joints, "baseline view")?;
+        self.reactor.add_baseline_view(camera, frames, joints)
+    }
+
+    /// The checks of a baseline or a view (`what`): a known camera, at least one frame, the
+    /// robot's joints.
+    fn check_baseline(
+        &self,
+        camera: usize,
+        frames: &[&[f32]],
+        joints: &[f64],
+        what: &str,
+    ) -> Result<()> {
         self.check_camera(camera)?;
         if frames.is_empty() {
             return Err(request(format!(
-                "baseline view of camera {camera}: give at least one frame"
+                "{what} of camera {camera}: give at least one frame"
             )));
         }
-        self.check_joints(joints, "baseline view joints")?;
-        self.reactor.add_baseline_view(camera, frames, joints)
+        self.check_joints(joints, &format!("{what} joints"))
     }
 
     /// `count` joint configurations spread evenly over the current task's duration, its start
